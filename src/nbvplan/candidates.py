@@ -1,0 +1,126 @@
+"""Candidate views: hemispherical shells of look-at cameras around the object."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .camera import Intrinsics, look_at
+from .errors import InputError
+
+GOLDEN_ANGLE = math.pi * (3.0 - math.sqrt(5.0))
+
+
+@dataclass(frozen=True)
+class ShellConfig:
+    """How the default candidate set is laid out."""
+
+    count: int = 120
+    """Total number of candidates, split as evenly as possible over the shells."""
+    shells: int = 3
+    """Number of concentric hemispherical shells."""
+    radii: tuple[float, ...] = (1.5, 2.0, 2.5)
+    """Shell radii as multiples of the bounding-sphere radius (one per shell; if fewer are
+    given than shells, the radii are spread evenly between the first and the last)."""
+    min_elevation_deg: float = 10.0
+    """Lowest elevation above the horizontal plane through the object centre, degrees."""
+    max_elevation_deg: float = 80.0
+    """Highest elevation, degrees (below 90 so that no camera looks straight down)."""
+
+    def radii_for_shells(self) -> np.ndarray:
+        r = np.asarray(self.radii, dtype=np.float64)
+        if len(r) == self.shells:
+            return r
+        if len(r) == 0:
+            raise InputError("no shell radii given; give e.g. --radii 1.5,2.0,2.5")
+        if self.shells == 1:
+            return r[:1]
+        return np.linspace(r[0], r[-1], self.shells)
+
+
+@dataclass
+class CandidateSet:
+    """A fixed set of candidate camera poses that a plan chooses from."""
+
+    poses: np.ndarray
+    """(C, 4, 4) float64 camera-to-world matrices (OpenCV axes)."""
+    intrinsics: Intrinsics
+    """Sensor intrinsics shared by every candidate."""
+    targets: np.ndarray
+    """(C, 3) float64 look-at point of each candidate, metres."""
+    shell: np.ndarray = field(default=None)  # type: ignore[assignment]
+    """(C,) int64 index of the shell each candidate lies on (-1 for user-given poses)."""
+
+    def __post_init__(self) -> None:
+        self.poses = np.asarray(self.poses, dtype=np.float64)
+        self.targets = np.asarray(self.targets, dtype=np.float64)
+        if self.shell is None:
+            self.shell = np.full(len(self.poses), -1, dtype=np.int64)
+
+    def __len__(self) -> int:
+        return len(self.poses)
+
+    @property
+    def positions(self) -> np.ndarray:
+        """(C, 3) float64 camera centres in the world, metres."""
+        return self.poses[:, :3, 3]
+
+
+def fibonacci_band(n: int, min_elev_deg: float, max_elev_deg: float, phase: float = 0.0) -> np.ndarray:
+    """``n`` evenly spread unit directions in an elevation band of the upper hemisphere.
+
+    Points are equal-area spaced: heights uniform in ``sin(elevation)``, azimuths stepped by the
+    golden angle (a Fibonacci lattice restricted to the band).
+
+    Returns
+    -------
+    dirs : (n, 3) float64
+        Unit vectors, ``z = sin(elevation)``.
+    """
+    lo, hi = math.sin(math.radians(min_elev_deg)), math.sin(math.radians(max_elev_deg))
+    k = np.arange(n, dtype=np.float64)
+    z = hi - (k + 0.5) / n * (hi - lo)
+    az = phase + k * GOLDEN_ANGLE
+    rho = np.sqrt(np.clip(1.0 - z * z, 0.0, None))
+    return np.stack([rho * np.cos(az), rho * np.sin(az), z], axis=1)
+
+
+def hemisphere_shells(
+    center: np.ndarray, radius: float, intrinsics: Intrinsics, config: ShellConfig = ShellConfig()
+) -> CandidateSet:
+    """Candidates on ``config.shells`` hemispherical shells about ``center``, all looking at it.
+
+    Parameters
+    ----------
+    center : (3,) float
+        The object's centre (the look-at point and the shells' centre), metres.
+    radius : float
+        The object's bounding-sphere radius, metres; shell radii are multiples of it.
+    """
+    if config.shells < 1 or config.count < config.shells:
+        raise InputError(
+            f"{config.count} candidates on {config.shells} shells is impossible; "
+            "give at least one candidate per shell"
+        )
+    if not 0.0 <= config.min_elevation_deg < config.max_elevation_deg < 90.0:
+        raise InputError(
+            f"elevation range {config.min_elevation_deg}..{config.max_elevation_deg} deg is invalid; "
+            "give 0 <= min < max < 90"
+        )
+    radii = config.radii_for_shells()
+    if np.any(radii <= 1.0):
+        raise InputError(f"shell radii {radii.tolist()} must exceed 1 bounding-sphere radius, e.g. 1.5,2.0,2.5")
+    center = np.asarray(center, dtype=np.float64)
+    per_shell = np.full(config.shells, config.count // config.shells)
+    per_shell[: config.count % config.shells] += 1
+    poses, targets, shell = [], [], []
+    for s, (n, r) in enumerate(zip(per_shell, radii)):
+        # Each shell's lattice is turned by a different phase so the shells interleave.
+        dirs = fibonacci_band(int(n), config.min_elevation_deg, config.max_elevation_deg, phase=s * 2.0 * math.pi / (config.shells * 1.618))
+        for d in dirs:
+            poses.append(look_at(center + r * radius * d, center))
+            targets.append(center)
+            shell.append(s)
+    return CandidateSet(np.stack(poses), intrinsics, np.stack(targets), np.asarray(shell, dtype=np.int64))

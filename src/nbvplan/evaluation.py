@@ -1,0 +1,189 @@
+"""Run several policies over many meshes with the same seeds, and tabulate the mean per step."""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from . import __version__
+from .errors import InputError, MeshError
+from .io import output_dir, write_json_atomic, write_text_atomic
+from .mesh import MESH_SUFFIXES, load_mesh
+from .pipeline import MeshOptions
+from .policy import check_max_views, plan
+from .report import _clean
+from .scene import Scene, SceneConfig
+from .scoring import POLICIES, make_scorer
+
+EVALUATE_OUTPUTS = ("evaluate.json", "evaluate.md")
+TABLE_METRICS = (("chamfer_cm", "Chamfer distance (cm)", 2), ("chamfer_rel", "Chamfer distance / bbox diagonal (per mille)", 2), ("coverage", "coverage %", 1), ("f1", "F1", 3))
+
+
+@dataclass(frozen=True)
+class EvaluateConfig:
+    """Settings of ``nbvplan evaluate``."""
+
+    policies: tuple[str, ...] = ("coverage", "random", "uniform", "oracle")
+    """Policies to compare; each runs on every mesh with every seed."""
+    seeds: tuple[int, ...] = (0,)
+    """Seeds (base views) shared by all policies."""
+    max_views: int = 20
+    mesh: MeshOptions = field(default_factory=MeshOptions)
+    scene: SceneConfig = field(default_factory=SceneConfig)
+
+
+def parse_policies(text: str) -> tuple[str, ...]:
+    names = tuple(p.strip() for p in text.split(",") if p.strip())
+    if not names:
+        raise InputError("--policies is empty; give a comma-separated list such as coverage,random,oracle")
+    for n in names:
+        if n not in POLICIES:
+            raise InputError(f"unknown policy '{n}'; choose one of: {', '.join(POLICIES)}")
+    return names
+
+
+def find_meshes_with_categories(paths: list[str | Path]) -> list[tuple[Path, str]]:
+    """Mesh files under ``paths`` with a category: the sub-folder under a given folder, else the parent's name."""
+    found: list[tuple[Path, str]] = []
+    for p in map(Path, paths):
+        if p.is_dir():
+            for q in sorted(p.rglob("*")):
+                if q.is_file() and q.suffix.lower() in MESH_SUFFIXES:
+                    rel = q.relative_to(p)
+                    found.append((q, rel.parts[0] if len(rel.parts) > 1 else (p.resolve().name or "meshes")))
+        elif p.is_file():
+            found.append((p, p.resolve().parent.name))
+        else:
+            raise MeshError(f"'{p}' does not exist; give mesh files or folders that hold them")
+    if not found:
+        raise MeshError(f"no mesh files ({', '.join(MESH_SUFFIXES)}) found in {', '.join(map(str, paths))}")
+    return found
+
+
+def evaluate(
+    paths: list[str | Path],
+    config: EvaluateConfig,
+    on_run: Callable[[dict], None] | None = None,
+) -> dict:
+    """Plan with every policy and seed over every mesh; returns the ``evaluate.json`` document.
+
+    A mesh that cannot be read is skipped and listed under ``skipped`` with its reason.
+    """
+    for p in config.policies:
+        if p not in POLICIES:
+            raise InputError(f"unknown policy '{p}'; choose one of: {', '.join(POLICIES)}")
+    meshes = find_meshes_with_categories(paths)
+    runs: list[dict] = []
+    skipped: list[dict] = []
+    t0 = time.perf_counter()
+    for path, category in meshes:
+        try:
+            mesh = load_mesh(path, config.mesh.up, config.mesh.scale_to)
+        except MeshError as exc:
+            skipped.append({"mesh": str(path), "reason": str(exc)})
+            continue
+        scene = Scene(mesh, config.scene)
+        check_max_views(config.max_views, len(scene.candidates))
+        for seed in config.seeds:
+            for policy in config.policies:
+                t = time.perf_counter()
+                result = plan(scene, make_scorer(policy), config.max_views, seed)
+                run = {
+                    "mesh": str(path),
+                    "name": mesh.name,
+                    "category": category,
+                    "policy": policy,
+                    "seed": seed,
+                    "diagonal_m": mesh.diagonal,
+                    "stop_reason": result.stop_reason,
+                    "seconds": time.perf_counter() - t,
+                    "steps": [{"step": s.step, "candidate": s.candidate, **s.metrics.to_dict()} for s in result.steps],
+                }
+                runs.append(run)
+                if on_run is not None:
+                    on_run(run)
+    if not runs:
+        raise MeshError("none of the meshes could be read; " + "; ".join(s["reason"] for s in skipped[:3]))
+    categories = sorted({r["category"] for r in runs})
+    doc = {
+        "nbvplan_version": __version__,
+        "settings": dataclasses.asdict(config),
+        "meshes": len({r["mesh"] for r in runs}),
+        "skipped": skipped,
+        "seconds": time.perf_counter() - t0,
+        "summary": summarize(runs, config.policies, config.max_views),
+        "by_category": {c: summarize([r for r in runs if r["category"] == c], config.policies, config.max_views) for c in categories}
+        if len(categories) > 1
+        else {},
+        "runs": runs,
+    }
+    return _clean(doc)
+
+
+def _series(run: dict, key: str, max_views: int) -> np.ndarray:
+    """Metric after 1..max_views views; a plan that stopped early keeps its last value."""
+    vals = {s["step"]: s[key] for s in run["steps"]}
+    out = np.full(max_views, np.nan)
+    last = np.nan
+    for k in range(1, max_views + 1):
+        if k in vals:
+            last = float(vals[k])
+        out[k - 1] = last
+    return out
+
+
+def summarize(runs: list[dict], policies: tuple[str, ...], max_views: int) -> dict:
+    """Per policy, the mean over runs of each table metric after each number of views (2..max)."""
+    out: dict = {}
+    for policy in policies:
+        rs = [r for r in runs if r["policy"] == policy]
+        if not rs:
+            continue
+        entry = {"runs": len(rs), "views": list(range(2, max_views + 1))}
+        for key in ("chamfer_cm", "coverage", "f1", "accuracy", "completeness"):
+            arr = np.stack([_series(r, key, max_views) for r in rs])
+            entry[key] = arr.mean(axis=0)[1:]
+            if key == "chamfer_cm":
+                entry["chamfer_cm_std"] = arr.std(axis=0)[1:]
+        rel = np.stack([_series(r, "chamfer", max_views) / r["diagonal_m"] * 1000.0 for r in rs])
+        entry["chamfer_rel"] = rel.mean(axis=0)[1:]
+        out[policy] = entry
+    return out
+
+
+def markdown_table(summary: dict, key: str, digits: int) -> str:
+    policies = list(summary)
+    views = summary[policies[0]]["views"]
+    lines = ["| views | " + " | ".join(policies) + " |", "|---:|" + "---:|" * len(policies)]
+    for i, v in enumerate(views):
+        lines.append(f"| {v} | " + " | ".join(f"{summary[p][key][i]:.{digits}f}" for p in policies) + " |")
+    return "\n".join(lines)
+
+
+def evaluate_markdown(doc: dict) -> str:
+    s = doc["settings"]
+    lines = [
+        "# nbvplan evaluate",
+        "",
+        f"- {doc['meshes']} meshes, policies {', '.join(s['policies'])}, seeds {s['seeds']}, "
+        f"{s['max_views']} views; mean over meshes and seeds; nbvplan {doc['nbvplan_version']}, {doc['seconds']:.0f} s",
+    ]
+    if doc["skipped"]:
+        lines.append(f"- skipped {len(doc['skipped'])} unreadable meshes (see evaluate.json)")
+    for key, title, digits in TABLE_METRICS:
+        lines += ["", f"## {title}", "", markdown_table(doc["summary"], key, digits)]
+    for cat, summary in doc["by_category"].items():
+        lines += ["", f"## {cat}: Chamfer distance (cm)", "", markdown_table(summary, "chamfer_cm", 2)]
+    return "\n".join(lines) + "\n"
+
+
+def write_evaluation(doc: dict, out: str | Path, force: bool = False) -> Path:
+    with output_dir(out, EVALUATE_OUTPUTS, force) as tmp:
+        write_json_atomic(tmp / "evaluate.json", doc)
+        write_text_atomic(tmp / "evaluate.md", evaluate_markdown(doc))
+    return Path(out)

@@ -1,0 +1,77 @@
+"""Atomic writes: outputs appear complete or not at all, and results are never overwritten unasked."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import tempfile
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Iterator
+
+from .errors import OutputExistsError
+
+
+def write_text_atomic(path: str | Path, text: str) -> None:
+    """Write ``text`` to ``path`` through a temporary file in the same folder and a rename."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def write_json_atomic(path: str | Path, obj) -> None:
+    """Write ``obj`` as indented JSON, atomically."""
+    write_text_atomic(path, json.dumps(obj, indent=2, allow_nan=True) + "\n")
+
+
+def check_output_dir(path: str | Path, names: tuple[str, ...], force: bool) -> None:
+    """Refuse an output folder that already holds any of ``names``, unless ``force``."""
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise OutputExistsError(f"output '{path}' is a file, not a folder; give another --out")
+    if not force and path.is_dir():
+        existing = [n for n in names if (path / n).exists()]
+        if existing:
+            raise OutputExistsError(
+                f"output folder '{path}' already holds results ({', '.join(existing)}); "
+                "pass --force to overwrite them or give another --out"
+            )
+
+
+@contextmanager
+def output_dir(path: str | Path, names: tuple[str, ...], force: bool) -> Iterator[Path]:
+    """Yield a temporary folder to write results into; on success move them to ``path``.
+
+    A new ``path`` appears whole with one rename. Into an existing folder (allowed by ``force``
+    or holding none of ``names``) each file is moved with its own atomic rename, and files of
+    other names there are left alone. On an error or Ctrl-C nothing reaches ``path``.
+    """
+    path = Path(path)
+    check_output_dir(path, names, force)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent))
+    try:
+        yield tmp
+        check_output_dir(path, names, force)
+        if not path.exists():
+            os.rename(tmp, path)
+            return
+        for item in tmp.iterdir():
+            dest = path / item.name
+            if dest.is_dir() and not item.is_dir():
+                shutil.rmtree(dest)
+            if item.is_dir():
+                if dest.exists():
+                    shutil.rmtree(dest)
+                os.rename(item, dest)
+            else:
+                os.replace(item, dest)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)

@@ -1,0 +1,90 @@
+"""From a mesh file and settings to written results: the library call behind ``nbvplan plan``."""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable, Literal
+
+from .io import output_dir, write_json_atomic, write_text_atomic
+from .mesh import Mesh, load_mesh
+from .policy import PlanResult, Step, check_max_views, plan
+from .report import poses_document, report_document, report_markdown
+from .scene import Scene, SceneConfig
+from .scoring import make_scorer
+
+PLAN_OUTPUTS = ("poses.json", "cloud.ply", "report.json", "report.md")
+
+
+@dataclass(frozen=True)
+class MeshOptions:
+    """How a mesh file is read."""
+
+    up: Literal["z", "y"] = "z"
+    """The file's up axis."""
+    scale_to: float | None = None
+    """Rescale so the longest side has this length, metres."""
+
+
+@dataclass(frozen=True)
+class PlanConfig:
+    """Everything one ``nbvplan plan`` run needs."""
+
+    policy: str = "coverage"
+    """Scorer name, see :data:`nbvplan.scoring.POLICIES`."""
+    max_views: int = 20
+    """Total views, base views included."""
+    seed: int = 0
+    """Seeds the base views and random choices."""
+    mesh: MeshOptions = field(default_factory=MeshOptions)
+    scene: SceneConfig = field(default_factory=SceneConfig)
+
+
+@dataclass
+class PlanOutcome:
+    result: PlanResult
+    scene: Scene
+    report: dict
+
+
+def settings_dict(config: PlanConfig) -> dict:
+    return dataclasses.asdict(config)
+
+
+def run_plan(mesh: Mesh, config: PlanConfig, on_step: Callable[[Step], None] | None = None, scene: Scene | None = None) -> PlanOutcome:
+    """Plan ``config.max_views`` views over ``mesh`` with ``config.policy``."""
+    t0 = time.perf_counter()
+    scorer = make_scorer(config.policy)
+    scene = scene or Scene(mesh, config.scene)
+    check_max_views(config.max_views, len(scene.candidates))
+    t1 = time.perf_counter()
+    _ = scene.gt
+    t2 = time.perf_counter()
+    result = plan(scene, scorer, config.max_views, config.seed, on_step=on_step)
+    t3 = time.perf_counter()
+    timings = {
+        "scene_setup_s": t1 - t0,
+        "ground_truth_s": t2 - t1,
+        "planning_s": t3 - t2,
+        "total_s": t3 - t0,
+        "renders": scene.renders,
+    }
+    report = report_document(result, scene, settings_dict(config), timings)
+    return PlanOutcome(result, scene, report)
+
+
+def write_plan(outcome: PlanOutcome, out: str | Path, force: bool = False) -> Path:
+    """Write poses.json, cloud.ply, report.json and report.md into ``out``, atomically."""
+    with output_dir(out, PLAN_OUTPUTS, force) as tmp:
+        write_json_atomic(tmp / "poses.json", poses_document(outcome.result, outcome.scene))
+        outcome.result.recon.write_ply(tmp / "cloud.ply")
+        write_json_atomic(tmp / "report.json", outcome.report)
+        write_text_atomic(tmp / "report.md", report_markdown(outcome.report))
+    return Path(out)
+
+
+def plan_file(path: str | Path, config: PlanConfig, on_step=None) -> PlanOutcome:
+    """Load the mesh at ``path`` (with ``config.mesh``) and plan over it."""
+    return run_plan(load_mesh(path, config.mesh.up, config.mesh.scale_to), config, on_step)

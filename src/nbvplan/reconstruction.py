@@ -1,0 +1,179 @@
+"""Fuse depth captures into a voxel-downsampled point cloud, one view at a time.
+
+The reconstruction is the set of occupied voxels of a fixed grid; each voxel stands for one point
+at its centre, so points are evenly spaced (the paper voxel-downsamples its cloud the same way) and
+a voxel's position never moves when more views arrive. Each point also keeps what VIN reads: a
+surface normal (the normalised sum of the normals that fell in it), a visibility count (how many
+fused views saw it) and a depth (the mean camera depth it was seen at).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .camera import backproject
+from .capture import Frame
+
+_BITS = 21
+_OFFSET = 1 << (_BITS - 1)
+_MASK = (1 << _BITS) - 1
+
+
+@dataclass(frozen=True)
+class VoxelGrid:
+    """A regular grid: voxel ``(i, j, k)`` spans ``origin + [i, i+1) * size`` (and so on) in metres."""
+
+    origin: np.ndarray
+    """(3,) float64 corner of voxel (0, 0, 0)."""
+    size: float
+    """Voxel edge length, metres."""
+
+    def keys(self, points: np.ndarray) -> np.ndarray:
+        """``(N,) int64`` voxel key of each of ``points`` ``(N, 3)``; 21 bits per axis."""
+        ijk = np.floor((np.asarray(points, dtype=np.float64) - self.origin) / self.size).astype(np.int64) + _OFFSET
+        ijk = np.clip(ijk, 0, _MASK)
+        return (ijk[:, 0] << (2 * _BITS)) | (ijk[:, 1] << _BITS) | ijk[:, 2]
+
+    def centers(self, keys: np.ndarray) -> np.ndarray:
+        """``(N, 3) float64`` world centre of each voxel key."""
+        keys = np.asarray(keys, dtype=np.int64)
+        ijk = np.stack([(keys >> (2 * _BITS)) & _MASK, (keys >> _BITS) & _MASK, keys & _MASK], axis=1) - _OFFSET
+        return self.origin + (ijk + 0.5) * self.size
+
+
+@dataclass
+class Observation:
+    """One view reduced to the voxels it saw (sorted by key)."""
+
+    keys: np.ndarray
+    """(K,) int64 sorted unique voxel keys."""
+    count: np.ndarray
+    """(K,) int64 number of pixels that fell in each voxel."""
+    normal_sum: np.ndarray
+    """(K, 3) float64 sum of the world normals of those pixels."""
+    depth_sum: np.ndarray
+    """(K,) float64 sum of their depths, metres."""
+    centers: np.ndarray
+    """(K, 3) float64 voxel centres, metres."""
+
+    def __len__(self) -> int:
+        return len(self.keys)
+
+
+def _reduce(keys: np.ndarray, normals: np.ndarray, depths: np.ndarray):
+    uniq, inv, count = np.unique(keys, return_inverse=True, return_counts=True)
+    n = len(uniq)
+    normal_sum = np.stack([np.bincount(inv, weights=normals[:, a], minlength=n) for a in range(3)], axis=1)
+    depth_sum = np.bincount(inv, weights=depths, minlength=n)
+    return uniq, inv, count.astype(np.int64), normal_sum, depth_sum
+
+
+def _frame_samples(frame: Frame) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    points, pix = backproject(frame.depth, frame.pose, frame.intrinsics)
+    normals = frame.normals[pix[:, 1], pix[:, 0]].astype(np.float64)
+    depths = frame.depth[pix[:, 1], pix[:, 0]].astype(np.float64)
+    return points, normals, depths
+
+
+def observe(frame: Frame, grid: VoxelGrid) -> Observation:
+    """Back-project a frame and reduce its points to voxels of ``grid``."""
+    points, normals, depths = _frame_samples(frame)
+    uniq, _, count, normal_sum, depth_sum = _reduce(grid.keys(points), normals, depths)
+    return Observation(uniq, count, normal_sum, depth_sum, grid.centers(uniq))
+
+
+class Reconstruction:
+    """The fused cloud: occupied voxels of ``grid`` with per-voxel attributes, kept sorted by key."""
+
+    def __init__(self, grid: VoxelGrid) -> None:
+        self.grid = grid
+        self.keys = np.empty(0, dtype=np.int64)
+        self.count = np.empty(0, dtype=np.int64)
+        self.normal_sum = np.empty((0, 3), dtype=np.float64)
+        self.depth_sum = np.empty(0, dtype=np.float64)
+        self.visibility = np.empty(0, dtype=np.int64)
+        self.views = 0
+
+    def __len__(self) -> int:
+        return len(self.keys)
+
+    def copy(self) -> "Reconstruction":
+        other = Reconstruction(self.grid)
+        for name in ("keys", "count", "normal_sum", "depth_sum", "visibility"):
+            setattr(other, name, getattr(self, name).copy())
+        other.views = self.views
+        return other
+
+    def fuse(self, obs: Observation) -> np.ndarray:
+        """Add one view in place (incremental: cost grows with the view, not the cloud's history).
+
+        Returns
+        -------
+        new : (K,) bool
+            Which of ``obs``'s voxels were not in the reconstruction before.
+        """
+        pos = np.searchsorted(self.keys, obs.keys)
+        present = pos < len(self.keys)
+        present[present] = self.keys[pos[present]] == obs.keys[present]
+        hit = pos[present]
+        self.count[hit] += obs.count[present]
+        self.normal_sum[hit] += obs.normal_sum[present]
+        self.depth_sum[hit] += obs.depth_sum[present]
+        self.visibility[hit] += 1
+        new = ~present
+        at = pos[new]
+        self.keys = np.insert(self.keys, at, obs.keys[new])
+        self.count = np.insert(self.count, at, obs.count[new])
+        self.normal_sum = np.insert(self.normal_sum, at, obs.normal_sum[new], axis=0)
+        self.depth_sum = np.insert(self.depth_sum, at, obs.depth_sum[new])
+        self.visibility = np.insert(self.visibility, at, np.ones(int(new.sum()), dtype=np.int64))
+        self.views += 1
+        return new
+
+    @classmethod
+    def rebuild(cls, frames: list[Frame], grid: VoxelGrid) -> "Reconstruction":
+        """Fuse all ``frames`` at once, from scratch (the reference the incremental path must equal)."""
+        recon = cls(grid)
+        if not frames:
+            return recon
+        samples = [_frame_samples(f) for f in frames]
+        keys = np.concatenate([grid.keys(p) for p, _, _ in samples])
+        view = np.concatenate([np.full(len(p), i, dtype=np.int64) for i, (p, _, _) in enumerate(samples)])
+        normals = np.concatenate([n for _, n, _ in samples])
+        depths = np.concatenate([d for _, _, d in samples])
+        uniq, inv, count, normal_sum, depth_sum = _reduce(keys, normals, depths)
+        pairs = np.unique(inv * len(frames) + view)
+        recon.keys, recon.count, recon.normal_sum, recon.depth_sum = uniq, count, normal_sum, depth_sum
+        recon.visibility = np.bincount(pairs // len(frames), minlength=len(uniq)).astype(np.int64)
+        recon.views = len(frames)
+        return recon
+
+    @property
+    def points(self) -> np.ndarray:
+        """(M, 3) float64 voxel-centre points, metres."""
+        return self.grid.centers(self.keys)
+
+    @property
+    def normals(self) -> np.ndarray:
+        """(M, 3) float64 unit normals (zero where the normals cancelled)."""
+        norm = np.linalg.norm(self.normal_sum, axis=1, keepdims=True)
+        return np.divide(self.normal_sum, norm, out=np.zeros_like(self.normal_sum), where=norm > 0)
+
+    @property
+    def mean_depth(self) -> np.ndarray:
+        """(M,) float64 mean depth at which each point was seen, metres."""
+        return self.depth_sum / np.maximum(self.count, 1)
+
+    def write_ply(self, path: str | Path) -> None:
+        """Write the points with their normals as a binary PLY file (Open3D writes it)."""
+        from ._open3d import import_open3d
+
+        o3d = import_open3d()
+        pcd = o3d.geometry.PointCloud()
+        pcd.points = o3d.utility.Vector3dVector(self.points)
+        pcd.normals = o3d.utility.Vector3dVector(self.normals)
+        if not o3d.io.write_point_cloud(str(path), pcd, write_ascii=False):
+            raise OSError(f"could not write '{path}'")

@@ -1,0 +1,134 @@
+"""Everything fixed about one mesh while planning over it: sensor, candidates, grid, ground truth.
+
+A :class:`Scene` caches what each candidate view yields (its voxels and their distances to the
+ground truth), so every candidate is ray-cast at most once per mesh, however many policies, steps
+or oracle evaluations use it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .camera import Intrinsics
+from .candidates import CandidateSet, ShellConfig, hemisphere_shells
+from .capture import Frame, SimulatedSensor
+from .errors import InputError
+from .groundtruth import GroundTruth, GTMode, sample_ground_truth
+from .mesh import Mesh
+from .metrics import nearest_distances
+from .reconstruction import Observation, VoxelGrid, observe
+
+
+@dataclass(frozen=True)
+class SceneConfig:
+    """Sensor, candidate, voxel and metric settings (sizes relative to the object unless stated)."""
+
+    width: int = 512
+    """Image width, pixels."""
+    height: int = 512
+    """Image height, pixels."""
+    fov_deg: float = 60.0
+    """Horizontal field of view, degrees."""
+    shells: ShellConfig = field(default_factory=ShellConfig)
+    """Layout of the candidate shells."""
+    voxel_rel: float = 1.0 / 200.0
+    """Voxel edge as a fraction of the bounding-box diagonal (ignored if ``voxel`` set)."""
+    voxel: float | None = None
+    """Voxel edge in metres, overriding ``voxel_rel``."""
+    tau_rel: float = 1.0 / 100.0
+    """Metric threshold tau as a fraction of the bounding-box diagonal (ignored if ``tau`` set)."""
+    tau: float | None = None
+    """Metric threshold in metres, overriding ``tau_rel``."""
+    gt: GTMode = "visible"
+    """Ground truth: surface seen from above the ground, or the whole surface."""
+    gt_density: float = 3.0
+    """Surface samples drawn per voxel-face area (``gt_density * area / voxel**2``; spacing about
+    ``voxel / sqrt(gt_density)``), clamped to the two bounds below, before the visibility filter."""
+    gt_min_points: int = 20_000
+    gt_max_points: int = 150_000
+    gt_seed: int = 0
+    """Seed of the GT surface sampling (fixed, so every policy and run sees the same GT)."""
+
+
+class Scene:
+    """One mesh prepared for planning.
+
+    Parameters
+    ----------
+    mesh : Mesh
+        The object, world frame (Z up, metres).
+    config : SceneConfig
+        Settings.
+    candidates : CandidateSet, optional
+        Replaces the default hemispherical shells.
+    """
+
+    def __init__(self, mesh: Mesh, config: SceneConfig = SceneConfig(), candidates: CandidateSet | None = None) -> None:
+        self.mesh = mesh
+        self.config = config
+        self.intrinsics = Intrinsics.from_fov(config.width, config.height, config.fov_deg)
+        self.center = mesh.center
+        self.radius = mesh.radius
+        self.voxel_size = config.voxel if config.voxel is not None else config.voxel_rel * mesh.diagonal
+        self.tau = config.tau if config.tau is not None else config.tau_rel * mesh.diagonal
+        if not np.isfinite(self.tau) or self.tau <= 0:
+            raise InputError(f"tau {self.tau} is not a positive distance; give metres, e.g. --tau 0.05")
+        self.candidates = candidates or hemisphere_shells(self.center, self.radius, self.intrinsics, config.shells)
+        self.grid = VoxelGrid(origin=mesh.bounds[0] - self.voxel_size * 0.5, size=self.voxel_size)
+        self.sensor = SimulatedSensor(mesh)
+        self._gt: GroundTruth | None = None
+        self._obs: dict[int, Observation] = {}
+        self._acc: dict[int, np.ndarray] = {}
+        self._comp: dict[int, np.ndarray] = {}
+        self.renders = 0
+        """How many views were ray-cast (each candidate at most once)."""
+
+    @property
+    def gt(self) -> GroundTruth:
+        """The ground truth, sampled on first use."""
+        if self._gt is None:
+            cfg = self.config
+            n = int(np.clip(cfg.gt_density * self.mesh.area() / self.voxel_size**2, cfg.gt_min_points, cfg.gt_max_points))
+            outer = float(np.max(np.linalg.norm(self.candidates.positions - self.center, axis=1)))
+            self._gt = sample_ground_truth(self.sensor, n, cfg.gt_seed, self.center, max(outer, 2.0 * self.radius), cfg.gt)
+            if len(self._gt) == 0:
+                raise InputError(
+                    f"no surface of '{self.mesh.name}' is visible from above the ground; "
+                    "check --up, or use --gt surface"
+                )
+        return self._gt
+
+    def render(self, index: int) -> Frame:
+        """Ray-cast candidate ``index`` (not cached; use :meth:`observation` for planning)."""
+        self.renders += 1
+        return self.sensor.render(self.candidates.poses[index], self.candidates.intrinsics)
+
+    def observation(self, index: int) -> Observation:
+        """Voxels seen from candidate ``index`` (ray-cast once, then cached)."""
+        obs = self._obs.get(index)
+        if obs is None:
+            obs = observe(self.render(index), self.grid)
+            self._obs[index] = obs
+        return obs
+
+    def observations(self) -> list[Observation]:
+        return [self.observation(i) for i in range(len(self.candidates))]
+
+    def acc_distances(self, index: int) -> np.ndarray:
+        """``(K,) float64`` distance from each voxel centre of view ``index`` to the GT."""
+        d = self._acc.get(index)
+        if d is None:
+            obs = self.observation(index)
+            d = self.gt.tree.query(obs.centers, workers=-1)[0] if len(obs) else np.empty(0)
+            self._acc[index] = d
+        return d
+
+    def comp_distances(self, index: int) -> np.ndarray:
+        """``(G,) float64`` distance from each GT point to the nearest voxel centre of view ``index``."""
+        d = self._comp.get(index)
+        if d is None:
+            d = nearest_distances(self.observation(index).centers, self.gt.points)
+            self._comp[index] = d
+        return d

@@ -1,0 +1,153 @@
+"""Batched point splatting into many cameras at once (torch; CUDA when available).
+
+Each reconstruction point is a voxel of edge ``voxel_size``; it covers the square of pixels its
+voxel spans in the image (half-width ``0.5 * voxel_size * f / z`` pixels, at least half a pixel),
+so a surface that was seen densely projects without false holes. A pixel ``(i, j)`` (centre at
+``u = i, v = j``, OpenCV) is covered by a point at ``(u, v)`` with half-width ``s`` when
+``|i - u| <= s`` and ``|j - v| <= s``.
+"""
+
+from __future__ import annotations
+
+from typing import Iterator
+
+import numpy as np
+
+from ..camera import Intrinsics
+
+
+def default_device():
+    import torch
+
+    return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+
+
+def _footprints(points, voxel_size: float, poses, intrinsics: Intrinsics, device, max_pairs: int = 4_000_000, max_cams: int | None = None, near: float = 1e-3):
+    """Per chunk of cameras, the pixel rectangle each point in front of a camera covers.
+
+    Yields ``c0, c1, (cam, i0, i1, j0, j1, point, depth)``: tensors of one length with the camera
+    index within the chunk, the inclusive column and row ranges (clipped to the image), the point
+    index and its camera depth (float32, metres).
+    """
+    import torch
+
+    pts = torch.as_tensor(np.asarray(points, dtype=np.float32), device=device)
+    poses_t = torch.as_tensor(np.asarray(poses, dtype=np.float32), device=device)
+    w, h = intrinsics.width, intrinsics.height
+    fx, fy, cx, cy = intrinsics.fx, intrinsics.fy, intrinsics.cx, intrinsics.cy
+    step = max(1, max_pairs // max(len(pts), 1))
+    if max_cams is not None:
+        step = min(step, max_cams)
+    for c0 in range(0, len(poses_t), step):
+        c1 = min(len(poses_t), c0 + step)
+        rot = poses_t[c0:c1, :3, :3]  # Cx3x3
+        t = poses_t[c0:c1, :3, 3]  # Cx3
+        cam = torch.einsum("cmk,ckl->cml", pts[None, :, :] - t[:, None, :], rot)  # CxMx3, camera frame
+        z = cam[..., 2]
+        zc = z.clamp_min(near)
+        u = fx * cam[..., 0] / zc + cx
+        v = fy * cam[..., 1] / zc + cy
+        s = (0.5 * voxel_size * fx / zc).clamp_min(0.5)
+        i0 = torch.ceil(u - s).clamp_min(0)
+        i1 = torch.floor(u + s).clamp_max(w - 1)
+        j0 = torch.ceil(v - s).clamp_min(0)
+        j1 = torch.floor(v + s).clamp_max(h - 1)
+        ci, pi = torch.nonzero((z > near) & (i0 <= i1) & (j0 <= j1), as_tuple=True)
+        yield c0, c1, (
+            ci, i0[ci, pi].long(), i1[ci, pi].long(), j0[ci, pi].long(), j1[ci, pi].long(), pi, z[ci, pi],
+        )
+
+
+def splat(
+    points: np.ndarray,
+    voxel_size: float,
+    poses: np.ndarray,
+    intrinsics: Intrinsics,
+    device=None,
+    max_pairs: int = 4_000_000,
+) -> Iterator[tuple[int, int, Iterator[tuple]]]:
+    """Enumerate every (camera, pixel, point) a splatted point covers, in chunks of cameras.
+
+    Parameters
+    ----------
+    points : (M, 3) float
+        World points (voxel centres), metres.
+    voxel_size : float
+        Voxel edge, metres.
+    poses : (C, 4, 4) float
+        Camera-to-world matrices (OpenCV axes).
+    max_pairs : int
+        Bound on cameras x points handled at once (memory).
+
+    Yields
+    ------
+    c0, c1 : int
+        The chunk covers cameras ``c0 .. c1-1``.
+    pieces : iterator of (cam, pixel, point, depth)
+        Tensors of one length: camera index within the chunk (int64), flat pixel index
+        ``j * W + i`` (int64), point index (int64) and the point's camera depth (float32, metres).
+    """
+    device = device or default_device()
+    for c0, c1, fp in _footprints(points, voxel_size, poses, intrinsics, device, max_pairs):
+        yield c0, c1, _pixels(fp, intrinsics.width)
+
+
+def _pixels(fp, w: int):
+    ci, i0, i1, j0, j1, pi, z = fp
+    kx, ky = i1 - i0 + 1, j1 - j0 + 1
+    for dy in range(int(ky.max()) if len(ky) else 0):
+        row = ky > dy
+        c_r, p_r, i_r, j_r, kx_r, d_r = ci[row], pi[row], i0[row], j0[row] + dy, kx[row], z[row]
+        for dx in range(int(kx_r.max())):
+            col = kx_r > dx
+            yield c_r[col], j_r[col] * w + i_r[col] + dx, p_r[col], d_r[col]
+
+
+def coverage_counts(
+    points: np.ndarray, voxel_size: float, poses: np.ndarray, intrinsics: Intrinsics, device=None, max_cams: int = 32
+) -> np.ndarray:
+    """``(C,) int64`` number of pixels of each camera that the splatted points cover.
+
+    Each point's footprint is a pixel rectangle, so their union is found with a 2D difference
+    array: four scatter-adds per point, two prefix sums per image, whatever the footprint sizes.
+    Counts are int16: a pixel would need 32768 overlapping footprints to overflow.
+    """
+    import torch
+
+    device = device or default_device()
+    w, h = intrinsics.width, intrinsics.height
+    row = w + 1
+    stride = (h + 1) * row
+    counts = np.zeros(len(poses), dtype=np.int64)
+    for c0, c1, (cam, i0, i1, j0, j1, _, _) in _footprints(points, voxel_size, poses, intrinsics, device, max_cams=max_cams):
+        diff = torch.zeros((c1 - c0) * stride, dtype=torch.int16, device=device)
+        base = cam * stride
+        top, bottom = base + j0 * row, base + (j1 + 1) * row
+        ones = torch.ones(len(base), dtype=torch.int16, device=device)
+        diff.scatter_add_(0, top + i0, ones)
+        diff.scatter_add_(0, top + i1 + 1, -ones)
+        diff.scatter_add_(0, bottom + i0, -ones)
+        diff.scatter_add_(0, bottom + i1 + 1, ones)
+        grid = diff.view(c1 - c0, h + 1, row).cumsum(1, dtype=torch.int16).cumsum(2, dtype=torch.int16)
+        # Row h and column w of the prefix sums are zero, so counting over the whole grid is exact.
+        counts[c0:c1] = torch.count_nonzero(grid, dim=(1, 2)).cpu().numpy()
+    return counts
+
+
+def nearest_point_index(points: np.ndarray, voxel_size: float, poses: np.ndarray, intrinsics: Intrinsics, device=None):
+    """Z-buffer: ``(C, H, W) int64`` tensor, the index of the nearest covering point per pixel, -1 if none."""
+    import torch
+
+    device = device or default_device()
+    npix = intrinsics.width * intrinsics.height
+    out = torch.full((len(poses), npix), -1, dtype=torch.int64, device=device)
+    bits = max(1, int(len(points)).bit_length())
+    empty = torch.iinfo(torch.int64).max
+    for c0, c1, pieces in splat(points, voxel_size, poses, intrinsics, device):
+        zbuf = torch.full(((c1 - c0) * npix,), empty, dtype=torch.int64, device=device)
+        for cam, pixel, point, depth in pieces:
+            # Pack (depth in micrometres, point) into one int64 so one amin keeps the nearest point.
+            key = ((depth.double() * 1e6).long().clamp(0, (1 << (62 - bits)) - 1) << bits) | point
+            zbuf.scatter_reduce_(0, cam * npix + pixel, key, reduce="amin")
+        out[c0:c1] = torch.where(zbuf == empty, -1, zbuf & ((1 << bits) - 1)).view(c1 - c0, npix)
+    return out.view(len(poses), intrinsics.height, intrinsics.width)

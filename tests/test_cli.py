@@ -1,0 +1,127 @@
+"""CLI tests: success paths and each bad input gives one line, exit 2, no traceback, nothing written."""
+
+import json
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from nbvplan.cli import app
+
+from .conftest import fenced_block
+
+SMALL_ARGS = ["--width", "64", "--height", "64", "--candidates", "24", "--quiet"]
+runner = CliRunner()
+
+
+@pytest.fixture(scope="module")
+def mesh_file(tmp_path_factory):
+    p = tmp_path_factory.mktemp("m") / "block.ply"
+    fenced_block().to_trimesh().export(str(p))
+    return p
+
+
+def test_help_lists_the_commands():
+    r = runner.invoke(app, ["--help"])
+    assert r.exit_code == 0
+    for cmd in ("plan", "evaluate", "generate"):
+        assert cmd in r.output
+
+
+def test_plan_writes_results_and_a_json_line(mesh_file, tmp_path):
+    out = tmp_path / "run"
+    r = runner.invoke(app, ["plan", str(mesh_file), "--max-views", "4", "--out", str(out), "--json", *SMALL_ARGS])
+    assert r.exit_code == 0, r.output
+    summary = json.loads(r.stdout.strip())
+    assert summary["views"] == 4 and summary["chamfer_m"] > 0
+    assert len(r.stdout.strip().splitlines()) == 1
+    for name in ("poses.json", "cloud.ply", "report.json", "report.md"):
+        assert (out / name).is_file()
+    poses = json.loads((out / "poses.json").read_text())
+    assert len(poses["views"]) == 4 and poses["conventions"]["camera_axes"].startswith("OpenCV")
+    pose = np.array(poses["views"][2]["camera_to_world"])
+    assert np.allclose(pose[:3, 3], poses["views"][2]["position"])
+    assert "| views |" in (out / "report.md").read_text()
+    # Results already there: refused without --force, replaced with it.
+    r = runner.invoke(app, ["plan", str(mesh_file), "--max-views", "4", "--out", str(out), *SMALL_ARGS])
+    assert r.exit_code == 2 and "--force" in r.output
+    r = runner.invoke(app, ["plan", str(mesh_file), "--max-views", "3", "--out", str(out), "--force", *SMALL_ARGS])
+    assert r.exit_code == 0
+    assert len(json.loads((out / "poses.json").read_text())["views"]) == 3
+
+
+def _bad_files(tmp_path):
+    files = {}
+    files["missing"] = tmp_path / "nope.obj"
+    p = tmp_path / "notmesh.ply"
+    p.write_bytes(b"\x00\x01 this is not a mesh at all \xff" * 20)
+    files["not a mesh"] = p
+    p = tmp_path / "empty.obj"
+    p.write_text("# nothing here\n")
+    files["empty"] = p
+    p = tmp_path / "nan.obj"
+    p.write_text("v 0 0 0\nv 1 0 0\nv 0 1 nan\nv 0 0 1\nf 1 2 3\nf 1 2 4\nf 1 3 4\n")
+    files["nan"] = p
+    p = tmp_path / "flat.obj"
+    p.write_text("v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1 2 3\nf 1 3 4\n")
+    files["flat"] = p
+    p = tmp_path / "points.obj"
+    p.write_text("v 0 0 0\nv 1 0 0\nv 1 1 1\n")
+    files["no faces"] = p
+    return files
+
+
+@pytest.mark.parametrize("case", ["missing", "not a mesh", "empty", "nan", "flat", "no faces"])
+def test_bad_mesh_files(case, tmp_path):
+    path = _bad_files(tmp_path)[case]
+    out = tmp_path / "out"
+    r = runner.invoke(app, ["plan", str(path), "--out", str(out), *SMALL_ARGS])
+    assert r.exit_code == 2, r.output
+    assert "Traceback" not in r.output
+    assert r.exception is None or isinstance(r.exception, SystemExit)
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and lines[0].startswith("error:"), r.stderr
+    assert str(path.name) in lines[0] or "does not exist" in lines[0]
+    assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--policy", "foo"], "unknown policy 'foo'; choose one of: coverage, random, uniform, oracle"),
+        (["--max-views", "1"], "--max-views 1 is out of range"),
+        (["--max-views", "25"], "--max-views 25 is out of range; give 2 to 24"),
+        (["--radii", "a,b"], "--radii"),
+        (["--elevation", "10"], "--elevation"),
+        (["--tau", "-1"], "--tau"),
+        (["--scale-to", "0"], "--scale-to"),
+    ],
+)
+def test_bad_options(mesh_file, tmp_path, args, message):
+    out = tmp_path / "out"
+    r = runner.invoke(app, ["plan", str(mesh_file), "--out", str(out), *SMALL_ARGS, *args])
+    assert r.exit_code == 2, r.output
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and message in lines[0], r.stderr
+    assert not out.exists()
+
+
+def test_evaluate_writes_tables(mesh_file, tmp_path):
+    out = tmp_path / "ev"
+    r = runner.invoke(app, ["evaluate", str(mesh_file), "--policies", "coverage,random", "--max-views", "4", "--seeds", "0,1", "--out", str(out), "--json", *SMALL_ARGS])
+    assert r.exit_code == 0, r.output
+    doc = json.loads((out / "evaluate.json").read_text())
+    assert set(doc["summary"]) == {"coverage", "random"} and doc["summary"]["random"]["runs"] == 2
+    assert doc["summary"]["coverage"]["views"] == [2, 3, 4]
+    assert "## Chamfer distance (cm)" in (out / "evaluate.md").read_text()
+    r = runner.invoke(app, ["evaluate", str(mesh_file), "--policies", "coverage,bogus", "--out", str(tmp_path / "x"), *SMALL_ARGS])
+    assert r.exit_code == 2 and "unknown policy 'bogus'" in r.stderr
+    assert not (tmp_path / "x").exists()
+
+
+def test_generate_houses_is_deterministic(tmp_path):
+    r = runner.invoke(app, ["generate", "houses", "--count", "2", "--out", str(tmp_path / "a")])
+    assert r.exit_code == 0, r.output
+    r = runner.invoke(app, ["generate", "houses", "--count", "2", "--out", str(tmp_path / "b")])
+    for name in ("house_0000.obj", "house_0001.obj"):
+        assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes()

@@ -1,0 +1,50 @@
+import numpy as np
+import pytest
+
+from nbvplan.groundtruth import GroundTruth
+from nbvplan.metrics import ChamferTracker, cloud_metrics, nearest_distances
+from nbvplan.reconstruction import Reconstruction
+
+
+def test_chamfer_of_a_cloud_with_itself_is_zero():
+    pts = np.random.default_rng(0).uniform(size=(500, 3))
+    m = cloud_metrics(pts, GroundTruth(pts, "surface", 500), tau=0.01)
+    assert m.chamfer == 0 and m.coverage == 100 and m.f1 == 1
+
+
+def test_hand_computed_chamfer():
+    gt = GroundTruth(np.array([[0.0, 0, 0], [1.0, 0, 0]]), "surface", 2)
+    m = cloud_metrics(np.array([[0.0, 0.3, 0]]), gt, tau=0.5)
+    assert m.accuracy == pytest.approx(0.3)
+    assert m.completeness == pytest.approx((0.3 + np.hypot(1, 0.3)) / 2)
+    assert m.chamfer == pytest.approx((m.accuracy + m.completeness) / 2)
+    assert m.coverage == pytest.approx(50.0) and m.precision == 1.0
+    assert m.f1 == pytest.approx(2 * 0.5 / 1.5)
+
+
+def test_empty_reconstruction():
+    gt = GroundTruth(np.zeros((3, 3)), "surface", 3)
+    m = cloud_metrics(np.empty((0, 3)), gt, 0.1)
+    assert m.points == 0 and np.isinf(m.chamfer) and m.coverage == 0
+
+
+def test_tracker_equals_from_scratch_and_coverage_never_falls(house_scene):
+    sc = house_scene
+    tr = ChamferTracker(sc.gt, sc.tau)
+    recon = Reconstruction(sc.grid)
+    last_cov = -1.0
+    for i in [2, 9, 14, 20, 1]:
+        new = recon.fuse(sc.observation(i))
+        tr.add(sc.acc_distances(i)[new], sc.comp_distances(i))
+        a, b = tr.metrics(), cloud_metrics(recon.points, sc.gt, sc.tau)
+        for key in ("accuracy", "completeness", "chamfer", "coverage", "precision", "f1"):
+            assert getattr(a, key) == pytest.approx(getattr(b, key), rel=1e-9, abs=1e-12)
+        assert a.coverage >= last_cov
+        last_cov = a.coverage
+
+
+def test_nearest_distances_matches_brute_force():
+    rng = np.random.default_rng(1)
+    a, q = rng.normal(size=(300, 3)), rng.normal(size=(50, 3))
+    brute = np.linalg.norm(q[:, None] - a[None], axis=2).min(axis=1)
+    assert np.allclose(nearest_distances(a, q), brute)
