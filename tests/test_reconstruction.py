@@ -39,5 +39,5 @@ def test_incremental_fusion_equals_a_rebuild(house_scene):
 def test_points_lie_near_the_surface(block_scene):
     recon = Reconstruction(block_scene.grid)
     recon.fuse(block_scene.observation(4))
-    d = block_scene.gt.tree.query(recon.points)[0]
+    d = block_scene.gt.index.distances(recon.points)
     assert d.max() < 2 * block_scene.voxel_size

@@ -242,12 +242,22 @@ def evaluate(
             TimeElapsedColumn(), TimeRemainingColumn(), console=con,
         ) as progress:
             task = progress.add_task("evaluate", total=total, last="")
+            finals: dict[str, float] = {}
 
             def on_run(run):
                 cd = run["steps"][-1]["chamfer_cm"]
                 progress.update(task, advance=1, last=f"{run['name']} {run['policy']}: {cd:.2f} cm")
+                finals[run["policy"]] = finals.get(run["policy"], 0.0) + cd / len(seed_list)
+                if run["policy"] == names[-1] and run["seed"] == seed_list[-1]:
+                    parts = ", ".join(f"{p} {v:.2f}" for p, v in finals.items())
+                    progress.console.print(f"{run['name']} ({run['category']}): Chamfer cm after {max_views} views: {parts}")
+                    finals.clear()
 
-            doc = run_evaluate(meshes, config, on_run)
+            def on_skip(skip):
+                progress.update(task, advance=len(names) * len(seed_list))
+                progress.console.print(f"[yellow]skipped[/] {skip['reason']}")
+
+            doc = run_evaluate(meshes, config, on_run, on_skip)
     write_evaluation(doc, out, force)
     if not quiet:
         _print_summary(doc)

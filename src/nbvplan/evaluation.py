@@ -69,10 +69,12 @@ def evaluate(
     paths: list[str | Path],
     config: EvaluateConfig,
     on_run: Callable[[dict], None] | None = None,
+    on_skip: Callable[[dict], None] | None = None,
 ) -> dict:
     """Plan with every policy and seed over every mesh; returns the ``evaluate.json`` document.
 
     A mesh that cannot be read is skipped and listed under ``skipped`` with its reason.
+    ``on_run`` is called with each finished run, ``on_skip`` with each skipped mesh.
     """
     for p in config.policies:
         if p not in POLICIES:
@@ -86,6 +88,8 @@ def evaluate(
             mesh = load_mesh(path, config.mesh.up, config.mesh.scale_to)
         except MeshError as exc:
             skipped.append({"mesh": str(path), "reason": str(exc)})
+            if on_skip is not None:
+                on_skip(skipped[-1])
             continue
         scene = Scene(mesh, config.scene)
         check_max_views(config.max_views, len(scene.candidates))

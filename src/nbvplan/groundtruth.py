@@ -9,6 +9,7 @@ import numpy as np
 
 from .candidates import fibonacci_band
 from .capture import SimulatedSensor
+from .neighbours import PointIndex
 
 GTMode = Literal["visible", "surface"]
 
@@ -25,9 +26,7 @@ class GroundTruth:
     """How many surface points were drawn before the visibility filter."""
 
     def __post_init__(self) -> None:
-        from scipy.spatial import cKDTree
-
-        self.tree = cKDTree(self.points)
+        self.index = PointIndex(self.points)
 
     def __len__(self) -> int:
         return len(self.points)

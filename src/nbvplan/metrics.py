@@ -1,6 +1,7 @@
 """Reconstruction metrics: accuracy, completeness, Chamfer distance, coverage, precision, recall, F1.
 
-Definitions (all distances unsquared, metres; nearest neighbours by a KD-tree):
+Definitions (all distances unsquared, metres; exact nearest neighbours from Open3D's
+nanoflann KD-tree, :class:`PointIndex`):
 
 - accuracy = mean over reconstruction points of the distance to the nearest ground-truth point;
 - completeness = mean over ground-truth points of the distance to the nearest reconstruction point;
@@ -18,6 +19,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from .groundtruth import GroundTruth
+from .neighbours import PointIndex
 
 
 @dataclass(frozen=True)
@@ -60,24 +62,17 @@ def _metrics(n: int, acc_sum: float, prec_count: int, comp: np.ndarray, tau: flo
 
 def cloud_metrics(points: np.ndarray, gt: GroundTruth, tau: float) -> Metrics:
     """Metrics of a point cloud ``(N, 3)`` against ``gt``, computed from scratch."""
-    from scipy.spatial import cKDTree
-
     points = np.asarray(points, dtype=np.float64)
     if len(points) == 0:
         return _metrics(0, 0.0, 0, np.full(len(gt), np.inf), tau)
-    acc, _ = gt.tree.query(points, workers=-1)
-    comp, _ = cKDTree(points).query(gt.points, workers=-1)
+    acc = gt.index.distances(points)
+    comp = nearest_distances(points, gt.points)
     return _metrics(len(points), float(acc.sum()), int((acc <= tau).sum()), comp, tau)
 
 
 def nearest_distances(points: np.ndarray, queries: np.ndarray) -> np.ndarray:
     """``(Q,) float64`` distance from each of ``queries`` ``(Q, 3)`` to the nearest of ``points``."""
-    from scipy.spatial import cKDTree
-
-    if len(points) == 0:
-        return np.full(len(queries), np.inf)
-    d, _ = cKDTree(points).query(queries, workers=-1)
-    return d
+    return PointIndex(points).distances(queries)
 
 
 class ChamferTracker:

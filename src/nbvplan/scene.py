@@ -121,7 +121,7 @@ class Scene:
         d = self._acc.get(index)
         if d is None:
             obs = self.observation(index)
-            d = self.gt.tree.query(obs.centers, workers=-1)[0] if len(obs) else np.empty(0)
+            d = self.gt.index.distances(obs.centers)
             self._acc[index] = d
         return d
 
