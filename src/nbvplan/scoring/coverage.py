@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import Scorer
-from .raster import coverage_counts
+from .raster import CoverageRaster
 
 
 class CoverageScorer(Scorer):
@@ -20,8 +20,13 @@ class CoverageScorer(Scorer):
     def __init__(self, device=None) -> None:
         self.device = device
 
+    def reset(self, scene, seed: int) -> None:
+        self.raster = CoverageRaster(scene.candidates.intrinsics, self.device)
+
     def score(self, state) -> np.ndarray:
         scene = state.scene
         k = scene.candidates.intrinsics
-        covered = coverage_counts(state.recon.points, scene.voxel_size, scene.candidates.poses, k, self.device)
+        if getattr(self, "raster", None) is None or self.raster.intrinsics != k:
+            self.reset(scene, 0)
+        covered = self.raster.counts(state.recon.points, scene.voxel_size, scene.candidates.poses)
         return (k.width * k.height - covered).astype(np.float64)

@@ -40,29 +40,54 @@ class OracleScorer(Scorer):
         self.scene = scene
         n = len(scene.candidates)
         obs = scene.observations()
-        self.keys = np.concatenate([o.keys for o in obs])
-        self.segment = np.concatenate([np.full(len(o), i, dtype=np.int64) for i, o in enumerate(obs)])
-        self.acc = np.concatenate([scene.acc_distances(i) for i in range(n)])
+        keys = np.concatenate([o.keys for o in obs])
+        segment = np.concatenate([np.full(len(o), i, dtype=np.int64) for i, o in enumerate(obs)])
+        acc = np.concatenate([scene.acc_distances(i) for i in range(n)])
+        # The union of all candidates' voxels; a voxel's GT distance is the same in every view.
+        self.union, inv = np.unique(keys, return_inverse=True)
+        self.acc_u = np.zeros(len(self.union))
+        self.acc_u[inv] = acc
+        # Voxel -> candidates that see it (CSR), to update the per-candidate sums incrementally.
+        order = np.argsort(inv, kind="stable")
+        self.vc_cand = segment[order]
+        self.vc_ptr = np.concatenate([[0], np.cumsum(np.bincount(inv, minlength=len(self.union)))])
+        self.total_sum = np.bincount(segment, weights=acc, minlength=n)
+        self.total_cnt = np.bincount(segment, minlength=n).astype(np.float64)
         self.comp = np.stack([scene.comp_distances(i) for i in range(n)])  # CxG
-        self.tau = scene.tau
+        self._sync(np.zeros(len(self.union), dtype=bool), fresh=True)
+
+    def _sync(self, occupied: np.ndarray, fresh: bool = False) -> None:
+        """Bring the not-yet-occupied sums of every candidate up to ``occupied`` ``(U,) bool``."""
+        if fresh or np.any(self.occ & ~occupied):  # not a continuation of the last state: start over
+            self.occ = np.zeros(len(self.union), dtype=bool)
+            self.rem_sum = self.total_sum.copy()
+            self.rem_cnt = self.total_cnt.copy()
+        newly = np.flatnonzero(occupied & ~self.occ)
+        if len(newly):
+            starts, lengths = self.vc_ptr[newly], self.vc_ptr[newly + 1] - self.vc_ptr[newly]
+            offsets = np.repeat(starts - np.cumsum(lengths) + lengths, lengths) + np.arange(int(lengths.sum()))
+            cands = self.vc_cand[offsets]
+            n = len(self.total_sum)
+            self.rem_sum -= np.bincount(cands, weights=np.repeat(self.acc_u[newly], lengths), minlength=n)
+            self.rem_cnt -= np.bincount(cands, minlength=n)
+        self.occ = occupied.copy()
 
     def score(self, state) -> np.ndarray:
         return self.rri(state)
 
     def rri(self, state) -> np.ndarray:
         """``(C,) float64`` exact RRI of each candidate given the current state."""
-        n = len(self.scene.candidates)
         tracker = state.tracker
         rk = state.recon.keys
-        pos = np.searchsorted(rk, self.keys)
-        present = pos < len(rk)
-        present[present] = rk[pos[present]] == self.keys[present]
-        new = ~present
-        add_sum = np.bincount(self.segment, weights=np.where(new, self.acc, 0.0), minlength=n)
-        add_count = np.bincount(self.segment, weights=new, minlength=n)
-        count = tracker.count + add_count
+        pos = np.searchsorted(self.union, rk)
+        inside = pos < len(self.union)
+        inside[inside] = self.union[pos[inside]] == rk[inside]
+        occupied = np.zeros(len(self.union), dtype=bool)
+        occupied[pos[inside]] = True
+        self._sync(occupied)
+        count = tracker.count + self.rem_cnt
         with np.errstate(invalid="ignore", divide="ignore"):
-            accuracy = (tracker.acc_sum + add_sum) / count
+            accuracy = (tracker.acc_sum + self.rem_sum) / count
         completeness = np.minimum(tracker.comp[None, :], self.comp).mean(axis=1)
         cd_new = np.where(count > 0, 0.5 * (accuracy + completeness), np.inf)
         return _rri(tracker.metrics().chamfer, cd_new)

@@ -33,29 +33,37 @@ def _footprints(points, voxel_size: float, poses, intrinsics: Intrinsics, device
 
     pts = torch.as_tensor(np.asarray(points, dtype=np.float32), device=device)
     poses_t = torch.as_tensor(np.asarray(poses, dtype=np.float32), device=device)
-    w, h = intrinsics.width, intrinsics.height
-    fx, fy, cx, cy = intrinsics.fx, intrinsics.fy, intrinsics.cx, intrinsics.cy
     step = max(1, max_pairs // max(len(pts), 1))
     if max_cams is not None:
         step = min(step, max_cams)
     for c0 in range(0, len(poses_t), step):
         c1 = min(len(poses_t), c0 + step)
-        rot = poses_t[c0:c1, :3, :3]  # Cx3x3
-        t = poses_t[c0:c1, :3, 3]  # Cx3
-        cam = torch.einsum("cmk,ckl->cml", pts[None, :, :] - t[:, None, :], rot)  # CxMx3, camera frame
-        z = cam[..., 2]
-        zc = z.clamp_min(near)
-        u = fx * cam[..., 0] / zc + cx
-        v = fy * cam[..., 1] / zc + cy
-        s = (0.5 * voxel_size * fx / zc).clamp_min(0.5)
-        i0 = torch.ceil(u - s).clamp_min(0)
-        i1 = torch.floor(u + s).clamp_max(w - 1)
-        j0 = torch.ceil(v - s).clamp_min(0)
-        j1 = torch.floor(v + s).clamp_max(h - 1)
-        ci, pi = torch.nonzero((z > near) & (i0 <= i1) & (j0 <= j1), as_tuple=True)
-        yield c0, c1, (
-            ci, i0[ci, pi].long(), i1[ci, pi].long(), j0[ci, pi].long(), j1[ci, pi].long(), pi, z[ci, pi],
-        )
+        i0, i1, j0, j1, valid, z = _rectangles(pts, voxel_size, poses_t[c0:c1], intrinsics, near, with_depth=True)
+        ci, pi = torch.nonzero(valid, as_tuple=True)
+        yield c0, c1, (ci, i0[ci, pi], i1[ci, pi], j0[ci, pi], j1[ci, pi], pi, z[ci, pi])
+
+
+def _rectangles(pts, voxel_size: float, poses_t, intrinsics: Intrinsics, near: float = 1e-3, with_depth: bool = False):
+    """Inclusive pixel ranges ``(C, M) int64`` i0, i1, j0, j1 of each point's footprint in each camera,
+    clipped to the image, and ``valid`` ``(C, M) bool`` (in front of the camera and overlapping it)."""
+    import torch
+
+    w, h = intrinsics.width, intrinsics.height
+    fx, fy, cx, cy = intrinsics.fx, intrinsics.fy, intrinsics.cx, intrinsics.cy
+    rot = poses_t[:, :3, :3]  # Cx3x3
+    t = poses_t[:, :3, 3]  # Cx3
+    cam = torch.bmm(pts[None, :, :].expand(len(t), -1, -1) - t[:, None, :], rot)  # CxMx3, camera frame
+    z = cam[..., 2]
+    zc = z.clamp_min(near)
+    u = fx * cam[..., 0] / zc + cx
+    v = fy * cam[..., 1] / zc + cy
+    s = (0.5 * voxel_size * fx / zc).clamp_min(0.5)
+    i0 = torch.ceil(u - s).clamp_(0, w).long()
+    i1 = torch.floor(u + s).clamp_(-1, w - 1).long()
+    j0 = torch.ceil(v - s).clamp_(0, h).long()
+    j1 = torch.floor(v + s).clamp_(-1, h - 1).long()
+    valid = (z > near) & (i0 <= i1) & (j0 <= j1)
+    return (i0, i1, j0, j1, valid, z) if with_depth else (i0, i1, j0, j1, valid)
 
 
 def splat(
@@ -103,35 +111,71 @@ def _pixels(fp, w: int):
             yield c_r[col], j_r[col] * w + i_r[col] + dx, p_r[col], d_r[col]
 
 
-def coverage_counts(
-    points: np.ndarray, voxel_size: float, poses: np.ndarray, intrinsics: Intrinsics, device=None, max_cams: int = 32
-) -> np.ndarray:
-    """``(C,) int64`` number of pixels of each camera that the splatted points cover.
+class CoverageRaster:
+    """Counts the pixels that splatted points cover, for many cameras at once.
 
     Each point's footprint is a pixel rectangle, so their union is found with a 2D difference
     array: four scatter-adds per point, two prefix sums per image, whatever the footprint sizes.
-    Counts are int16: a pixel would need 32768 overlapping footprints to overflow.
+    Counts are int16 (a pixel would need 32768 overlapping footprints to overflow). The image
+    buffers are allocated once and reused: fresh multi-megabyte buffers at every step cost more
+    in page faults than the arithmetic.
     """
-    import torch
 
-    device = device or default_device()
-    w, h = intrinsics.width, intrinsics.height
-    row = w + 1
-    stride = (h + 1) * row
-    counts = np.zeros(len(poses), dtype=np.int64)
-    for c0, c1, (cam, i0, i1, j0, j1, _, _) in _footprints(points, voxel_size, poses, intrinsics, device, max_cams=max_cams):
-        diff = torch.zeros((c1 - c0) * stride, dtype=torch.int16, device=device)
-        base = cam * stride
-        top, bottom = base + j0 * row, base + (j1 + 1) * row
-        ones = torch.ones(len(base), dtype=torch.int16, device=device)
-        diff.scatter_add_(0, top + i0, ones)
-        diff.scatter_add_(0, top + i1 + 1, -ones)
-        diff.scatter_add_(0, bottom + i0, -ones)
-        diff.scatter_add_(0, bottom + i1 + 1, ones)
-        grid = diff.view(c1 - c0, h + 1, row).cumsum(1, dtype=torch.int16).cumsum(2, dtype=torch.int16)
-        # Row h and column w of the prefix sums are zero, so counting over the whole grid is exact.
-        counts[c0:c1] = torch.count_nonzero(grid, dim=(1, 2)).cpu().numpy()
-    return counts
+    def __init__(self, intrinsics: Intrinsics, device=None, max_cams: int = 16) -> None:
+        self.intrinsics = intrinsics
+        self.device = device or default_device()
+        self.max_cams = max_cams
+        self._buffers = None
+
+    def _buf(self):
+        import torch
+
+        if self._buffers is None:
+            k = self.intrinsics
+            shape = (self.max_cams, k.height + 1, k.width + 1)
+            # The difference buffer has one extra element at the end: the dump for invalid footprints.
+            diff = torch.zeros(self.max_cams * shape[1] * shape[2] + 1, dtype=torch.int16, device=self.device)
+            self._buffers = [diff[:-1].view(shape), diff] + [torch.zeros(shape, dtype=torch.int16, device=self.device) for _ in range(2)]
+        return self._buffers
+
+    def counts(self, points: np.ndarray, voxel_size: float, poses: np.ndarray) -> np.ndarray:
+        """``(C,) int64`` number of covered pixels in each camera ``poses`` ``(C, 4, 4)``."""
+        import torch
+
+        k = self.intrinsics
+        w, h = k.width, k.height
+        row = w + 1
+        stride = (h + 1) * row
+        diff, flat, cum, grid = self._buf()
+        dummy = self.max_cams * stride  # footprints outside the image land in this extra slot
+        counts = np.zeros(len(poses), dtype=np.int64)
+        pts = torch.as_tensor(np.asarray(points, dtype=np.float32), device=self.device)
+        poses_t = torch.as_tensor(np.asarray(poses, dtype=np.float32), device=self.device)
+        for c0 in range(0, len(poses_t), self.max_cams):
+            c1 = min(len(poses_t), c0 + self.max_cams)
+            n = c1 - c0
+            i0, i1, j0, j1, valid = _rectangles(pts, voxel_size, poses_t[c0:c1], k)
+            base = (torch.arange(n, device=self.device) * stride)[:, None]
+            top = torch.where(valid, base + j0 * row, dummy)
+            bottom = torch.where(valid, base + (j1 + 1) * row, dummy)
+            i0 = torch.where(valid, i0, 0)
+            i1 = torch.where(valid, i1 + 1, 0)
+            ones = torch.ones(top.numel(), dtype=torch.int16, device=self.device)
+            flat.zero_()
+            flat.scatter_add_(0, (top + i0).view(-1), ones)
+            flat.scatter_add_(0, (top + i1).view(-1), -ones)
+            flat.scatter_add_(0, (bottom + i0).view(-1), -ones)
+            flat.scatter_add_(0, (bottom + i1).view(-1), ones)
+            torch.cumsum(diff[:n], 1, out=cum[:n])
+            torch.cumsum(cum[:n], 2, out=grid[:n])
+            # Row h and column w of the prefix sums are zero, so counting the whole grid is exact.
+            counts[c0:c1] = torch.count_nonzero(grid[:n].view(n, -1), dim=1).cpu().numpy()
+        return counts
+
+
+def coverage_counts(points: np.ndarray, voxel_size: float, poses: np.ndarray, intrinsics: Intrinsics, device=None) -> np.ndarray:
+    """``(C,) int64`` number of pixels of each camera that the splatted points cover (see :class:`CoverageRaster`)."""
+    return CoverageRaster(intrinsics, device).counts(points, voxel_size, poses)
 
 
 def nearest_point_index(points: np.ndarray, voxel_size: float, poses: np.ndarray, intrinsics: Intrinsics, device=None):
