@@ -11,9 +11,10 @@ measured in its own process so that peak memory is per mesh:
   at the same plan state, in the same run, and their ratio;
 - peak resident memory of the process.
 
-Then it times a whole 20-view ``nbvplan plan`` of the example through the installed CLI, start-up
-and set-up included. Targets on the 2-core CI machine: a coverage step <= 0.5 s, fast/naive oracle
->= 100x, the whole plan < 30 s.
+Then it times a whole 20-view ``nbvplan plan`` of the example through the installed CLI (VIN, the
+default policy), start-up and set-up included. Targets on the 2-core CI machine: a coverage step
+<= 0.5 s, a VIN step <= 1.5 s and <= 3x a coverage step, fast/naive oracle >= 100x, the whole
+plan < 30 s.
 """
 
 from __future__ import annotations
@@ -145,6 +146,10 @@ def main() -> None:
         )
         cov = r["step_s"]["coverage"]["score_s"]
         print(f"coverage step {cov:.3f} s (target <= 0.5 s: {'met' if cov <= 0.5 else 'NOT met'})")
+        if "vin" in r["step_s"]:
+            vin = r["step_s"]["vin"]["score_s"]
+            ok = vin <= 1.5 and vin <= 3 * cov
+            print(f"VIN step {vin:.3f} s = {vin / cov:.2f}x the coverage step (target <= 1.5 s and <= 3x: {'met' if ok else 'NOT met'})")
     out = tmp / "plan"
     t = time.perf_counter()
     subprocess.run(
@@ -152,7 +157,7 @@ def main() -> None:
         check=True,
     )
     whole = time.perf_counter() - t
-    print(f"\nwhole `nbvplan plan examples/house.obj --max-views 20` (coverage): {whole:.1f} s (target < 30 s: {'met' if whole < 30 else 'NOT met'})")
+    print(f"\nwhole `nbvplan plan examples/house.obj --max-views 20` (vin): {whole:.1f} s (target < 30 s: {'met' if whole < 30 else 'NOT met'})")
 
 
 if __name__ == "__main__":

@@ -11,6 +11,7 @@ from nbvplan.cli import app
 from .conftest import fenced_block
 
 SMALL_ARGS = ["--width", "64", "--height", "64", "--candidates", "24", "--quiet"]
+PLAN = ["--policy", "coverage"]
 runner = CliRunner()
 
 
@@ -30,7 +31,7 @@ def test_help_lists_the_commands():
 
 def test_plan_writes_results_and_a_json_line(mesh_file, tmp_path):
     out = tmp_path / "run"
-    r = runner.invoke(app, ["plan", str(mesh_file), "--max-views", "4", "--out", str(out), "--json", *SMALL_ARGS])
+    r = runner.invoke(app, ["plan", str(mesh_file), "--max-views", "4", "--out", str(out), "--json", *PLAN, *SMALL_ARGS])
     assert r.exit_code == 0, r.output
     summary = json.loads(r.stdout.strip())
     assert summary["views"] == 4 and summary["chamfer_m"] > 0
@@ -43,9 +44,9 @@ def test_plan_writes_results_and_a_json_line(mesh_file, tmp_path):
     assert np.allclose(pose[:3, 3], poses["views"][2]["position"])
     assert "| views |" in (out / "report.md").read_text()
     # Results already there: refused without --force, replaced with it.
-    r = runner.invoke(app, ["plan", str(mesh_file), "--max-views", "4", "--out", str(out), *SMALL_ARGS])
+    r = runner.invoke(app, ["plan", str(mesh_file), "--max-views", "4", "--out", str(out), *PLAN, *SMALL_ARGS])
     assert r.exit_code == 2 and "--force" in r.output
-    r = runner.invoke(app, ["plan", str(mesh_file), "--max-views", "3", "--out", str(out), "--force", *SMALL_ARGS])
+    r = runner.invoke(app, ["plan", str(mesh_file), "--max-views", "3", "--out", str(out), "--force", *PLAN, *SMALL_ARGS])
     assert r.exit_code == 0
     assert len(json.loads((out / "poses.json").read_text())["views"]) == 3
 
@@ -75,7 +76,7 @@ def _bad_files(tmp_path):
 def test_bad_mesh_files(case, tmp_path):
     path = _bad_files(tmp_path)[case]
     out = tmp_path / "out"
-    r = runner.invoke(app, ["plan", str(path), "--out", str(out), *SMALL_ARGS])
+    r = runner.invoke(app, ["plan", str(path), "--out", str(out), *PLAN, *SMALL_ARGS])
     assert r.exit_code == 2, r.output
     assert "Traceback" not in r.output
     assert r.exception is None or isinstance(r.exception, SystemExit)
@@ -88,7 +89,7 @@ def test_bad_mesh_files(case, tmp_path):
 @pytest.mark.parametrize(
     "args, message",
     [
-        (["--policy", "foo"], "unknown policy 'foo'; choose one of: coverage, random, uniform, oracle"),
+        (["--policy", "foo"], "unknown policy 'foo'; choose one of: vin, coverage, random, uniform, oracle"),
         (["--max-views", "1"], "--max-views 1 is out of range"),
         (["--max-views", "25"], "--max-views 25 is out of range; give 2 to 24"),
         (["--radii", "a,b"], "--radii"),
@@ -99,7 +100,7 @@ def test_bad_mesh_files(case, tmp_path):
 )
 def test_bad_options(mesh_file, tmp_path, args, message):
     out = tmp_path / "out"
-    r = runner.invoke(app, ["plan", str(mesh_file), "--out", str(out), *SMALL_ARGS, *args])
+    r = runner.invoke(app, ["plan", str(mesh_file), "--out", str(out), *PLAN, *SMALL_ARGS, *args])
     assert r.exit_code == 2, r.output
     lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
     assert len(lines) == 1 and message in lines[0], r.stderr
@@ -125,3 +126,15 @@ def test_generate_houses_is_deterministic(tmp_path):
     r = runner.invoke(app, ["generate", "houses", "--count", "2", "--out", str(tmp_path / "b")])
     for name in ("house_0000.obj", "house_0001.obj"):
         assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes()
+
+
+def test_bad_weights_on_the_command_line(mesh_file, tmp_path):
+    bad = tmp_path / "w.safetensors"
+    r = runner.invoke(app, ["plan", str(mesh_file), "--policy", "vin", "--weights", str(bad), "--out", str(tmp_path / "o"), *SMALL_ARGS])
+    assert r.exit_code == 2 and "do not exist" in r.stderr and not (tmp_path / "o").exists()
+    bad.write_bytes(b"junk")
+    (tmp_path / "w.json").write_text("{not json")
+    r = runner.invoke(app, ["plan", str(mesh_file), "--policy", "vin", "--weights", str(bad), "--out", str(tmp_path / "o"), *SMALL_ARGS])
+    assert r.exit_code == 2 and "not valid JSON" in r.stderr
+    r = runner.invoke(app, ["train", "fit", str(tmp_path), "--out", str(tmp_path / "v.safetensors")])
+    assert r.exit_code == 2 and "not an nbvplan dataset" in r.stderr

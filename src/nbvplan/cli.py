@@ -23,6 +23,8 @@ app = typer.Typer(
 )
 generate_app = typer.Typer(help="Generate meshes (procedural houses).", no_args_is_help=True)
 app.add_typer(generate_app, name="generate")
+train_app = typer.Typer(help="Train VIN: oracle data, fitting, or the whole recipe.", no_args_is_help=True)
+app.add_typer(train_app, name="train")
 
 _console = None
 
@@ -103,6 +105,7 @@ FovOpt = Annotated[float, typer.Option("--fov", help="Horizontal field of view, 
 VoxelOpt = Annotated[Optional[float], typer.Option("--voxel", help="Voxel edge in metres (default: bbox diagonal / 200).")]
 TauOpt = Annotated[Optional[float], typer.Option("--tau", help="Metric threshold in metres (default: bbox diagonal / 100).")]
 GTOpt = Annotated[GTChoice, typer.Option("--gt", help="Ground truth: surface visible from above the ground, or all of it.")]
+WeightsOpt = Annotated[Optional[Path], typer.Option("--weights", help="VIN weights (.safetensors with its .json); default: the shipped ones.")]
 
 
 def _scene_config(candidates, shells, radii, elevation, width, height, fov, voxel, tau, gt):
@@ -126,7 +129,7 @@ def _scene_config(candidates, shells, radii, elevation, width, height, fov, voxe
 def plan(
     mesh: Annotated[Path, typer.Argument(help="Mesh file (OBJ, PLY, STL, OFF, GLB/GLTF).")],
     max_views: Annotated[int, typer.Option("--max-views", help="Total views, the 2 base views included.")] = 20,
-    policy: Annotated[str, typer.Option("--policy", help="coverage, random, uniform or oracle.")] = "coverage",
+    policy: Annotated[str, typer.Option("--policy", help="vin, coverage, random, uniform or oracle.")] = "vin",
     seed: Annotated[int, typer.Option("--seed", help="Seeds the base views and random choices.")] = 0,
     out: Annotated[Optional[Path], typer.Option("--out", help="Output folder (default runs/<mesh name>/).")] = None,
     force: Annotated[bool, typer.Option("--force", help="Overwrite results already in --out.")] = False,
@@ -144,6 +147,7 @@ def plan(
     voxel: VoxelOpt = None,
     tau: TauOpt = None,
     gt: GTOpt = GTChoice.visible,
+    weights: WeightsOpt = None,
 ) -> None:
     """Plan views over MESH and write poses.json, cloud.ply, report.json and report.md."""
     from .io import check_output_dir
@@ -152,16 +156,19 @@ def plan(
     from .policy import check_max_views
     from .scoring import make_scorer
 
-    make_scorer(policy)  # an unknown policy fails before any work
+    scorer = make_scorer(policy, weights=weights)  # an unknown policy or bad weights fail before any work
     scene_cfg = _scene_config(candidates, shells, radii, elevation, width, height, fov, voxel, tau, gt)
-    config = PlanConfig(policy=policy, max_views=max_views, seed=seed, mesh=MeshOptions(up.value, scale_to), scene=scene_cfg)
+    config = PlanConfig(
+        policy=policy, max_views=max_views, seed=seed, mesh=MeshOptions(up.value, scale_to), scene=scene_cfg,
+        weights=str(scorer.weights) if policy == "vin" else None,
+    )
     check_max_views(max_views, candidates)
     m = load_mesh(mesh, config.mesh.up, config.mesh.scale_to)
     out = out or Path("runs") / m.name
     check_output_dir(out, PLAN_OUTPUTS, force)
     con = console()
     if quiet:
-        outcome = run_plan(m, config)
+        outcome = run_plan(m, config, scorer=scorer)
     else:
         from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
@@ -174,7 +181,7 @@ def plan(
             def on_step(step):
                 progress.update(task, completed=step.step, cd=f"Chamfer {100 * step.metrics.chamfer:.2f} cm")
 
-            outcome = run_plan(m, config, on_step)
+            outcome = run_plan(m, config, on_step, scorer=scorer)
     write_plan(outcome, out, force)
     final = outcome.report["final"]
     if not quiet:
@@ -195,7 +202,7 @@ def plan(
 @handle_errors
 def evaluate(
     meshes: Annotated[list[Path], typer.Argument(help="Mesh files or folders (searched recursively).")],
-    policies: Annotated[str, typer.Option("--policies", help="Comma-separated policies to compare.")] = "coverage,random,uniform,oracle",
+    policies: Annotated[str, typer.Option("--policies", help="Comma-separated policies to compare.")] = "vin,coverage,random,uniform,oracle",
     max_views: Annotated[int, typer.Option("--max-views", help="Total views per plan.")] = 20,
     seeds: Annotated[str, typer.Option("--seeds", help="Comma-separated seeds, shared by all policies.")] = "0",
     out: Annotated[Path, typer.Option("--out", help="Output folder for evaluate.json and evaluate.md.")] = Path("runs/evaluate"),
@@ -214,6 +221,7 @@ def evaluate(
     voxel: VoxelOpt = None,
     tau: TauOpt = None,
     gt: GTOpt = GTChoice.visible,
+    weights: WeightsOpt = None,
 ) -> None:
     """Run several policies over every mesh with the same seeds; write evaluate.json and evaluate.md."""
     from .errors import InputError
@@ -228,7 +236,11 @@ def evaluate(
     seed_list = _ints(seeds, "--seeds")
     check_max_views(max_views, candidates)
     scene_cfg = _scene_config(candidates, shells, radii, elevation, width, height, fov, None, tau, gt)
-    config = EvaluateConfig(names, seed_list, max_views, MeshOptions(up.value, scale_to), scene_cfg)
+    if "vin" in names:
+        from .scoring import make_scorer
+
+        weights = make_scorer("vin", weights=weights).weights  # bad weights fail before any work
+    config = EvaluateConfig(names, seed_list, max_views, MeshOptions(up.value, scale_to), scene_cfg, str(weights) if weights else None)
     check_output_dir(out, EVALUATE_OUTPUTS, force)
     total = len(find_meshes_with_categories(meshes)) * len(names) * len(seed_list)
     con = console()
@@ -303,6 +315,110 @@ def generate_houses(
         for i, name in enumerate(names):
             write_mesh(generate_house(seed + i), tmp / name)
     console().print(f"{count} houses -> {out}")
+
+
+@train_app.command("data")
+@handle_errors
+def train_data(
+    meshes: Annotated[list[Path], typer.Argument(help="Mesh files or folders (searched recursively).")],
+    out: Annotated[Path, typer.Option("--out", help="Dataset folder (shards and manifest.json); reruns resume.")] = Path("runs/dataset"),
+    workers: Annotated[int, typer.Option("--workers", help="Parallel processes.")] = 1,
+    stages: Annotated[int, typer.Option("--stages", help="Capture stages recorded per trajectory.")] = 9,
+    val_every: Annotated[int, typer.Option("--val-every", help="Every n-th mesh goes to the validation split.")] = 5,
+    seed: Annotated[int, typer.Option("--seed", help="Seeds the trajectories.")] = 0,
+    gt_max_points: Annotated[int, typer.Option("--gt-max-points", help="Ground-truth points per mesh for the labels.")] = 40_000,
+) -> None:
+    """Roll out oracle trajectories and store VIN features with exact oracle RRI labels."""
+    from .errors import InputError
+    from .evaluation import find_meshes_with_categories
+    from .scene import SceneConfig
+    from .training import DataConfig, build_dataset
+
+    if workers < 1 or stages < 1 or val_every < 2:
+        raise InputError("--workers and --stages must be at least 1 and --val-every at least 2")
+    found = sorted(find_meshes_with_categories(meshes), key=lambda m: str(m[0]))
+    listed = [(p, c, "val" if i % val_every == val_every - 1 else "train") for i, (p, c) in enumerate(found)]
+    con = console()
+    manifest = build_dataset(
+        listed, out, DataConfig(stages=stages, seed=seed), workers,
+        lambda e: con.print(f"{e['mesh']} ({e['split']}): {e['samples']} samples, {e['seconds']:.0f} s"),
+        SceneConfig(gt_max_points=gt_max_points),
+    )
+    con.print(f"{len(manifest['meshes'])} meshes -> {out}")
+
+
+@train_app.command("fit")
+@handle_errors
+def train_fit(
+    dataset: Annotated[Path, typer.Argument(help="A dataset folder made by 'nbvplan train data'.")],
+    out: Annotated[Path, typer.Option("--out", help="Weights file (.safetensors; a .json is written beside it).")] = Path("weights/vin.safetensors"),
+    epochs: Annotated[int, typer.Option("--epochs", help="Training epochs.")] = 12,
+    lr: Annotated[float, typer.Option("--lr", help="AdamW learning rate (cosine annealed).")] = 1e-3,
+    hidden: Annotated[int, typer.Option("--hidden", help="Encoder channels (paper 256).")] = 32,
+    device: Annotated[str, typer.Option("--device", help="auto, cpu or cuda.")] = "auto",
+    force: Annotated[bool, typer.Option("--force", help="Overwrite existing weights.")] = False,
+) -> None:
+    """Train VIN with the CORAL loss on a dataset and write the weights."""
+    from .errors import InputError, OutputExistsError
+    from .model import VINConfig, save_weights
+    from .training import FitConfig, fit
+
+    if out.exists() and not force:
+        raise OutputExistsError(f"weights '{out}' exist; pass --force to overwrite them or give another --out")
+    if epochs < 1 or hidden < 8:
+        raise InputError("--epochs must be at least 1 and --hidden at least 8")
+    con = console()
+    bundle = fit(dataset, VINConfig(hidden=hidden), FitConfig(epochs=epochs, lr=lr, device=device), _epoch_printer(con))
+    bundle.meta["command"] = "nbvplan train fit " + " ".join(sys.argv[3:])
+    save_weights(bundle, out)
+    con.print(f"-> {out}")
+
+
+def _epoch_printer(con):
+    def show(e):
+        if "epoch" not in e:
+            con.print(f"data: {e['mesh']} ({e['split']}) {e['samples']} samples, {e['seconds']:.0f} s")
+            return
+        v = e["val"] or {}
+        con.print(
+            f"epoch {e['epoch']}: loss {e['train_loss']:.3f} (first quarter {e['train_loss_first_quarter']:.3f}, "
+            f"last {e['train_loss_last_quarter']:.3f}); val loss {v.get('loss', float('nan')):.3f}, "
+            f"Spearman {v.get('spearman', float('nan')):.3f}, top-1 in oracle top-5 {v.get('top1_in_oracle_top5', float('nan')):.2f} "
+            f"[{e['seconds']:.0f} s]"
+        )
+
+    return show
+
+
+@train_app.command("all")
+@handle_errors
+def train_all_cmd(
+    out: Annotated[Path, typer.Option("--out", help="Working folder (houses, dataset); reruns resume.")] = Path("runs/train"),
+    weights: Annotated[Path, typer.Option("--weights", help="Where to write the weights.")] = Path("weights/vin.safetensors"),
+    real: Annotated[Optional[Path], typer.Option("--real", help="Folder of real mesh sub-folders to add (e.g. ../shared/meshes).")] = None,
+    houses: Annotated[int, typer.Option("--houses", help="Procedural training houses.")] = 30,
+    real_count: Annotated[int, typer.Option("--real-count", help="Real meshes taken from --real.")] = 18,
+    workers: Annotated[int, typer.Option("--workers", help="Parallel processes for the data step.")] = 2,
+    epochs: Annotated[int, typer.Option("--epochs", help="Training epochs.")] = 12,
+    hidden: Annotated[int, typer.Option("--hidden", help="Encoder channels (paper 256).")] = 32,
+    quick: Annotated[bool, typer.Option("--quick", help="2 meshes, 1 epoch: a smoke test of the recipe.")] = False,
+    force: Annotated[bool, typer.Option("--force", help="Overwrite existing weights.")] = False,
+) -> None:
+    """Generate houses, roll out oracle data and fit VIN: the recipe of the shipped weights."""
+    from .errors import OutputExistsError
+    from .model import VINConfig
+    from .training import DataConfig, FitConfig, TrainAllConfig, train_all
+
+    if weights.exists() and not force:
+        raise OutputExistsError(f"weights '{weights}' exist; pass --force to overwrite them or give another --weights")
+    cfg = TrainAllConfig(
+        houses=houses, real_root=str(real) if real else None, real_count=real_count, workers=workers,
+        data=DataConfig(), fit=FitConfig(epochs=epochs), quick=quick,
+    )
+    con = console()
+    bundle = train_all(cfg, out, weights, VINConfig(hidden=hidden), "nbvplan train " + " ".join(sys.argv[2:]), _epoch_printer(con))
+    sec = bundle.meta["seconds"]
+    con.print(f"-> {weights} (generate {sec['generate']:.0f} s, data {sec['data']:.0f} s, fit {sec['fit']:.0f} s)")
 
 
 def _version(value: bool) -> None:

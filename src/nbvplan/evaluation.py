@@ -16,7 +16,7 @@ from .io import output_dir, write_json_atomic, write_text_atomic
 from .mesh import MESH_SUFFIXES, load_mesh
 from .pipeline import MeshOptions
 from .policy import check_max_views, plan
-from .report import _clean
+from .report import json_safe
 from .scene import Scene, SceneConfig
 from .scoring import POLICIES, make_scorer
 
@@ -28,13 +28,39 @@ TABLE_METRICS = (("chamfer_cm", "Chamfer distance (cm)", 2), ("chamfer_rel", "Ch
 class EvaluateConfig:
     """Settings of ``nbvplan evaluate``."""
 
-    policies: tuple[str, ...] = ("coverage", "random", "uniform", "oracle")
+    policies: tuple[str, ...] = ("vin", "coverage", "random", "uniform", "oracle")
     """Policies to compare; each runs on every mesh with every seed."""
     seeds: tuple[int, ...] = (0,)
     """Seeds (base views) shared by all policies."""
     max_views: int = 20
     mesh: MeshOptions = field(default_factory=MeshOptions)
     scene: SceneConfig = field(default_factory=SceneConfig)
+    weights: str | None = None
+    """VIN weights file (None: the shipped ones)."""
+
+
+def sample_meshes(root: Path, count: int, offset: int = 0) -> list[Path]:
+    """A deterministic, category-balanced sample of ``count`` meshes from the sub-folders of ``root``.
+
+    Meshes are taken round-robin over the sub-folders, evenly spaced through each one's sorted
+    file list; ``offset`` shifts the picks (a different offset below the spacing gives a disjoint
+    sample).
+    """
+    root = Path(root)
+    if not root.is_dir():
+        raise InputError(f"mesh folder '{root}' does not exist; give a folder of mesh sub-folders")
+    folders = sorted(p for p in root.iterdir() if p.is_dir())
+    if not folders:
+        raise InputError(f"'{root}' has no sub-folders of meshes")
+    per = [count // len(folders) + (1 if i < count % len(folders) else 0) for i in range(len(folders))]
+    out: list[Path] = []
+    for f, n in zip(folders, per):
+        fs = sorted(q for q in f.iterdir() if q.suffix.lower() in MESH_SUFFIXES)
+        if n == 0 or not fs:
+            continue
+        step = len(fs) / n
+        out.extend(fs[(int(i * step) + offset) % len(fs)] for i in range(n))
+    return out
 
 
 def parse_policies(text: str) -> tuple[str, ...]:
@@ -80,6 +106,7 @@ def evaluate(
         if p not in POLICIES:
             raise InputError(f"unknown policy '{p}'; choose one of: {', '.join(POLICIES)}")
     meshes = find_meshes_with_categories(paths)
+    scorers = {p: make_scorer(p, weights=config.weights) for p in config.policies}  # VIN weights load once
     runs: list[dict] = []
     skipped: list[dict] = []
     t0 = time.perf_counter()
@@ -96,7 +123,7 @@ def evaluate(
         for seed in config.seeds:
             for policy in config.policies:
                 t = time.perf_counter()
-                result = plan(scene, make_scorer(policy), config.max_views, seed)
+                result = plan(scene, scorers[policy], config.max_views, seed)
                 run = {
                     "mesh": str(path),
                     "name": mesh.name,
@@ -126,7 +153,7 @@ def evaluate(
         else {},
         "runs": runs,
     }
-    return _clean(doc)
+    return json_safe(doc)
 
 
 def _series(run: dict, key: str, max_views: int) -> np.ndarray:

@@ -146,18 +146,3 @@ def _check(vertices: np.ndarray, faces: np.ndarray, what: str) -> None:
     area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
     if not np.isfinite(area.sum()) or area.sum() <= 1e-12 * longest**2:
         raise MeshError(f"'{what}' is degenerate: its triangles have no area; give a mesh with real faces")
-
-
-def find_meshes(paths: list[str | Path]) -> list[Path]:
-    """Expand files and folders (searched recursively) into a sorted list of mesh files."""
-    found: list[Path] = []
-    for p in map(Path, paths):
-        if p.is_dir():
-            found.extend(sorted(q for q in p.rglob("*") if q.suffix.lower() in MESH_SUFFIXES and q.is_file()))
-        elif p.exists():
-            found.append(p)
-        else:
-            raise MeshError(f"'{p}' does not exist; give mesh files or folders that hold them")
-    if not found:
-        raise MeshError(f"no mesh files ({', '.join(MESH_SUFFIXES)}) found in {', '.join(map(str, paths))}")
-    return found

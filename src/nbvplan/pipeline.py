@@ -40,6 +40,8 @@ class PlanConfig:
     """Seeds the base views and random choices."""
     mesh: MeshOptions = field(default_factory=MeshOptions)
     scene: SceneConfig = field(default_factory=SceneConfig)
+    weights: str | None = None
+    """VIN weights file (None: the shipped ones)."""
 
 
 @dataclass
@@ -53,10 +55,12 @@ def settings_dict(config: PlanConfig) -> dict:
     return dataclasses.asdict(config)
 
 
-def run_plan(mesh: Mesh, config: PlanConfig, on_step: Callable[[Step], None] | None = None, scene: Scene | None = None) -> PlanOutcome:
-    """Plan ``config.max_views`` views over ``mesh`` with ``config.policy``."""
+def run_plan(
+    mesh: Mesh, config: PlanConfig, on_step: Callable[[Step], None] | None = None, scene: Scene | None = None, scorer=None
+) -> PlanOutcome:
+    """Plan ``config.max_views`` views over ``mesh`` with ``config.policy`` (or a ready ``scorer``)."""
     t0 = time.perf_counter()
-    scorer = make_scorer(config.policy)
+    scorer = scorer or make_scorer(config.policy, weights=config.weights)
     scene = scene or Scene(mesh, config.scene)
     check_max_views(config.max_views, len(scene.candidates))
     t1 = time.perf_counter()

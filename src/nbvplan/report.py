@@ -22,14 +22,14 @@ CONVENTIONS = {
 METRIC_KEYS = ("chamfer", "accuracy", "completeness", "coverage", "precision", "recall", "f1")
 
 
-def _clean(x: Any) -> Any:
+def json_safe(x: Any) -> Any:
     """JSON-safe copy: numpy scalars to Python, non-finite floats to None."""
     if isinstance(x, dict):
-        return {k: _clean(v) for k, v in x.items()}
+        return {k: json_safe(v) for k, v in x.items()}
     if isinstance(x, (list, tuple)):
-        return [_clean(v) for v in x]
+        return [json_safe(v) for v in x]
     if isinstance(x, np.ndarray):
-        return _clean(x.tolist())
+        return json_safe(x.tolist())
     if isinstance(x, (np.floating, float)):
         x = float(x)
         return x if math.isfinite(x) else None
@@ -56,7 +56,7 @@ def poses_document(result: PlanResult, scene: Scene) -> dict:
                 "travel_m": s.travel,
             }
         )
-    return _clean(
+    return json_safe(
         {
             "nbvplan_version": __version__,
             "conventions": CONVENTIONS,
@@ -70,7 +70,7 @@ def poses_document(result: PlanResult, scene: Scene) -> dict:
 
 def report_document(result: PlanResult, scene: Scene, settings: dict, timings: dict) -> dict:
     """The ``report.json`` content: settings, per-step metrics and timings."""
-    return _clean(
+    return json_safe(
         {
             "nbvplan_version": __version__,
             "mesh": scene.mesh.name,

@@ -32,12 +32,14 @@ class Scorer:
 
 
 def make_scorer(name: str, **options) -> Scorer:
-    """The scorer called ``name`` (one of :data:`POLICIES`)."""
+    """The scorer called ``name`` (one of :data:`POLICIES`); ``options`` go to VIN (``weights``)."""
     from .baselines import RandomScorer, UniformScorer
     from .coverage import CoverageScorer
     from .oracle import OracleScorer
+    from .vin import VINScorer
 
     scorers: dict[str, type[Scorer]] = {
+        "vin": VINScorer,
         "coverage": CoverageScorer,
         "random": RandomScorer,
         "uniform": UniformScorer,
@@ -46,8 +48,8 @@ def make_scorer(name: str, **options) -> Scorer:
     cls = scorers.get(name)
     if cls is None:
         raise InputError(f"unknown policy '{name}'; choose one of: {', '.join(POLICIES)}")
-    return cls(**options)
+    return cls(**options) if name == "vin" else cls()
 
 
-POLICIES = ("coverage", "random", "uniform", "oracle")
+POLICIES = ("vin", "coverage", "random", "uniform", "oracle")
 """Policy names accepted by ``--policy`` and ``--policies``."""

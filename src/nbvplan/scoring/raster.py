@@ -178,20 +178,50 @@ def coverage_counts(points: np.ndarray, voxel_size: float, poses: np.ndarray, in
     return CoverageRaster(intrinsics, device).counts(points, voxel_size, poses)
 
 
-def nearest_point_index(points: np.ndarray, voxel_size: float, poses: np.ndarray, intrinsics: Intrinsics, device=None):
-    """Z-buffer: ``(C, H, W) int64`` tensor, the index of the nearest covering point per pixel, -1 if none."""
+def nearest_point_index(points: np.ndarray, voxel_size: float, poses: np.ndarray, intrinsics: Intrinsics, device=None, max_pairs: int = 4_000_000):
+    """Z-buffer: ``(C, H, W) int64`` tensor, the index of the nearest covering point per pixel, -1 if none.
+
+    Depth and point index are packed into one int64 (depth in micrometres above the index bits),
+    so a single ``scatter_reduce(amin)`` keeps the nearest point of every pixel. The first pixel
+    of every footprint is written for all points at once; only footprints wider than one pixel
+    go through the per-offset loop.
+    """
     import torch
 
     device = device or default_device()
-    npix = intrinsics.width * intrinsics.height
+    w, h = intrinsics.width, intrinsics.height
+    npix = w * h
+    m = len(points)
     out = torch.full((len(poses), npix), -1, dtype=torch.int64, device=device)
-    bits = max(1, int(len(points)).bit_length())
+    if m == 0:
+        return out.view(len(poses), h, w)
+    bits = max(1, int(m).bit_length())
+    top = (1 << (62 - bits)) - 1
     empty = torch.iinfo(torch.int64).max
-    for c0, c1, pieces in splat(points, voxel_size, poses, intrinsics, device):
-        zbuf = torch.full(((c1 - c0) * npix,), empty, dtype=torch.int64, device=device)
-        for cam, pixel, point, depth in pieces:
-            # Pack (depth in micrometres, point) into one int64 so one amin keeps the nearest point.
-            key = ((depth.double() * 1e6).long().clamp(0, (1 << (62 - bits)) - 1) << bits) | point
-            zbuf.scatter_reduce_(0, cam * npix + pixel, key, reduce="amin")
-        out[c0:c1] = torch.where(zbuf == empty, -1, zbuf & ((1 << bits) - 1)).view(c1 - c0, npix)
-    return out.view(len(poses), intrinsics.height, intrinsics.width)
+    pts = torch.as_tensor(np.asarray(points, dtype=np.float32), device=device)
+    poses_t = torch.as_tensor(np.asarray(poses, dtype=np.float32), device=device)
+    point_ids = torch.arange(m, device=device)
+    step = max(1, max_pairs // m)
+    for c0 in range(0, len(poses_t), step):
+        c1 = min(len(poses_t), c0 + step)
+        n = c1 - c0
+        i0, i1, j0, j1, valid, z = _rectangles(pts, voxel_size, poses_t[c0:c1], intrinsics, with_depth=True)
+        key = ((z.double() * 1e6).long().clamp_(0, top) << bits) | point_ids[None, :]
+        zbuf = torch.full((n * npix + 1,), empty, dtype=torch.int64, device=device)  # last slot: dump
+        base = (torch.arange(n, device=device) * npix)[:, None]
+        first = torch.where(valid, base + j0 * w + i0, n * npix)
+        zbuf.scatter_reduce_(0, first.view(-1), key.view(-1), reduce="amin")
+        wide = valid & ((i1 > i0) | (j1 > j0))
+        ci, pi = torch.nonzero(wide, as_tuple=True)
+        if len(ci):
+            bi, ki = base[ci, 0], key[ci, pi]
+            a0, a1, b0, b1 = i0[ci, pi], i1[ci, pi], j0[ci, pi], j1[ci, pi]
+            for dy in range(int((b1 - b0).max()) + 1):
+                for dx in range(int((a1 - a0).max()) + 1):
+                    if dx == 0 and dy == 0:
+                        continue
+                    sel = (a0 + dx <= a1) & (b0 + dy <= b1)
+                    zbuf.scatter_reduce_(0, bi[sel] + (b0[sel] + dy) * w + a0[sel] + dx, ki[sel], reduce="amin")
+        zb = zbuf[:-1]
+        out[c0:c1] = torch.where(zb == empty, -1, zb & ((1 << bits) - 1)).view(n, npix)
+    return out.view(len(poses), h, w)

@@ -1,0 +1,188 @@
+"""The View Introspection Network: a small CNN with a CORAL ordinal head (paper section 3.3, appendix).
+
+VIN(q) = MLP(Encoder(F_v + F_p) + F_empty + F_base), ending in a CORAL layer: one shared weight
+vector and K-1 ordered biases, so that the K-1 logits are "class > k" decisions. The policy's
+score is the expected rank, the sum of the K-1 sigmoids (0..K-1).
+
+Weights are stored as safetensors (no pickle) with a JSON beside them holding the model config,
+the feature settings, the label bins and the training summary; loading checks all of it.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .errors import InputError
+from .features import CHANNELS, FeatureConfig
+
+FORMAT = "nbvplan-vin-1"
+
+
+@dataclass(frozen=True)
+class VINConfig:
+    """Sizes of the network (paper: hidden 256, embed 256, MLP hidden 256, 15 classes)."""
+
+    hidden: int = 64
+    """Channels of the convolutional encoder (paper 256; smaller by default for CPU)."""
+    conv_layers: int = 4
+    """Convolutional layers, each 3x3 with stride 2 after the first."""
+    embed: int = 256
+    """Size of the view vector V_view."""
+    mlp_hidden: int = 256
+    """Hidden size of the 3-layer rank MLP."""
+    classes: int = 15
+    """Ordinal classes of the RRI labels."""
+    in_channels: int = CHANNELS
+
+
+def build_model(cfg: VINConfig):
+    import torch
+    from torch import nn
+
+    class CoralLayer(nn.Module):
+        """CORAL output: logits_k = w . x + b_k, k = 0..K-2 (Cao, Mirjalili & Raschka 2020)."""
+
+        def __init__(self, size_in: int, classes: int) -> None:
+            super().__init__()
+            self.weight = nn.Linear(size_in, 1, bias=False)
+            self.bias = nn.Parameter(torch.arange(classes - 1, 0, -1, dtype=torch.float32) / (classes - 1))
+
+        def forward(self, x):
+            return self.weight(x) + self.bias
+
+    class VIN(nn.Module):
+        def __init__(self) -> None:
+            super().__init__()
+            layers, ch = [], cfg.in_channels
+            for i in range(cfg.conv_layers):
+                layers += [nn.Conv2d(ch, cfg.hidden, 3, stride=1 if i == 0 else 2, padding=1), nn.GroupNorm(8, cfg.hidden), nn.ReLU()]
+                ch = cfg.hidden
+            self.encoder = nn.Sequential(*layers, nn.AdaptiveAvgPool2d(1), nn.Flatten(), nn.Linear(cfg.hidden, cfg.embed), nn.ReLU())
+            self.mlp = nn.Sequential(
+                nn.Linear(cfg.embed + 3, cfg.mlp_hidden), nn.ReLU(),
+                nn.Linear(cfg.mlp_hidden, cfg.mlp_hidden), nn.ReLU(),
+                nn.Linear(cfg.mlp_hidden, cfg.mlp_hidden), nn.ReLU(),
+            )
+            self.coral = CoralLayer(cfg.mlp_hidden, cfg.classes)
+            self.register_buffer("grid_mean", torch.zeros(cfg.in_channels))
+            self.register_buffer("grid_std", torch.ones(cfg.in_channels))
+
+        def forward(self, grid, empty, base):
+            """grid (B, C, G, G), empty (B, 2), base (B,) -> logits (B, K-1)."""
+            x = (grid - self.grid_mean[None, :, None, None]) / self.grid_std[None, :, None, None]
+            v = self.encoder(x)
+            extra = torch.cat([empty * 4.0 - 1.0, (torch.log1p(base) / 3.0)[:, None]], dim=1)
+            return self.coral(self.mlp(torch.cat([v, extra], dim=1)))
+
+    return VIN()
+
+
+def coral_loss(logits, labels):
+    """CORAL loss: mean over samples of the summed binary cross-entropies of "label > k".
+
+    logits (B, K-1) float, labels (B,) int64 in 0..K-1.
+    """
+    import torch
+    import torch.nn.functional as F
+
+    k = torch.arange(logits.shape[1], device=logits.device)
+    levels = (labels[:, None] > k[None, :]).to(logits.dtype)
+    per = F.logsigmoid(logits) * levels + (F.logsigmoid(logits) - logits) * (1.0 - levels)
+    return -per.sum(dim=1).mean()
+
+
+def expected_rank(logits):
+    """Expected ordinal rank, ``sum_k sigmoid(logit_k)``, in 0..K-1; the policy's score."""
+    import torch
+
+    return torch.sigmoid(logits).sum(dim=1)
+
+
+@dataclass
+class VINBundle:
+    """A trained VIN and everything needed to use and reproduce it."""
+
+    model: object
+    config: VINConfig
+    features: FeatureConfig
+    meta: dict = field(default_factory=dict)
+
+
+def save_weights(bundle: VINBundle, path: str | Path) -> None:
+    """Write ``path`` (safetensors) and ``path`` with ``.json`` (config, bins, summary), atomically."""
+    from safetensors.torch import save_file
+
+    from .io import write_json_atomic
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp")
+    state = {k: v.detach().cpu().contiguous() for k, v in bundle.model.state_dict().items()}
+    save_file(state, str(tmp), metadata={"format": FORMAT})
+    meta = {"format": FORMAT, "model": asdict(bundle.config), "features": bundle.features.to_dict(), **bundle.meta}
+    write_json_atomic(_meta_path(path), meta)
+    tmp.replace(path)
+
+
+def _meta_path(path: Path) -> Path:
+    return path.with_suffix(".json")
+
+
+def load_weights(path: str | Path, device=None) -> VINBundle:
+    """Load and check a VIN; a clear :class:`InputError` for a missing, corrupt or mismatched file."""
+    import torch
+    from safetensors import SafetensorError
+    from safetensors.torch import load_file
+
+    path = Path(path)
+    meta_path = _meta_path(path)
+    if not path.is_file():
+        raise InputError(f"VIN weights '{path}' do not exist; give --weights PATH or train them with 'nbvplan train all'")
+    if not meta_path.is_file():
+        raise InputError(f"VIN weights '{path}' have no '{meta_path.name}' beside them; copy both files together")
+    try:
+        meta = json.loads(meta_path.read_text())
+    except (OSError, ValueError) as exc:
+        raise InputError(f"'{meta_path}' is not valid JSON ({exc}); restore it from the weights' source") from None
+    if meta.get("format") != FORMAT:
+        raise InputError(f"'{meta_path}' is format {meta.get('format')!r}, expected {FORMAT!r}; retrain with this nbvplan version")
+    try:
+        cfg = VINConfig(**meta["model"])
+        feats = FeatureConfig(**meta["features"])
+    except (KeyError, TypeError) as exc:
+        raise InputError(f"'{meta_path}' has an incomplete model or feature config ({exc}); retrain or restore it") from None
+    if cfg.in_channels != CHANNELS:
+        raise InputError(
+            f"VIN weights '{path}' expect {cfg.in_channels} feature channels, this nbvplan makes {CHANNELS}; "
+            "retrain them with 'nbvplan train all'"
+        )
+    try:
+        state = load_file(str(path))
+    except (SafetensorError, OSError, ValueError) as exc:
+        raise InputError(f"VIN weights '{path}' are corrupt ({str(exc).splitlines()[0]}); restore or retrain them") from None
+    model = build_model(cfg)
+    try:
+        model.load_state_dict(state, strict=True)
+    except RuntimeError as exc:
+        first = str(exc).splitlines()[0]
+        raise InputError(f"VIN weights '{path}' do not match their config ({first}); retrain or restore both files") from None
+    model.eval()
+    if device is not None:
+        model.to(device)
+    return VINBundle(model, cfg, feats, {k: v for k, v in meta.items() if k not in ("format", "model", "features")})
+
+
+def score_features(bundle: VINBundle, grid: np.ndarray, empty: np.ndarray, base: float, device=None) -> np.ndarray:
+    """``(C,) float64`` expected rank of each candidate from its features."""
+    import torch
+
+    device = device or next(bundle.model.parameters()).device
+    with torch.no_grad():
+        g = torch.as_tensor(grid, device=device)
+        e = torch.as_tensor(empty, device=device)
+        b = torch.full((len(grid),), float(base), device=device)
+        return expected_rank(bundle.model(g, e, b)).double().cpu().numpy()

@@ -1,0 +1,457 @@
+"""Training VIN by imitation of the oracle: rollouts, stage-wise ordinal labels, CORAL fitting.
+
+Data: for each mesh, capture trajectories mixing oracle, coverage and random steps (so that VIN
+sees the states it meets when planning); at each stage store, for every unvisited candidate, its
+features and its exact oracle RRI. One shard per mesh plus a manifest; a finished mesh is not
+redone, so an interrupted run resumes; meshes run in parallel processes.
+
+Labels (paper section 3.4): group the RRIs by capture stage (number of views so far), turn each
+into a z-score within its group, soft-clip with tanh, and cut into 15 equal-frequency classes.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+import time
+import zlib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from . import __version__
+from .errors import InputError
+from .features import FeatureConfig, view_features
+from .io import write_json_atomic
+
+DATASET_FORMAT = "nbvplan-dataset-1"
+
+
+@dataclass(frozen=True)
+class DataConfig:
+    """How oracle data is rolled out."""
+
+    stages: int = 9
+    """Capture stages recorded per trajectory: 2 base views, then up to ``2 + stages - 1`` views."""
+    trajectories: int = 1
+    """Trajectories per mesh (different base views)."""
+    p_oracle: float = 0.5
+    """Probability that a step follows the oracle; else coverage or random (``p_coverage``)."""
+    p_coverage: float = 0.25
+    features: FeatureConfig = field(default_factory=FeatureConfig)
+    seed: int = 0
+
+
+@dataclass
+class LabelBinning:
+    """Stage-wise z-score, tanh soft clip, equal-frequency bins."""
+
+    stats: dict[int, tuple[float, float]]
+    """Stage (views so far) -> (mean, std) of the RRI."""
+    edges: np.ndarray
+    """(K-1,) increasing bin edges on tanh(z)."""
+
+    @classmethod
+    def fit(cls, rri: np.ndarray, stage: np.ndarray, classes: int = 15) -> "LabelBinning":
+        rri, stage = np.asarray(rri, dtype=np.float64), np.asarray(stage)
+        if len(rri) < classes:
+            raise InputError(f"only {len(rri)} training samples; need at least {classes}: add meshes to the dataset")
+        stats = {}
+        for s in np.unique(stage):
+            v = rri[stage == s]
+            stats[int(s)] = (float(v.mean()), float(max(v.std(), 1e-12)))
+        b = cls(stats, np.zeros(classes - 1))
+        t = b.squash(rri, stage)
+        b.edges = np.quantile(t, np.arange(1, classes) / classes)
+        return b
+
+    def squash(self, rri: np.ndarray, stage: np.ndarray) -> np.ndarray:
+        """tanh of the stage-wise z-score (stages not seen in fitting use the nearest stage)."""
+        known = np.array(sorted(self.stats))
+        near = known[np.abs(np.asarray(stage)[:, None] - known[None, :]).argmin(axis=1)]
+        mean = np.array([self.stats[int(s)][0] for s in near])
+        std = np.array([self.stats[int(s)][1] for s in near])
+        return np.tanh((np.asarray(rri, dtype=np.float64) - mean) / std)
+
+    def labels(self, rri: np.ndarray, stage: np.ndarray) -> np.ndarray:
+        """``(N,) int64`` class 0..K-1 of each RRI."""
+        return np.searchsorted(self.edges, self.squash(rri, stage), side="right").astype(np.int64)
+
+    def to_dict(self) -> dict:
+        return {"stats": {str(k): list(v) for k, v in self.stats.items()}, "edges": self.edges.tolist()}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "LabelBinning":
+        return cls({int(k): (float(v[0]), float(v[1])) for k, v in d["stats"].items()}, np.asarray(d["edges"], dtype=np.float64))
+
+
+def candidate_features(state, config: FeatureConfig, device=None):
+    """VIN features of every candidate at a plan state."""
+    scene, recon = state.scene, state.recon
+    cs = scene.candidates
+    return view_features(
+        recon.points, recon.normals, recon.visibility, len(state.order), scene.voxel_size,
+        cs.poses, cs.targets, cs.intrinsics, config, device,
+    )
+
+
+def _mesh_seed(name: str, seed: int) -> int:
+    return zlib.crc32(f"{name}:{seed}".encode()) & 0x7FFFFFFF
+
+
+def rollout_mesh(path: str, config: DataConfig, scene_config=None) -> dict[str, np.ndarray]:
+    """Oracle data of one mesh: features and exact RRI of every unvisited candidate at every stage."""
+    from .mesh import load_mesh
+    from .metrics import ChamferTracker
+    from .policy import PlanState, base_views
+    from .reconstruction import Reconstruction
+    from .scene import Scene, SceneConfig
+    from .scoring import make_scorer
+
+    mesh = load_mesh(path)
+    scene = Scene(mesh, scene_config or SceneConfig())
+    oracle, coverage = make_scorer("oracle"), make_scorer("coverage")
+    oracle.reset(scene, 0)
+    coverage.reset(scene, 0)
+    rng = np.random.default_rng(_mesh_seed(mesh.name, config.seed))
+    out: dict[str, list] = {k: [] for k in ("grid", "empty", "base", "rri", "group", "candidate")}
+    group = 0
+    n = len(scene.candidates)
+    for t in range(config.trajectories):
+        recon = Reconstruction(scene.grid)
+        tracker = ChamferTracker(scene.gt, scene.tau)
+        state = PlanState(scene, recon, np.zeros(n, dtype=bool), [], tracker)
+
+        def capture(c: int) -> None:
+            new = recon.fuse(scene.observation(c))
+            tracker.add(scene.acc_distances(c)[new], scene.comp_distances(c))
+            state.visited[c] = True
+            state.order.append(c)
+
+        for b in base_views(scene, int(rng.integers(1 << 30))):
+            capture(b)
+        for _ in range(config.stages):
+            rri = oracle.score(state)
+            feats = candidate_features(state, config.features)
+            keep = np.flatnonzero(~state.visited)
+            out["grid"].append(feats.grid[keep].astype(np.float16))
+            out["empty"].append(feats.empty[keep])
+            out["base"].append(np.full(len(keep), len(state.order), dtype=np.int16))
+            out["rri"].append(rri[keep].astype(np.float32))
+            out["group"].append(np.full(len(keep), group, dtype=np.int32))
+            out["candidate"].append(keep.astype(np.int16))
+            group += 1
+            u = rng.random()
+            if u < config.p_oracle:
+                scores = rri
+            elif u < config.p_oracle + config.p_coverage:
+                scores = coverage.score(state)
+            else:
+                scores = rng.random(n)
+            scores = np.where(state.visited, -np.inf, scores)
+            capture(int(np.argmax(scores)))
+    return {k: np.concatenate(v) for k, v in out.items()}
+
+
+def _dataset_worker(args) -> dict:
+    path, shard, config, scene_config = args
+    import torch
+
+    torch.set_num_threads(1)
+    t = time.perf_counter()
+    data = rollout_mesh(path, config, scene_config)
+    tmp = shard.with_name(f".{shard.name}.tmp.npz")
+    np.savez_compressed(tmp, **data)
+    os.replace(tmp, shard)
+    return {"samples": int(len(data["rri"])), "seconds": time.perf_counter() - t}
+
+
+def build_dataset(
+    meshes: list[tuple[Path, str, str]],
+    out: str | Path,
+    config: DataConfig = DataConfig(),
+    workers: int = 1,
+    on_mesh: Callable[[dict], None] | None = None,
+    scene_config=None,
+) -> dict:
+    """Roll out oracle data for ``meshes`` ``[(path, category, split)]`` into ``out``; resumable.
+
+    Returns the manifest. A mesh whose shard is already listed in the manifest is skipped; the
+    manifest is rewritten atomically after each mesh, so an interrupted run loses at most the
+    meshes in flight.
+    """
+    from .scene import SceneConfig
+
+    out = Path(out)
+    (out / "shards").mkdir(parents=True, exist_ok=True)
+    scene_config = scene_config or SceneConfig()
+    settings = {"data": dataclasses.asdict(config), "scene": dataclasses.asdict(scene_config)}
+    manifest_path = out / "manifest.json"
+    if manifest_path.exists():
+        manifest = read_manifest(out)
+        if manifest["settings"] != json.loads(json.dumps(settings)):
+            raise InputError(f"dataset '{out}' was made with other settings; give a new --out or the same settings")
+    else:
+        manifest = {"format": DATASET_FORMAT, "nbvplan_version": __version__, "settings": settings, "meshes": {}}
+    todo = []
+    for i, (path, category, split) in enumerate(meshes):
+        key = str(path)
+        shard = out / "shards" / f"{zlib.crc32(key.encode()):08x}_{Path(path).stem}.npz"
+        entry = manifest["meshes"].get(key)
+        if entry is not None and (out / entry["shard"]).exists():
+            continue
+        todo.append((key, shard, category, split))
+    args = [(k, s, config, scene_config) for k, s, _, _ in todo]
+
+    def record(item, res):
+        key, shard, category, split = item
+        manifest["meshes"][key] = {"shard": str(shard.relative_to(out)), "category": category, "split": split, **res}
+        write_json_atomic(manifest_path, manifest)
+        if on_mesh is not None:
+            on_mesh({"mesh": key, "category": category, "split": split, **res})
+
+    write_json_atomic(manifest_path, manifest)
+    if workers <= 1:
+        for item, a in zip(todo, args):
+            record(item, _dataset_worker(a))
+    else:
+        import multiprocessing as mp
+
+        with mp.get_context("spawn").Pool(workers) as pool:
+            for item, res in zip(todo, pool.imap(_dataset_worker, args)):
+                record(item, res)
+    return manifest
+
+
+def read_manifest(path: str | Path) -> dict:
+    path = Path(path)
+    mp = path / "manifest.json"
+    if not mp.is_file():
+        raise InputError(f"'{path}' is not an nbvplan dataset (no manifest.json); make one with 'nbvplan train data'")
+    try:
+        manifest = json.loads(mp.read_text())
+    except ValueError as exc:
+        raise InputError(f"'{mp}' is not valid JSON ({exc}); rebuild the dataset") from None
+    if manifest.get("format") != DATASET_FORMAT:
+        raise InputError(
+            f"dataset '{path}' has format {manifest.get('format')!r}, this nbvplan reads {DATASET_FORMAT!r}; "
+            "rebuild it with 'nbvplan train data'"
+        )
+    return manifest
+
+
+def load_split(path: str | Path, manifest: dict, split: str) -> list[dict]:
+    """Groups ``[{grid, empty, base, rri, mesh}]`` (one per mesh and stage) of one split."""
+    path = Path(path)
+    groups = []
+    for key, entry in sorted(manifest["meshes"].items()):
+        if entry["split"] != split:
+            continue
+        with np.load(path / entry["shard"]) as d:
+            data = {k: d[k] for k in d.files}
+        for gid in np.unique(data["group"]):
+            m = data["group"] == gid
+            groups.append({k: data[k][m] for k in ("grid", "empty", "base", "rri")} | {"mesh": key})
+    return groups
+
+
+@dataclass(frozen=True)
+class FitConfig:
+    """Training settings (paper: AdamW, lr 1e-3, cosine annealing, one batch per mesh and stage)."""
+
+    epochs: int = 12
+    lr: float = 1e-3
+    weight_decay: float = 1e-2
+    seed: int = 0
+    device: str = "auto"
+
+
+def spearman(a: np.ndarray, b: np.ndarray) -> float:
+    from scipy.stats import spearmanr
+
+    if len(a) < 3 or np.all(a == a[0]) or np.all(b == b[0]):
+        return float("nan")
+    return float(spearmanr(a, b).statistic)
+
+
+def fit(
+    dataset: str | Path,
+    model_config=None,
+    config: FitConfig = FitConfig(),
+    on_epoch: Callable[[dict], None] | None = None,
+):
+    """Train VIN on ``dataset``; returns a :class:`nbvplan.model.VINBundle` with its training log."""
+    import torch
+
+    from .features import FeatureConfig
+    from .model import VINBundle, VINConfig, build_model, coral_loss, expected_rank
+
+    manifest = read_manifest(dataset)
+    train = load_split(dataset, manifest, "train")
+    val = load_split(dataset, manifest, "val")
+    if not train:
+        raise InputError(f"dataset '{dataset}' has no training samples; run 'nbvplan train data' on some meshes first")
+    cfg = model_config or VINConfig()
+    binning = LabelBinning.fit(np.concatenate([g["rri"] for g in train]), np.concatenate([g["base"] for g in train]), cfg.classes)
+    for g in train + val:
+        g["label"] = binning.labels(g["rri"], g["base"])
+    device = torch.device(("cuda" if torch.cuda.is_available() else "cpu") if config.device == "auto" else config.device)
+    torch.manual_seed(config.seed)
+    model = build_model(cfg).to(device)
+    allg = np.concatenate([g["grid"] for g in train]).astype(np.float32)
+    model.grid_mean.copy_(torch.as_tensor(allg.mean(axis=(0, 2, 3))))
+    model.grid_std.copy_(torch.as_tensor(allg.std(axis=(0, 2, 3)) + 1e-3))
+    del allg
+    opt = torch.optim.AdamW(model.parameters(), lr=config.lr, weight_decay=config.weight_decay)
+    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=max(1, config.epochs * len(train)))
+    rng = np.random.default_rng(config.seed)
+
+    def tensors(g):
+        return (
+            torch.as_tensor(g["grid"].astype(np.float32), device=device),
+            torch.as_tensor(g["empty"], device=device),
+            torch.as_tensor(g["base"].astype(np.float32), device=device),
+            torch.as_tensor(g["label"], device=device),
+        )
+
+    def evaluate(groups):
+        model.eval()
+        losses, rhos, hits = [], [], []
+        by_stage: dict[int, list[float]] = {}
+        with torch.no_grad():
+            for g in groups:
+                grid, empty, base, label = tensors(g)
+                logits = model(grid, empty, base)
+                losses.append(float(coral_loss(logits, label)))
+                score = expected_rank(logits).cpu().numpy()
+                rho = spearman(score, g["rri"])
+                rhos.append(rho)
+                by_stage.setdefault(int(g["base"][0]), []).append(rho)
+                top5 = np.argsort(-g["rri"])[:5]
+                hits.append(float(int(np.argmax(score)) in set(top5.tolist())))
+        model.train()
+        return {
+            "loss": float(np.mean(losses)) if losses else float("nan"),
+            "spearman": float(np.nanmean(rhos)) if rhos else float("nan"),
+            "spearman_by_stage": {str(k): float(np.nanmean(v)) for k, v in sorted(by_stage.items())},
+            "top1_in_oracle_top5": float(np.mean(hits)) if hits else float("nan"),
+        }
+
+    log = []
+    t0 = time.perf_counter()
+    model.train()
+    for epoch in range(config.epochs):
+        order = rng.permutation(len(train))
+        batch_losses = []
+        for i in order:
+            grid, empty, base, label = tensors(train[i])
+            loss = coral_loss(model(grid, empty, base), label)
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            sched.step()
+            batch_losses.append(loss.item())
+        q = max(1, len(batch_losses) // 4)
+        entry = {
+            "epoch": epoch + 1,
+            "train_loss": float(np.mean(batch_losses)),
+            "train_loss_first_quarter": float(np.mean(batch_losses[:q])),
+            "train_loss_last_quarter": float(np.mean(batch_losses[-q:])),
+            "val": evaluate(val) if val else None,
+            "seconds": time.perf_counter() - t0,
+        }
+        log.append(entry)
+        if on_epoch is not None:
+            on_epoch(entry)
+    model.eval()
+    model.cpu()
+    splits = {s: sorted(k for k, e in manifest["meshes"].items() if e["split"] == s) for s in ("train", "val")}
+    meta = {
+        "nbvplan_version": __version__,
+        "labels": binning.to_dict(),
+        "fit": dataclasses.asdict(config),
+        "data": {
+            "settings": manifest["settings"],
+            "train_meshes": len(splits["train"]),
+            "val_meshes": len(splits["val"]),
+            "train_samples": int(sum(len(g["rri"]) for g in train)),
+            "val_samples": int(sum(len(g["rri"]) for g in val)),
+            "val_mesh_list": splits["val"],
+        },
+        "log": log,
+        "validation": log[-1]["val"] if log else None,
+    }
+    feats = FeatureConfig(**manifest["settings"]["data"]["features"])
+    return VINBundle(model, cfg, feats, meta)
+
+
+@dataclass(frozen=True)
+class TrainAllConfig:
+    """Everything ``nbvplan train all`` does; the shipped weights record the values used."""
+
+    houses: int = 30
+    """Procedural houses generated for training (seeds 0..houses-1)."""
+    real_root: str | None = None
+    """Folder of real meshes (e.g. ../shared/meshes); None for houses only."""
+    real_count: int = 18
+    """Real meshes taken from it (category-balanced, see :func:`nbvplan.evaluation.sample_meshes`)."""
+    val_every: int = 5
+    """Every n-th mesh (in sorted order) is held out for validation."""
+    workers: int = 2
+    gt_max_points: int = 40_000
+    """Ground-truth points per mesh for the oracle labels (fewer than for evaluation, for speed:
+    RRI is a relative measure and changes little)."""
+    data: DataConfig = field(default_factory=DataConfig)
+    fit: FitConfig = field(default_factory=FitConfig)
+    quick: bool = False
+    """2 meshes, 1 epoch, 3 stages, a small scene: a smoke test of the whole pipeline."""
+
+
+def train_all(config: TrainAllConfig, out: str | Path, weights: str | Path, model_config=None, command: str = "", on_event=None):
+    """Generate houses, roll out oracle data, fit VIN and write ``weights``; returns the bundle."""
+    from .evaluation import sample_meshes
+    from .houses import generate_house, write_mesh
+    from .model import save_weights
+    from .scene import SceneConfig
+    from .candidates import ShellConfig
+
+    out = Path(out)
+    t0 = time.perf_counter()
+    houses_dir = out / "houses"
+    houses_dir.mkdir(parents=True, exist_ok=True)
+    n_houses = 2 if config.quick else config.houses
+    meshes: list[tuple[Path, str]] = []
+    for i in range(n_houses):
+        p = houses_dir / f"house_{i:04d}.obj"
+        if not p.exists():
+            tmp = p.with_name(f".{p.name}.tmp.obj")
+            write_mesh(generate_house(i), tmp)
+            os.replace(tmp, p)
+        meshes.append((p, "houses"))
+    if config.real_root and not config.quick:
+        for p in sample_meshes(Path(config.real_root), config.real_count, offset=0):
+            meshes.append((p, p.parent.name))
+    meshes.sort(key=lambda m: str(m[0]))
+    listed = [(p, c, "val" if (i % config.val_every == config.val_every - 1) else "train") for i, (p, c) in enumerate(meshes)]
+    if config.quick:
+        listed = [(listed[0][0], listed[0][1], "train"), (listed[1][0], listed[1][1], "val")]
+    data_cfg = dataclasses.replace(config.data, stages=3) if config.quick else config.data
+    scene_cfg = SceneConfig(gt_max_points=config.gt_max_points)
+    if config.quick:
+        scene_cfg = dataclasses.replace(scene_cfg, width=128, height=128, shells=ShellConfig(count=40))
+    t1 = time.perf_counter()
+    manifest = build_dataset(listed, out / "dataset", data_cfg, config.workers, on_event, scene_cfg)
+    t2 = time.perf_counter()
+    fit_cfg = dataclasses.replace(config.fit, epochs=1) if config.quick else config.fit
+    bundle = fit(out / "dataset", model_config, fit_cfg, on_event)
+    t3 = time.perf_counter()
+    bundle.meta["command"] = command
+    bundle.meta["train_all"] = json.loads(json.dumps(dataclasses.asdict(config)))
+    bundle.meta["seconds"] = {"generate": t1 - t0, "data": t2 - t1, "fit": t3 - t2, "total": t3 - t0}
+    bundle.meta["data"]["meshes"] = {k: {"category": e["category"], "split": e["split"]} for k, e in manifest["meshes"].items()}
+    save_weights(bundle, weights)
+    return bundle

@@ -1,0 +1,62 @@
+import numpy as np
+import pytest
+
+from nbvplan.camera import Intrinsics, look_at
+from nbvplan.errors import InputError
+from nbvplan.features import CHANNELS, FeatureConfig, hull_counts, raster_intrinsics, view_features
+
+
+def test_hull_counts_tell_holes_from_unseen_space():
+    mask = np.zeros((1, 10, 10), dtype=bool)
+    mask[0, 2:8, 2:8] = True
+    mask[0, 4:6, 4:6] = False  # a 2x2 hole inside a 6x6 square
+    assert hull_counts(mask).tolist() == [[4, 64]]
+    empty = np.zeros((1, 5, 7), dtype=bool)
+    assert hull_counts(empty).tolist() == [[0, 35]]
+    line = np.zeros((1, 6, 6), dtype=bool)
+    line[0, 3, 1:5] = True  # no area: nothing inside
+    assert hull_counts(line).tolist() == [[0, 32]]
+
+
+def test_raster_intrinsics_keep_the_field_of_view():
+    k = Intrinsics.from_fov(512, 512, 60.0)
+    r = raster_intrinsics(k, 128)
+    assert r.width == 128 and r.fx == pytest.approx(k.fx / 4) and r.cx == pytest.approx(63.5)
+
+
+def _plane(n=60, z=4.0, spacing=0.02):
+    g = (np.arange(n) - n / 2) * spacing
+    x, y = np.meshgrid(g, g)
+    pts = np.stack([x.ravel(), y.ravel(), np.full(x.size, z)], axis=1)
+    return pts
+
+
+def test_features_of_a_facing_plane_by_hand():
+    k = Intrinsics.from_fov(256, 256, 60.0)
+    pose = look_at(np.zeros(3), np.array([0.0, 0.0, 4.0]), up=np.array([0.0, -1.0, 0.0]))  # camera frame = world frame
+    assert np.allclose(pose[:3, :3], np.eye(3))
+    pts = _plane()
+    normals = np.tile([0.0, 0.0, -1.0], (len(pts), 1))
+    vis = np.full(len(pts), 2)
+    f = view_features(pts, normals, vis, 4, 0.02, pose[None], np.array([[0.0, 0.0, 4.0]]), k, FeatureConfig(64, 16))
+    assert f.grid.shape == (1, CHANNELS, 16, 16) and f.base == 4.0
+    share = f.grid[0, 5]
+    full = share == 1.0
+    assert full.sum() > 0 and share.max() == 1.0 and share.min() == 0.0
+    # Fully covered cells: camera-frame normal (0, 0, -1), visibility 2/4, depth / target distance 1, no variance.
+    assert np.allclose(f.grid[0, 0:3, full], [0, 0, -1], atol=1e-6)
+    assert np.allclose(f.grid[0, 3, full], 0.5) and np.allclose(f.grid[0, 4, full], 1.0, atol=1e-6)
+    assert np.allclose(f.grid[0, 6:, full], 0.0, atol=1e-6)
+    # A solid square: no hole inside its hull; the rest of the image is unseen space.
+    inside, outside = f.empty[0]
+    assert inside == 0.0 and 0.0 < outside < 1.0
+
+
+def test_empty_view_and_bad_sizes():
+    k = Intrinsics.from_fov(64, 64, 60.0)
+    pose = look_at(np.zeros(3), np.array([0.0, 0.0, 4.0]), up=np.array([0.0, -1.0, 0.0]))
+    behind = _plane(z=-4.0)  # behind the camera: nothing projects
+    f = view_features(behind, np.tile([0, 0, 1.0], (len(behind), 1)), np.ones(len(behind)), 2, 0.02, pose[None], np.array([[0, 0, 4.0]]), k, FeatureConfig(32, 8))
+    assert np.all(f.grid == 0) and f.empty.tolist() == [[0.0, 1.0]]
+    with pytest.raises(InputError, match="divide"):
+        view_features(behind, behind, np.ones(len(behind)), 2, 0.02, pose[None], np.zeros((1, 3)), k, FeatureConfig(30, 8))

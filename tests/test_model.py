@@ -1,0 +1,81 @@
+import json
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from nbvplan.errors import InputError
+from nbvplan.features import FeatureConfig
+from nbvplan.model import VINBundle, VINConfig, build_model, coral_loss, expected_rank, load_weights, save_weights, score_features
+from nbvplan.training import LabelBinning
+
+SMALL = VINConfig(hidden=8, embed=16, mlp_hidden=16, classes=5)
+
+
+def test_coral_loss_by_hand_and_expected_rank():
+    zero = torch.zeros(3, 4)
+    assert float(coral_loss(zero, torch.tensor([0, 2, 4]))) == pytest.approx(4 * math.log(2))
+    labels = torch.tensor([0, 1, 3, 4])
+    k = torch.arange(4)
+    perfect = torch.where(labels[:, None] > k[None, :], 20.0, -20.0)
+    assert float(coral_loss(perfect, labels)) < 1e-6
+    assert torch.allclose(expected_rank(perfect), labels.float(), atol=1e-6)
+    # Misranking far is worse than misranking near.
+    near = torch.where(torch.tensor([[1]]) > k[None, :], 20.0, -20.0)
+    far = torch.where(torch.tensor([[4]]) > k[None, :], 20.0, -20.0)
+    assert float(coral_loss(near, torch.tensor([0]))) < float(coral_loss(far, torch.tensor([0])))
+
+
+def test_labels_are_equal_frequency_and_stage_normalised():
+    rng = np.random.default_rng(0)
+    x = rng.gamma(2.0, size=3000)
+    rri = np.concatenate([x * 0.3, x * 0.003])  # early stage large, late stage small improvements
+    stage = np.concatenate([np.full(3000, 2), np.full(3000, 8)])
+    b = LabelBinning.fit(rri, stage, classes=15)
+    lab = b.labels(rri, stage)
+    counts = np.bincount(lab, minlength=15)
+    assert counts.min() > 0.9 * len(rri) / 15 and counts.max() < 1.1 * len(rri) / 15
+    # The same relative standing gives the same class at either stage.
+    assert np.array_equal(lab[:3000], lab[3000:])
+    assert np.all(np.diff(b.edges) > 0)
+    back = LabelBinning.from_dict(json.loads(json.dumps(b.to_dict())))
+    assert np.array_equal(back.labels(rri, stage), lab)
+
+
+def _bundle():
+    torch.manual_seed(0)
+    return VINBundle(build_model(SMALL), SMALL, FeatureConfig(32, 8), {"labels": {"stats": {}, "edges": []}})
+
+
+def test_weights_round_trip(tmp_path):
+    b = _bundle()
+    save_weights(b, tmp_path / "vin.safetensors")
+    assert (tmp_path / "vin.json").is_file()
+    back = load_weights(tmp_path / "vin.safetensors")
+    grid = np.random.default_rng(1).normal(size=(6, 11, 8, 8)).astype(np.float32)
+    empty = np.random.default_rng(2).uniform(size=(6, 2)).astype(np.float32)
+    b.model.eval()
+    assert np.allclose(score_features(b, grid, empty, 3.0), score_features(back, grid, empty, 3.0))
+    assert back.features == FeatureConfig(32, 8) and back.config == SMALL
+
+
+def test_bad_weights_are_refused_clearly(tmp_path):
+    with pytest.raises(InputError, match="do not exist"):
+        load_weights(tmp_path / "none.safetensors")
+    b = _bundle()
+    p = tmp_path / "vin.safetensors"
+    save_weights(b, p)
+    p.write_bytes(b"\x00garbage" * 10)
+    with pytest.raises(InputError, match="corrupt"):
+        load_weights(p)
+    save_weights(b, p)
+    meta = json.loads((tmp_path / "vin.json").read_text())
+    meta["model"]["hidden"] = 16
+    (tmp_path / "vin.json").write_text(json.dumps(meta))
+    with pytest.raises(InputError, match="do not match"):
+        load_weights(p)
+    other = VINConfig(hidden=8, embed=16, mlp_hidden=16, classes=5, in_channels=7)
+    save_weights(VINBundle(build_model(other), other, FeatureConfig(32, 8), {}), p)
+    with pytest.raises(InputError, match="feature channels"):
+        load_weights(p)

@@ -1,0 +1,53 @@
+import json
+
+import numpy as np
+import pytest
+
+from nbvplan.errors import InputError
+from nbvplan.training import TrainAllConfig, build_dataset, fit, read_manifest, train_all
+
+
+@pytest.fixture(scope="module")
+def quick(tmp_path_factory):
+    out = tmp_path_factory.mktemp("train")
+    bundle = train_all(TrainAllConfig(quick=True, workers=1), out, out / "vin.safetensors", command="test")
+    return out, bundle
+
+
+def test_quick_recipe_trains_and_the_loss_falls(quick):
+    out, bundle = quick
+    log = bundle.meta["log"]
+    assert len(log) == 1
+    assert log[0]["train_loss_last_quarter"] < log[0]["train_loss_first_quarter"]
+    assert (out / "vin.safetensors").is_file() and (out / "vin.json").is_file()
+    meta = json.loads((out / "vin.json").read_text())
+    assert meta["command"] == "test" and meta["data"]["train_meshes"] == 1 and meta["data"]["val_meshes"] == 1
+    assert len(meta["labels"]["edges"]) == 14
+    assert -1.0 <= meta["validation"]["spearman"] <= 1.0
+
+
+def test_dataset_resumes_without_redoing_meshes(quick):
+    out, _ = quick
+    manifest = read_manifest(out / "dataset")
+    before = {k: v["seconds"] for k, v in manifest["meshes"].items()}
+    listed = [(k, v["category"], v["split"]) for k, v in manifest["meshes"].items()]
+    from nbvplan.candidates import ShellConfig
+    from nbvplan.scene import SceneConfig
+    from nbvplan.training import DataConfig
+
+    quick_scene = SceneConfig(gt_max_points=TrainAllConfig().gt_max_points, width=128, height=128, shells=ShellConfig(count=40))
+    again = build_dataset(listed, out / "dataset", DataConfig(stages=3), 1, scene_config=quick_scene)
+    assert {k: v["seconds"] for k, v in again["meshes"].items()} == before
+    with pytest.raises(InputError, match="other settings"):
+        build_dataset(listed, out / "dataset", DataConfig(stages=4), 1)
+
+
+def test_bad_datasets(tmp_path):
+    with pytest.raises(InputError, match="not an nbvplan dataset"):
+        fit(tmp_path)
+    (tmp_path / "manifest.json").write_text(json.dumps({"format": "nbvplan-dataset-0", "meshes": {}}))
+    with pytest.raises(InputError, match="rebuild it"):
+        fit(tmp_path)
+    (tmp_path / "manifest.json").write_text(json.dumps({"format": "nbvplan-dataset-1", "settings": {}, "meshes": {}}))
+    with pytest.raises(InputError, match="no training samples"):
+        fit(tmp_path)
