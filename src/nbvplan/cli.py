@@ -322,7 +322,7 @@ def generate_houses(
 def train_data(
     meshes: Annotated[list[Path], typer.Argument(help="Mesh files or folders (searched recursively).")],
     out: Annotated[Path, typer.Option("--out", help="Dataset folder (shards and manifest.json); reruns resume.")] = Path("runs/dataset"),
-    workers: Annotated[int, typer.Option("--workers", help="Parallel processes.")] = 1,
+    workers: Annotated[int, typer.Option("--workers", help="Parallel processes.")] = 2,
     stages: Annotated[int, typer.Option("--stages", help="Capture stages recorded per trajectory.")] = 9,
     val_every: Annotated[int, typer.Option("--val-every", help="Every n-th mesh goes to the validation split.")] = 5,
     seed: Annotated[int, typer.Option("--seed", help="Seeds the trajectories.")] = 0,
@@ -352,7 +352,7 @@ def train_data(
 def train_fit(
     dataset: Annotated[Path, typer.Argument(help="A dataset folder made by 'nbvplan train data'.")],
     out: Annotated[Path, typer.Option("--out", help="Weights file (.safetensors; a .json is written beside it).")] = Path("weights/vin.safetensors"),
-    epochs: Annotated[int, typer.Option("--epochs", help="Training epochs.")] = 12,
+    epochs: Annotated[int, typer.Option("--epochs", help="Training epochs.")] = 20,
     lr: Annotated[float, typer.Option("--lr", help="AdamW learning rate (cosine annealed).")] = 1e-3,
     hidden: Annotated[int, typer.Option("--hidden", help="Encoder channels (paper 256).")] = 32,
     device: Annotated[str, typer.Option("--device", help="auto, cpu or cuda.")] = "auto",
@@ -399,7 +399,7 @@ def train_all_cmd(
     houses: Annotated[int, typer.Option("--houses", help="Procedural training houses.")] = 30,
     real_count: Annotated[int, typer.Option("--real-count", help="Real meshes taken from --real.")] = 18,
     workers: Annotated[int, typer.Option("--workers", help="Parallel processes for the data step.")] = 2,
-    epochs: Annotated[int, typer.Option("--epochs", help="Training epochs.")] = 12,
+    epochs: Annotated[int, typer.Option("--epochs", help="Training epochs.")] = 20,
     hidden: Annotated[int, typer.Option("--hidden", help="Encoder channels (paper 256).")] = 32,
     quick: Annotated[bool, typer.Option("--quick", help="2 meshes, 1 epoch: a smoke test of the recipe.")] = False,
     force: Annotated[bool, typer.Option("--force", help="Overwrite existing weights.")] = False,
