@@ -224,14 +224,11 @@ def evaluate(
     weights: WeightsOpt = None,
 ) -> None:
     """Run several policies over every mesh with the same seeds; write evaluate.json and evaluate.md."""
-    from .errors import InputError
     from .evaluation import EVALUATE_OUTPUTS, EvaluateConfig, evaluate as run_evaluate, find_meshes_with_categories, parse_policies, write_evaluation
     from .io import check_output_dir
     from .pipeline import MeshOptions
     from .policy import check_max_views
 
-    if voxel is not None:
-        raise InputError("--voxel is a per-mesh size; evaluate uses the relative default so meshes of any size compare")
     names = parse_policies(policies)
     seed_list = _ints(seeds, "--seeds")
     check_max_views(max_views, candidates)

@@ -134,7 +134,6 @@ def _meta_path(path: Path) -> Path:
 
 def load_weights(path: str | Path, device=None) -> VINBundle:
     """Load and check a VIN; a clear :class:`InputError` for a missing, corrupt or mismatched file."""
-    import torch
     from safetensors import SafetensorError
     from safetensors.torch import load_file
 
