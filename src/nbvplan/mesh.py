@@ -92,6 +92,8 @@ def load_mesh(
         Missing or unreadable file, no triangles, non-finite vertices, or a flat or degenerate mesh.
     """
     path = Path(path)
+    if up not in ("z", "y"):
+        raise MeshError(f"unknown up axis '{up}'; choose one of: z, y")
     if not path.exists():
         raise MeshError(f"mesh file '{path}' does not exist; check the path")
     if path.is_dir():
@@ -112,8 +114,6 @@ def load_mesh(
     _check(vertices, faces, str(path))
     if up == "y":
         vertices = np.stack([vertices[:, 0], -vertices[:, 2], vertices[:, 1]], axis=1)
-    elif up != "z":
-        raise MeshError(f"unknown up axis '{up}'; choose one of: z, y")
     if scale_to is not None:
         if not np.isfinite(scale_to) or scale_to <= 0:
             raise MeshError(f"--scale-to {scale_to} is not a positive length; give metres, e.g. 14")
