@@ -96,6 +96,11 @@ def test_bad_mesh_files(case, tmp_path):
         (["--elevation", "10"], "--elevation"),
         (["--tau", "-1"], "--tau"),
         (["--scale-to", "0"], "--scale-to"),
+        (["--time-budget", "-5"], "--time-budget -5.0 is not positive"),
+        (["--distance-budget", "0"], "--distance-budget 0.0 is not positive"),
+        (["--speed", "0mph"], "speed '0mph' is not positive"),
+        (["--speed", "fast"], "speed 'fast' is not a number with a unit"),
+        (["--select", "best"], "unknown --select 'best'"),
     ],
 )
 def test_bad_options(mesh_file, tmp_path, args, message):
@@ -138,3 +143,15 @@ def test_bad_weights_on_the_command_line(mesh_file, tmp_path):
     assert r.exit_code == 2 and "not valid JSON" in r.stderr
     r = runner.invoke(app, ["train", "fit", str(tmp_path), "--out", str(tmp_path / "v.safetensors")])
     assert r.exit_code == 2 and "not an nbvplan dataset" in r.stderr
+
+
+def test_a_clearance_that_leaves_no_candidate_stops_the_plan_with_its_reason(mesh_file, tmp_path):
+    out = tmp_path / "o"
+    r = runner.invoke(app, ["plan", str(mesh_file), "--clearance", "100", "--out", str(out), "--json", *PLAN, *SMALL_ARGS])
+    assert r.exit_code == 0, r.output
+    summary = json.loads(r.stdout)
+    assert summary["views"] == 2 and summary["stop_reason"] == "clearance: no safe candidate"
+    report = json.loads((out / "report.json").read_text())
+    assert report["stop_reason"] == "clearance: no safe candidate"
+    leg = json.loads((out / "poses.json").read_text())["views"][1]["leg"]
+    assert set(leg) == {"length_m", "travel_s", "clearance_recon_m", "clearance_mesh_m"}

@@ -63,6 +63,11 @@ class SimulatedSensor:
         rays = np.concatenate([origins, directions], axis=1).astype(np.float32)
         return self.scene.test_occlusions(self._o3d.core.Tensor(rays), tnear=0.0, tfar=tfar).numpy().astype(bool)
 
+    def distance(self, points: np.ndarray) -> np.ndarray:
+        """``(N,) float64`` unsigned distance from each of ``points`` ``(N, 3)`` to the mesh, metres."""
+        pts = self._o3d.core.Tensor(np.asarray(points, dtype=np.float32).reshape(-1, 3))
+        return self.scene.compute_distance(pts).numpy().astype(np.float64)
+
     def render(self, pose: np.ndarray, intrinsics: Intrinsics) -> Frame:
         """Ray-cast one depth image and normal map from ``pose`` (camera-to-world, OpenCV axes)."""
         pose = np.asarray(pose, dtype=np.float64)

@@ -105,6 +105,12 @@ FovOpt = Annotated[float, typer.Option("--fov", help="Horizontal field of view, 
 VoxelOpt = Annotated[Optional[float], typer.Option("--voxel", help="Voxel edge in metres (default: bbox diagonal / 200).")]
 TauOpt = Annotated[Optional[float], typer.Option("--tau", help="Metric threshold in metres (default: bbox diagonal / 100).")]
 GTOpt = Annotated[GTChoice, typer.Option("--gt", help="Ground truth: surface visible from above the ground, or all of it.")]
+TimeOpt = Annotated[Optional[float], typer.Option("--time-budget", help="Flight time budget in seconds (plus capture times).")]
+DistOpt = Annotated[Optional[float], typer.Option("--distance-budget", help="Travel distance budget in metres.")]
+SpeedOpt = Annotated[str, typer.Option("--speed", help="Flight speed: 4mph, 1.8m/s, 6.5km/h.")]
+CaptureOpt = Annotated[float, typer.Option("--capture-time", help="Seconds each capture costs against the time budget.")]
+ClearOpt = Annotated[Optional[float], typer.Option("--clearance", help="Least distance each leg keeps from the reconstruction, metres.")]
+SelectOpt = Annotated[str, typer.Option("--select", help="gain, or gain-per-second (score over leg and capture time).")]
 WeightsOpt = Annotated[Optional[Path], typer.Option("--weights", help="VIN weights (.safetensors with its .json); default: the shipped ones.")]
 
 
@@ -148,6 +154,12 @@ def plan(
     tau: TauOpt = None,
     gt: GTOpt = GTChoice.visible,
     weights: WeightsOpt = None,
+    time_budget: TimeOpt = None,
+    distance_budget: DistOpt = None,
+    speed: SpeedOpt = "4mph",
+    capture_time: CaptureOpt = 0.0,
+    clearance: ClearOpt = None,
+    select: SelectOpt = "gain",
 ) -> None:
     """Plan views over MESH and write poses.json, cloud.ply, report.json and report.md."""
     from .io import check_output_dir
@@ -156,11 +168,14 @@ def plan(
     from .policy import check_max_views
     from .scoring import make_scorer
 
+    from .budget import Budget, parse_speed
+
+    budget = Budget(time_budget, distance_budget, parse_speed(speed), capture_time, clearance, select)
     scorer = make_scorer(policy, weights=weights)  # an unknown policy or bad weights fail before any work
     scene_cfg = _scene_config(candidates, shells, radii, elevation, width, height, fov, voxel, tau, gt)
     config = PlanConfig(
         policy=policy, max_views=max_views, seed=seed, mesh=MeshOptions(up.value, scale_to), scene=scene_cfg,
-        weights=str(scorer.weights) if policy == "vin" else None,
+        weights=str(scorer.weights) if policy == "vin" else None, budget=budget,
     )
     check_max_views(max_views, candidates)
     m = load_mesh(mesh, config.mesh.up, config.mesh.scale_to)

@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Literal
 
+from .budget import Budget
 from .io import output_dir, write_json_atomic, write_text_atomic
 from .mesh import Mesh, load_mesh
 from .policy import PlanResult, Step, check_max_views, plan
@@ -42,6 +43,8 @@ class PlanConfig:
     scene: SceneConfig = field(default_factory=SceneConfig)
     weights: str | None = None
     """VIN weights file (None: the shipped ones)."""
+    budget: Budget = field(default_factory=Budget)
+    """Time, distance and clearance limits and the selection rule."""
 
 
 @dataclass
@@ -66,7 +69,7 @@ def run_plan(
     t1 = time.perf_counter()
     _ = scene.gt
     t2 = time.perf_counter()
-    result = plan(scene, scorer, config.max_views, config.seed, on_step=on_step)
+    result = plan(scene, scorer, config.max_views, config.seed, on_step=on_step, budget=config.budget)
     t3 = time.perf_counter()
     timings = {
         "scene_setup_s": t1 - t0,

@@ -8,6 +8,7 @@ from typing import Callable
 
 import numpy as np
 
+from .budget import Budget, segment_clearance
 from .errors import InputError, PlanningError
 from .metrics import ChamferTracker, Metrics
 from .reconstruction import Reconstruction
@@ -54,6 +55,11 @@ class Step:
     """Reconstruction quality after fusing this view."""
     timings: dict[str, float] = field(default_factory=dict)
     """Seconds spent scoring, capturing and fusing, and on metrics."""
+    leg: dict = field(default_factory=dict)
+    """The leg flown to this view: ``length_m``, ``travel_s`` (flight plus capture time),
+    ``clearance_recon_m`` (least distance to the reconstruction as it stood when the leg was
+    chosen) and ``clearance_mesh_m`` (least distance to the true mesh, sampled every quarter of
+    the clearance or every voxel, whichever is finer; simulation only). Empty for the first view."""
 
 
 @dataclass
@@ -66,6 +72,17 @@ class PlanResult:
     recon: Reconstruction
     stop_reason: str
     setup_seconds: float = 0.0
+    budget: Budget | None = None
+
+    @property
+    def flight_seconds(self) -> float:
+        return float(sum(s.leg.get("travel_s", 0.0) for s in self.steps))
+
+    def unsafe_legs(self) -> int:
+        """Legs that came closer to the true mesh than the clearance (geometry not yet seen)."""
+        if self.budget is None or self.budget.clearance_m is None:
+            return 0
+        return sum(1 for s in self.steps if s.leg and s.leg["clearance_mesh_m"] < self.budget.clearance_m)
 
 
 def check_max_views(max_views: int, candidates: int) -> None:
@@ -90,6 +107,7 @@ def plan(
     seed: int = 0,
     on_step: Callable[[Step], None] | None = None,
     track_metrics: bool = True,
+    budget: Budget | None = None,
 ) -> PlanResult:
     """Capture two base views, then greedily the best-scored unvisited candidate, up to ``max_views``.
 
@@ -107,6 +125,9 @@ def plan(
         Called with each :class:`Step` as it completes (for progress displays).
     track_metrics : bool
         Compute ground-truth metrics per step (needs a mesh; the oracle always does).
+    budget : Budget, optional
+        Time and distance budgets, clearance and the selection rule; at each step only candidates
+        whose leg fits and is safe are eligible, and the plan stops when none is.
     """
     n = len(scene.candidates)
     check_max_views(max_views, n)
@@ -118,12 +139,32 @@ def plan(
     setup = time.perf_counter() - t0
     steps: list[Step] = []
     travel = 0.0
+    budget = budget or Budget()
+    positions = scene.candidates.positions
+    spent = {"s": 0.0, "m": 0.0}
+
+    def leg_to(index: int) -> dict:
+        start, end = state.position, positions[index]
+        length = float(np.linalg.norm(end - start))
+        clear = float(segment_clearance(start, end[None], recon.points, np.inf)[0])
+        step_len = min(budget.clearance_m / 4, scene.voxel_size) if budget.clearance_m else scene.voxel_size
+        n = max(2, int(np.ceil(length / step_len)) + 1)
+        samples = start + np.linspace(0.0, 1.0, n)[:, None] * (end - start)
+        return {
+            "length_m": length,
+            "travel_s": float(budget.leg_seconds(length)),
+            "clearance_recon_m": clear,
+            "clearance_mesh_m": float(scene.sensor.distance(samples).min()),
+        }
 
     def capture(index: int, kind: str, score: float | None, score_s: float) -> None:
         nonlocal travel
         t = time.perf_counter()
-        if state.order:
-            travel += float(np.linalg.norm(scene.candidates.positions[index] - state.position))
+        leg = leg_to(index) if state.order else {}
+        if leg:
+            travel += leg["length_m"]
+            spent["s"] += leg["travel_s"]
+            spent["m"] += leg["length_m"]
         obs = scene.observation(index)
         new = recon.fuse(obs)
         state.visited[index] = True
@@ -137,7 +178,7 @@ def plan(
             metrics = Metrics(len(recon), *([float("nan")] * 7))
         step = Step(
             len(state.order), index, kind, score, travel, metrics,
-            {"score": score_s, "capture": t_fuse, "metrics": time.perf_counter() - t},
+            {"score": score_s, "capture": t_fuse, "metrics": time.perf_counter() - t}, leg,
         )
         steps.append(step)
         if on_step is not None:
@@ -149,10 +190,43 @@ def plan(
         raise PlanningError("the base views saw nothing of the mesh; check the candidate poses")
     while len(state.order) < max_views:
         t = time.perf_counter()
+        eligible, reason = _eligible(state, budget, spent)
+        if not eligible.any():
+            return PlanResult(scorer.name, seed, steps, recon, reason, setup, budget)
         scores = np.asarray(scorer.score(state), dtype=np.float64)
-        masked = np.where(state.visited | ~np.isfinite(scores), -np.inf, scores)
+        value = scores
+        if budget.select == "gain-per-second":
+            value = scores / np.maximum(budget.leg_seconds(np.linalg.norm(positions - state.position, axis=1)), 1e-9)
+        masked = np.where(~eligible | ~np.isfinite(value), -np.inf, value)
         best = int(np.argmax(masked))
         if not np.isfinite(masked[best]):
-            return PlanResult(scorer.name, seed, steps, recon, "no candidate left with a finite score", setup)
+            return PlanResult(scorer.name, seed, steps, recon, "no candidate left with a finite score", setup, budget)
         capture(best, "nbv", float(scores[best]), time.perf_counter() - t)
-    return PlanResult(scorer.name, seed, steps, recon, "max views reached", setup)
+    return PlanResult(scorer.name, seed, steps, recon, "max views reached", setup, budget)
+
+
+def _eligible(state: PlanState, budget: Budget, spent: dict) -> tuple[np.ndarray, str]:
+    """Candidates the next leg may go to, and the stop reason if there are none."""
+    positions = state.scene.candidates.positions
+    free = ~state.visited
+    if not free.any():
+        return free, "no candidate left"
+    length = np.linalg.norm(positions - state.position, axis=1)
+    reach = free.copy()
+    if budget.time_s is not None:
+        reach &= spent["s"] + budget.leg_seconds(length) <= budget.time_s + 1e-9
+        if not reach.any():
+            return reach, "time budget: no reachable candidate"
+    if budget.distance_m is not None:
+        reach &= spent["m"] + length <= budget.distance_m + 1e-9
+        if not reach.any():
+            return reach, "distance budget: no reachable candidate"
+    if budget.clearance_m is not None:
+        idx = np.flatnonzero(reach)
+        clear = segment_clearance(state.position, positions[idx], state.recon.points, budget.clearance_m)
+        safe = np.zeros_like(reach)
+        safe[idx] = clear >= budget.clearance_m
+        if not safe.any():
+            return safe, "clearance: no safe candidate"
+        reach = safe
+    return reach, ""

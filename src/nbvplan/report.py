@@ -54,6 +54,7 @@ def poses_document(result: PlanResult, scene: Scene) -> dict:
                 "intrinsics": cands.intrinsics.to_dict(),
                 "score": s.score,
                 "travel_m": s.travel,
+                "leg": s.leg or None,
             }
         )
     return json_safe(
@@ -77,6 +78,13 @@ def report_document(result: PlanResult, scene: Scene, settings: dict, timings: d
             "policy": result.policy,
             "seed": result.seed,
             "stop_reason": result.stop_reason,
+            "totals": {
+                "views": len(result.steps),
+                "travel_m": result.steps[-1].travel if result.steps else 0.0,
+                "flight_s": result.flight_seconds,
+                "legs_closer_than_clearance_to_mesh": result.unsafe_legs(),
+                "least_clearance_mesh_m": min((s.leg["clearance_mesh_m"] for s in result.steps if s.leg), default=None),
+            },
             "settings": settings,
             "scene": {
                 "bounds": scene.mesh.bounds,
@@ -94,6 +102,7 @@ def report_document(result: PlanResult, scene: Scene, settings: dict, timings: d
                     "kind": s.kind,
                     "score": s.score,
                     "travel_m": s.travel,
+                    "leg": s.leg or None,
                     **s.metrics.to_dict(),
                     "seconds": s.timings,
                 }
@@ -118,6 +127,8 @@ def report_markdown(report: dict) -> str:
         f"- policy: `{report['policy']}`, seed {report['seed']}, views: {len(report['steps'])} ({report['stop_reason']})",
         f"- candidates: {sc['candidates']}, voxel {sc['voxel_m'] * 100:.1f} cm, tau {sc['tau_m'] * 100:.1f} cm, "
         f"ground truth: {sc['gt_mode']} ({sc['gt_points']} points)",
+        f"- travel {report['totals']['travel_m']:.1f} m, flight {report['totals']['flight_s']:.1f} s; "
+        f"legs closer than the clearance to the true mesh: {report['totals']['legs_closer_than_clearance_to_mesh']}",
         f"- nbvplan {report['nbvplan_version']}; total {report['timings'].get('total_s', 0):.1f} s",
         "",
         "| views | candidate | Chamfer (cm) | accuracy (cm) | completeness (cm) | coverage % | F1 | travel (m) |",
