@@ -237,6 +237,11 @@ def evaluate(
     tau: TauOpt = None,
     gt: GTOpt = GTChoice.visible,
     weights: WeightsOpt = None,
+    time_budgets: Annotated[Optional[str], typer.Option("--time-budgets", help="A time-budget sweep in seconds, e.g. 15,30,45,60 (no view cap).")] = None,
+    clearances: Annotated[str, typer.Option("--clearances", help="Clearances compared in the sweep, metres (0: none), e.g. 0,1.")] = "0",
+    select: Annotated[str, typer.Option("--select", help="Selection rules compared in the sweep: gain,gain-per-second.")] = "gain",
+    speed: SpeedOpt = "4mph",
+    capture_time: CaptureOpt = 0.0,
 ) -> None:
     """Run several policies over every mesh with the same seeds; write evaluate.json and evaluate.md."""
     from .evaluation import EVALUATE_OUTPUTS, EvaluateConfig, evaluate as run_evaluate, find_meshes_with_categories, parse_policies, write_evaluation
@@ -252,9 +257,21 @@ def evaluate(
         from .scoring import make_scorer
 
         weights = make_scorer("vin", weights=weights).weights  # bad weights fail before any work
-    config = EvaluateConfig(names, seed_list, max_views, MeshOptions(up.value, scale_to), scene_cfg, str(weights) if weights else None)
+    from .budget import Budget, parse_speed
+
+    sweep = _floats(time_budgets, "--time-budgets") if time_budgets else ()
+    clear = _floats(clearances, "--clearances")
+    selects = tuple(x.strip() for x in select.split(",") if x.strip())
+    for tb in sweep or (None,):
+        for c in clear:
+            for sel in selects:
+                Budget(time_s=tb, clearance_m=c or None, select=sel)  # bad values fail before any work
+    config = EvaluateConfig(
+        names, seed_list, max_views, MeshOptions(up.value, scale_to), scene_cfg, str(weights) if weights else None,
+        sweep, clear, selects, parse_speed(speed), capture_time,
+    )
     check_output_dir(out, EVALUATE_OUTPUTS, force)
-    total = len(find_meshes_with_categories(meshes)) * len(names) * len(seed_list)
+    total = len(find_meshes_with_categories(meshes)) * len(names) * len(seed_list) * max(1, len(sweep) * len(clear) * len(selects))
     con = console()
     if quiet:
         doc = run_evaluate(meshes, config)
@@ -272,7 +289,7 @@ def evaluate(
                 cd = run["steps"][-1]["chamfer_cm"]
                 progress.update(task, advance=1, last=f"{run['name']} {run['policy']}: {cd:.2f} cm")
                 finals[run["policy"]] = finals.get(run["policy"], 0.0) + cd / len(seed_list)
-                if run["policy"] == names[-1] and run["seed"] == seed_list[-1]:
+                if run["policy"] == names[-1] and run["seed"] == seed_list[-1] and "budget" not in run:
                     parts = ", ".join(f"{p} {v:.2f}" for p, v in finals.items())
                     progress.console.print(f"{run['name']} ({run['category']}): Chamfer cm after {max_views} views: {parts}")
                     finals.clear()
@@ -284,7 +301,8 @@ def evaluate(
             doc = run_evaluate(meshes, config, on_run, on_skip)
     write_evaluation(doc, out, force)
     if not quiet:
-        _print_summary(doc)
+        if doc["summary"]:
+            _print_summary(doc)
         con.print(f"-> {out / 'evaluate.md'}")
     if json_out:
         sys.stdout.write(json.dumps({"out": str(out), "meshes": doc["meshes"], "summary": doc["summary"]}) + "\n")

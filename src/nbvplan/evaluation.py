@@ -37,6 +37,30 @@ class EvaluateConfig:
     scene: SceneConfig = field(default_factory=SceneConfig)
     weights: str | None = None
     """VIN weights file (None: the shipped ones)."""
+    time_budgets: tuple[float, ...] = ()
+    """A time-budget sweep (seconds; the paper's Fig. 5): each plan runs until no candidate is
+    reachable, with no cap on the number of views. Empty: plans of ``max_views`` views."""
+    clearances: tuple[float, ...] = (0.0,)
+    """Clearances compared in the sweep, metres (0: none; the paper's Fig. 6 uses 1 m)."""
+    selects: tuple[str, ...] = ("gain",)
+    """Selection rules compared in the sweep."""
+    speed_mps: float = 4 * 0.44704
+    capture_s: float = 0.0
+
+
+def _budget_runs(config: EvaluateConfig):
+    """(label, Budget or None) for every plan variant of one policy."""
+    from .budget import Budget
+
+    if not config.time_budgets:
+        return [(None, None)]
+    out = []
+    for tb in config.time_budgets:
+        for c in config.clearances:
+            for sel in config.selects:
+                b = Budget(time_s=tb, speed_mps=config.speed_mps, capture_s=config.capture_s, clearance_m=c or None, select=sel)
+                out.append(({"time_s": tb, "clearance_m": c, "select": sel}, b))
+    return out
 
 
 def sample_meshes(root: Path, count: int, offset: int = 0) -> list[Path]:
@@ -120,24 +144,26 @@ def evaluate(
             continue
         scene = Scene(mesh, config.scene)
         check_max_views(config.max_views, len(scene.candidates))
-        for seed in config.seeds:
-            for policy in config.policies:
-                t = time.perf_counter()
-                result = plan(scene, scorers[policy], config.max_views, seed)
-                run = {
-                    "mesh": str(path),
-                    "name": mesh.name,
-                    "category": category,
-                    "policy": policy,
-                    "seed": seed,
-                    "diagonal_m": mesh.diagonal,
-                    "stop_reason": result.stop_reason,
-                    "seconds": time.perf_counter() - t,
-                    "steps": [{"step": s.step, "candidate": s.candidate, **s.metrics.to_dict()} for s in result.steps],
-                }
-                runs.append(run)
-                if on_run is not None:
-                    on_run(run)
+        views = len(scene.candidates) if config.time_budgets else config.max_views
+        for seed, policy, (label, budget) in ((sd, po, bu) for sd in config.seeds for po in config.policies for bu in _budget_runs(config)):
+            t = time.perf_counter()
+            result = plan(scene, scorers[policy], views, seed, budget=budget)
+            run = {
+                "mesh": str(path),
+                "name": mesh.name,
+                "category": category,
+                "policy": policy,
+                "seed": seed,
+                "diagonal_m": mesh.diagonal,
+                "stop_reason": result.stop_reason,
+                "seconds": time.perf_counter() - t,
+                "steps": [{"step": s.step, "candidate": s.candidate, **s.metrics.to_dict()} for s in result.steps],
+            }
+            if label is not None:
+                run |= {"budget": label, "flight_s": result.flight_seconds, "travel_m": result.steps[-1].travel, "unsafe_legs": result.unsafe_legs()}
+            runs.append(run)
+            if on_run is not None:
+                on_run(run)
     if not runs:
         raise MeshError("none of the meshes could be read; " + "; ".join(s["reason"] for s in skipped[:3]))
     categories = sorted({r["category"] for r in runs})
@@ -147,10 +173,11 @@ def evaluate(
         "meshes": len({r["mesh"] for r in runs}),
         "skipped": skipped,
         "seconds": time.perf_counter() - t0,
-        "summary": summarize(runs, config.policies, config.max_views),
+        "summary": {} if config.time_budgets else summarize(runs, config.policies, config.max_views),
         "by_category": {c: summarize([r for r in runs if r["category"] == c], config.policies, config.max_views) for c in categories}
-        if len(categories) > 1
+        if len(categories) > 1 and not config.time_budgets
         else {},
+        "sweep": summarize_sweep(runs) if config.time_budgets else [],
         "runs": runs,
     }
     return json_safe(doc)
@@ -187,6 +214,42 @@ def summarize(runs: list[dict], policies: tuple[str, ...], max_views: int) -> di
     return out
 
 
+def summarize_sweep(runs: list[dict]) -> list[dict]:
+    """Per policy, clearance, selection rule and time budget: mean final metrics over meshes and seeds."""
+    groups: dict[tuple, list[dict]] = {}
+    for r in runs:
+        b = r["budget"]
+        groups.setdefault((r["policy"], b["clearance_m"], b["select"], b["time_s"]), []).append(r)
+    out = []
+    for (policy, clearance, select, tb), rs in groups.items():
+        out.append({
+            "policy": policy, "clearance_m": clearance, "select": select, "time_s": tb, "runs": len(rs),
+            "chamfer_cm": float(np.mean([r["steps"][-1]["chamfer_cm"] for r in rs])),
+            "coverage": float(np.mean([r["steps"][-1]["coverage"] for r in rs])),
+            "views": float(np.mean([len(r["steps"]) for r in rs])),
+            "flight_s": float(np.mean([r["flight_s"] for r in rs])),
+            "unsafe_legs": int(sum(r["unsafe_legs"] for r in rs)),
+        })
+    return out
+
+
+def sweep_markdown(sweep: list[dict]) -> str:
+    """Rows: time budgets; columns: policy (with clearance and selection rule); cells: mean final
+    Chamfer distance in cm with the mean number of views in brackets."""
+    cols = sorted({(e["policy"], e["clearance_m"], e["select"]) for e in sweep}, key=lambda c: (c[0], c[1], c[2]))
+    budgets = sorted({e["time_s"] for e in sweep})
+    cell = {(e["policy"], e["clearance_m"], e["select"], e["time_s"]): e for e in sweep}
+    name = lambda c: c[0] + (f", {c[1]:g} m clearance" if c[1] else "") + (", gain/s" if c[2] == "gain-per-second" else "")  # noqa: E731
+    lines = ["| time budget (s) | " + " | ".join(name(c) for c in cols) + " |", "|---:|" + "---:|" * len(cols)]
+    for tb in budgets:
+        lines.append(f"| {tb:g} | " + " | ".join(
+            f"{cell[c + (tb,)]['chamfer_cm']:.2f} [{cell[c + (tb,)]['views']:.1f}]" if c + (tb,) in cell else "-" for c in cols
+        ) + " |")
+    unsafe = [f"{name(c)}: {sum(cell[c + (tb,)]['unsafe_legs'] for tb in budgets if c + (tb,) in cell)}" for c in cols]
+    lines += ["", "Legs that came closer than the clearance to the true mesh (all budgets): " + "; ".join(unsafe)]
+    return "\n".join(lines)
+
+
 def markdown_table(summary: dict, key: str, digits: int) -> str:
     policies = list(summary)
     views = summary[policies[0]]["views"]
@@ -198,15 +261,18 @@ def markdown_table(summary: dict, key: str, digits: int) -> str:
 
 def evaluate_markdown(doc: dict) -> str:
     s = doc["settings"]
+    views = f"time budgets {s['time_budgets']} s at {s['speed_mps']:.3f} m/s, no view cap" if s.get("time_budgets") else f"{s['max_views']} views"
     lines = [
         "# nbvplan evaluate",
         "",
         f"- {doc['meshes']} meshes, policies {', '.join(s['policies'])}, seeds {s['seeds']}, "
-        f"{s['max_views']} views; mean over meshes and seeds; nbvplan {doc['nbvplan_version']}, {doc['seconds']:.0f} s",
+        f"{views}; mean over meshes and seeds; nbvplan {doc['nbvplan_version']}, {doc['seconds']:.0f} s",
     ]
     if doc["skipped"]:
         lines.append(f"- skipped {len(doc['skipped'])} unreadable meshes (see evaluate.json)")
-    for key, title, digits in TABLE_METRICS:
+    if doc.get("sweep"):
+        lines += ["", "## Time-budget sweep: mean final Chamfer distance (cm) [mean views]", "", sweep_markdown(doc["sweep"])]
+    for key, title, digits in TABLE_METRICS if doc["summary"] else ():
         lines += ["", f"## {title}", "", markdown_table(doc["summary"], key, digits)]
     for cat, summary in doc["by_category"].items():
         lines += ["", f"## {cat}: Chamfer distance (cm)", "", markdown_table(summary, "chamfer_cm", 2)]
