@@ -155,3 +155,36 @@ def test_a_clearance_that_leaves_no_candidate_stops_the_plan_with_its_reason(mes
     assert report["stop_reason"] == "clearance: no safe candidate"
     leg = json.loads((out / "poses.json").read_text())["views"][1]["leg"]
     assert set(leg) == {"length_m", "travel_s", "clearance_recon_m", "clearance_mesh_m"}
+
+
+def test_candidates_file_replaces_the_shells(mesh_file, tmp_path):
+    first = tmp_path / "first"
+    r = runner.invoke(app, ["plan", str(mesh_file), "--max-views", "6", "--out", str(first), *PLAN, *SMALL_ARGS])
+    assert r.exit_code == 0, r.output
+    poses = json.loads((first / "poses.json").read_text())
+    r = runner.invoke(app, ["plan", str(mesh_file), "--candidates-file", str(first / "poses.json"), "--max-views", "6", "--out", str(tmp_path / "again"), *PLAN, *SMALL_ARGS])
+    assert r.exit_code == 0, r.output
+    again = json.loads((tmp_path / "again" / "poses.json").read_text())
+    chosen = {tuple(np.round(v["position"], 9)) for v in again["views"]}
+    assert chosen == {tuple(np.round(v["position"], 9)) for v in poses["views"]}  # all six given views, nothing else
+    r = runner.invoke(app, ["plan", str(mesh_file), "--candidates-file", str(first / "poses.json"), "--max-views", "7", "--out", str(tmp_path / "x"), *PLAN, *SMALL_ARGS])
+    assert r.exit_code == 2 and "give 2 to 6" in r.stderr
+    bad = tmp_path / "bad.json"
+    for text, msg in (("{oops", "not valid JSON"), ("[]", "holds no poses"), ('[{"camera_to_world": [[1, 0], [0, 1]]}]', "4x4"), ('[{"camera_to_world": [[2,0,0,0],[0,1,0,0],[0,0,1,0],[0,0,0,1]]}]', "not rigid")):
+        bad.write_text(text)
+        r = runner.invoke(app, ["plan", str(mesh_file), "--candidates-file", str(bad), "--out", str(tmp_path / "x"), *PLAN, *SMALL_ARGS])
+        assert r.exit_code == 2 and msg in r.stderr, (text, r.stderr)
+    assert not (tmp_path / "x").exists()
+
+
+def test_evaluate_time_budget_sweep(mesh_file, tmp_path):
+    out = tmp_path / "sweep"
+    r = runner.invoke(app, ["evaluate", str(mesh_file), "--policies", "coverage", "--time-budgets", "5,10", "--clearances", "0,1", "--out", str(out), *SMALL_ARGS])
+    assert r.exit_code == 0, r.output
+    doc = json.loads((out / "evaluate.json").read_text())
+    assert {(e["time_s"], e["clearance_m"]) for e in doc["sweep"]} == {(5.0, 0.0), (5.0, 1.0), (10.0, 0.0), (10.0, 1.0)}
+    for run in doc["runs"]:
+        assert run["flight_s"] <= run["budget"]["time_s"] + 1e-6 or len(run["steps"]) == 2
+    assert "Time-budget sweep" in (out / "evaluate.md").read_text()
+    r = runner.invoke(app, ["evaluate", str(mesh_file), "--time-budgets", "0,10", "--out", str(tmp_path / "y"), *SMALL_ARGS])
+    assert r.exit_code == 2 and "--time-budget" in r.stderr

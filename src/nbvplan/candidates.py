@@ -124,3 +124,48 @@ def hemisphere_shells(
             targets.append(center)
             shell.append(s)
     return CandidateSet(np.stack(poses), intrinsics, np.stack(targets), np.asarray(shell, dtype=np.int64))
+
+
+def load_candidates(path, intrinsics: Intrinsics, center: np.ndarray) -> CandidateSet:
+    """Candidates from a JSON file: a ``poses.json`` document or a list of its ``views`` entries.
+
+    Each entry needs ``camera_to_world`` (4x4, OpenCV axes); ``look_at`` is optional (default: the
+    point on the optical axis nearest to ``center``). Entries may carry ``intrinsics``; if they do,
+    all must agree and they replace ``intrinsics``.
+    """
+    import json
+    from pathlib import Path
+
+    from .camera import check_pose
+
+    path = Path(path)
+    try:
+        doc = json.loads(path.read_text())
+    except OSError as exc:
+        raise InputError(f"candidates file '{path}' cannot be read ({exc.strerror}); check the path") from None
+    except ValueError as exc:
+        raise InputError(f"candidates file '{path}' is not valid JSON ({exc}); give a poses.json or a list of poses") from None
+    entries = doc.get("views") if isinstance(doc, dict) else doc
+    if not isinstance(entries, list) or not entries:
+        raise InputError(f"candidates file '{path}' holds no poses; give a poses.json or a JSON list of {{\"camera_to_world\": ...}}")
+    poses, targets, intr = [], [], []
+    for i, e in enumerate(entries):
+        if not isinstance(e, dict) or "camera_to_world" not in e:
+            raise InputError(f"candidates file '{path}': entry {i} has no 'camera_to_world'; give a 4x4 matrix per view")
+        try:
+            pose = check_pose(np.asarray(e["camera_to_world"], dtype=np.float64), f"'{path}' entry {i} camera_to_world")
+        except (TypeError, ValueError):
+            raise InputError(f"candidates file '{path}': entry {i} camera_to_world is not a 4x4 matrix of numbers") from None
+        poses.append(pose)
+        if e.get("look_at") is not None:
+            targets.append(np.asarray(e["look_at"], dtype=np.float64).reshape(3))
+        else:
+            fwd = pose[:3, 2]
+            targets.append(pose[:3, 3] + fwd * max(float((np.asarray(center) - pose[:3, 3]) @ fwd), 1e-3))
+        if e.get("intrinsics") is not None:
+            intr.append(Intrinsics.from_dict(e["intrinsics"]))
+    if intr:
+        if len(intr) != len(entries) or any(k != intr[0] for k in intr):
+            raise InputError(f"candidates file '{path}': entries disagree on intrinsics; give the same intrinsics for all or none")
+        intrinsics = intr[0]
+    return CandidateSet(np.stack(poses), intrinsics, np.stack(targets))

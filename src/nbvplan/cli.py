@@ -160,6 +160,7 @@ def plan(
     capture_time: CaptureOpt = 0.0,
     clearance: ClearOpt = None,
     select: SelectOpt = "gain",
+    candidates_file: Annotated[Optional[Path], typer.Option("--candidates-file", help="JSON list of candidate poses (poses.json form) replacing the shells.")] = None,
 ) -> None:
     """Plan views over MESH and write poses.json, cloud.ply, report.json and report.md."""
     from .io import check_output_dir
@@ -176,14 +177,25 @@ def plan(
     config = PlanConfig(
         policy=policy, max_views=max_views, seed=seed, mesh=MeshOptions(up.value, scale_to), scene=scene_cfg,
         weights=str(scorer.weights) if policy == "vin" else None, budget=budget,
+        candidates_file=str(candidates_file) if candidates_file else None,
     )
-    check_max_views(max_views, candidates)
+    if candidates_file is None:
+        check_max_views(max_views, candidates)
     m = load_mesh(mesh, config.mesh.up, config.mesh.scale_to)
+    scene = None
+    if candidates_file is not None:
+        from .camera import Intrinsics
+        from .candidates import load_candidates
+        from .scene import Scene
+
+        cands = load_candidates(candidates_file, Intrinsics.from_fov(width, height, fov), m.center)
+        check_max_views(max_views, len(cands))
+        scene = Scene(m, scene_cfg, cands)
     out = out or Path("runs") / m.name
     check_output_dir(out, PLAN_OUTPUTS, force)
     con = console()
     if quiet:
-        outcome = run_plan(m, config, scorer=scorer)
+        outcome = run_plan(m, config, scene=scene, scorer=scorer)
     else:
         from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
@@ -196,7 +208,7 @@ def plan(
             def on_step(step):
                 progress.update(task, completed=step.step, cd=f"Chamfer {100 * step.metrics.chamfer:.2f} cm")
 
-            outcome = run_plan(m, config, on_step, scorer=scorer)
+            outcome = run_plan(m, config, on_step, scene=scene, scorer=scorer)
     write_plan(outcome, out, force)
     final = outcome.report["final"]
     if not quiet:
@@ -252,7 +264,7 @@ def evaluate(
     names = parse_policies(policies)
     seed_list = _ints(seeds, "--seeds")
     check_max_views(max_views, candidates)
-    scene_cfg = _scene_config(candidates, shells, radii, elevation, width, height, fov, None, tau, gt)
+    scene_cfg = _scene_config(candidates, shells, radii, elevation, width, height, fov, voxel, tau, gt)
     if "vin" in names:
         from .scoring import make_scorer
 

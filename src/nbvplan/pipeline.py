@@ -45,6 +45,8 @@ class PlanConfig:
     """VIN weights file (None: the shipped ones)."""
     budget: Budget = field(default_factory=Budget)
     """Time, distance and clearance limits and the selection rule."""
+    candidates_file: str | None = None
+    """A JSON list of candidate poses replacing the shells."""
 
 
 @dataclass
@@ -64,7 +66,15 @@ def run_plan(
     """Plan ``config.max_views`` views over ``mesh`` with ``config.policy`` (or a ready ``scorer``)."""
     t0 = time.perf_counter()
     scorer = scorer or make_scorer(config.policy, weights=config.weights)
-    scene = scene or Scene(mesh, config.scene)
+    if scene is None:
+        cands = None
+        if config.candidates_file:
+            from .camera import Intrinsics
+            from .candidates import load_candidates
+
+            k = Intrinsics.from_fov(config.scene.width, config.scene.height, config.scene.fov_deg)
+            cands = load_candidates(config.candidates_file, k, mesh.center)
+        scene = Scene(mesh, config.scene, cands)
     check_max_views(config.max_views, len(scene.candidates))
     t1 = time.perf_counter()
     _ = scene.gt
