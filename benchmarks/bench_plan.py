@@ -75,19 +75,9 @@ def one(mesh_path: str, steps: int, naive_candidates: int) -> dict:
             oracle_result = result
     out["step_s"] = step_s
     # Fast vs naive oracle at the same state: after the plan's last step.
-    from nbvplan.metrics import ChamferTracker
     from nbvplan.policy import PlanState
-    from nbvplan.reconstruction import Reconstruction
 
-    recon = Reconstruction(scene.grid)
-    tracker = ChamferTracker(scene.gt, scene.tau)
-    visited = np.zeros(len(scene.candidates), dtype=bool)
-    order = [s.candidate for s in oracle_result.steps]
-    for c in order:
-        new = recon.fuse(scene.observation(c))
-        tracker.add(scene.acc_distances(c)[new], scene.comp_distances(c))
-        visited[c] = True
-    state = PlanState(scene, recon, visited, order, tracker)
+    state = PlanState.start(scene, [s.candidate for s in oracle_result.steps])
     oracle = make_scorer("oracle")
     oracle.reset(scene, 0)
     fast = oracle.score(state)  # the first call catches up with the state; later steps are incremental

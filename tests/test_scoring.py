@@ -2,9 +2,7 @@ import numpy as np
 import pytest
 import torch
 
-from nbvplan.metrics import ChamferTracker
 from nbvplan.policy import PlanState
-from nbvplan.reconstruction import Reconstruction
 from nbvplan.scoring import POLICIES, make_scorer
 from nbvplan.scoring.oracle import naive_rri
 from nbvplan.scoring.raster import coverage_counts, nearest_point_index, splat
@@ -12,14 +10,7 @@ from nbvplan.errors import InputError
 
 
 def _state(scene, views):
-    recon = Reconstruction(scene.grid)
-    tracker = ChamferTracker(scene.gt, scene.tau)
-    visited = np.zeros(len(scene.candidates), dtype=bool)
-    for v in views:
-        new = recon.fuse(scene.observation(v))
-        tracker.add(scene.acc_distances(v)[new], scene.comp_distances(v))
-        visited[v] = True
-    return PlanState(scene, recon, visited, list(views), tracker)
+    return PlanState.start(scene, views)
 
 
 def _brute_coverage(points, voxel, poses, k):

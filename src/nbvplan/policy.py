@@ -36,6 +36,23 @@ class PlanState:
         """(3,) float64 current camera position (the last capture), metres."""
         return self.scene.candidates.positions[self.order[-1]]
 
+    @classmethod
+    def start(cls, scene: Scene, views=(), track_metrics: bool = True) -> "PlanState":
+        """A state with nothing captured, then ``views`` captured in order."""
+        tracker = ChamferTracker(scene.gt, scene.tau) if track_metrics else None
+        state = cls(scene, Reconstruction(scene.grid), np.zeros(len(scene.candidates), dtype=bool), [], tracker)  # type: ignore[arg-type]
+        for v in views:
+            state.add_view(int(v))
+        return state
+
+    def add_view(self, index: int) -> None:
+        """Capture candidate ``index``: fuse its voxels and update the metrics bookkeeping."""
+        new = self.recon.fuse(self.scene.observation(index))
+        if self.tracker is not None:
+            self.tracker.add(self.scene.acc_distances(index)[new], self.scene.comp_distances(index))
+        self.visited[index] = True
+        self.order.append(index)
+
 
 @dataclass
 class Step:
@@ -54,7 +71,7 @@ class Step:
     metrics: Metrics
     """Reconstruction quality after fusing this view."""
     timings: dict[str, float] = field(default_factory=dict)
-    """Seconds spent scoring, capturing and fusing, and on metrics."""
+    """Seconds spent scoring, capturing (ray casting, fusion, metric bookkeeping) and summarising metrics."""
     leg: dict = field(default_factory=dict)
     """The leg flown to this view: ``length_m``, ``travel_s`` (flight plus capture time),
     ``clearance_recon_m`` (least distance to the reconstruction as it stood when the leg was
@@ -132,9 +149,8 @@ def plan(
     n = len(scene.candidates)
     check_max_views(max_views, n)
     t0 = time.perf_counter()
-    recon = Reconstruction(scene.grid)
-    tracker = ChamferTracker(scene.gt, scene.tau) if track_metrics or scorer.needs_ground_truth else None
-    state = PlanState(scene, recon, np.zeros(n, dtype=bool), [], tracker)  # type: ignore[arg-type]
+    state = PlanState.start(scene, track_metrics=track_metrics or scorer.needs_ground_truth)
+    recon, tracker = state.recon, state.tracker
     scorer.reset(scene, seed)
     setup = time.perf_counter() - t0
     steps: list[Step] = []
@@ -165,14 +181,10 @@ def plan(
             travel += leg["length_m"]
             spent["s"] += leg["travel_s"]
             spent["m"] += leg["length_m"]
-        obs = scene.observation(index)
-        new = recon.fuse(obs)
-        state.visited[index] = True
-        state.order.append(index)
+        state.add_view(index)
         t_fuse = time.perf_counter() - t
         t = time.perf_counter()
         if tracker is not None:
-            tracker.add(scene.acc_distances(index)[new], scene.comp_distances(index))
             metrics = tracker.metrics()
         else:
             metrics = Metrics(len(recon), *([float("nan")] * 7))

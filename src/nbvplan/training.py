@@ -105,9 +105,7 @@ def _mesh_seed(name: str, seed: int) -> int:
 def rollout_mesh(path: str, config: DataConfig, scene_config=None) -> dict[str, np.ndarray]:
     """Oracle data of one mesh: features and exact RRI of every unvisited candidate at every stage."""
     from .mesh import load_mesh
-    from .metrics import ChamferTracker
     from .policy import PlanState, base_views
-    from .reconstruction import Reconstruction
     from .scene import Scene, SceneConfig
     from .scoring import make_scorer
 
@@ -121,18 +119,7 @@ def rollout_mesh(path: str, config: DataConfig, scene_config=None) -> dict[str, 
     group = 0
     n = len(scene.candidates)
     for t in range(config.trajectories):
-        recon = Reconstruction(scene.grid)
-        tracker = ChamferTracker(scene.gt, scene.tau)
-        state = PlanState(scene, recon, np.zeros(n, dtype=bool), [], tracker)
-
-        def capture(c: int) -> None:
-            new = recon.fuse(scene.observation(c))
-            tracker.add(scene.acc_distances(c)[new], scene.comp_distances(c))
-            state.visited[c] = True
-            state.order.append(c)
-
-        for b in base_views(scene, int(rng.integers(1 << 30))):
-            capture(b)
+        state = PlanState.start(scene, base_views(scene, int(rng.integers(1 << 30))))
         for _ in range(config.stages):
             rri = oracle.score(state)
             feats = candidate_features(state, config.features)
@@ -152,7 +139,7 @@ def rollout_mesh(path: str, config: DataConfig, scene_config=None) -> dict[str, 
             else:
                 scores = rng.random(n)
             scores = np.where(state.visited, -np.inf, scores)
-            capture(int(np.argmax(scores)))
+            state.add_view(int(np.argmax(scores)))
     return {k: np.concatenate(v) for k, v in out.items()}
 
 
