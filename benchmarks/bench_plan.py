@@ -6,7 +6,7 @@ For the shipped example (examples/house.obj) and a generated 200k-face mesh it p
 measured in its own process so that peak memory is per mesh:
 
 - scene set-up and ground-truth time;
-- the mean time of one planning step (scoring all 120 candidates) for every scorer;
+- the median time of one planning step (scoring all 120 candidates) for every scorer;
 - the fast oracle against the naive oracle (fuse each candidate, recompute Chamfer from scratch)
   at the same plan state, in the same run, and their ratio;
 - peak resident memory of the process.
@@ -70,7 +70,7 @@ def one(mesh_path: str, steps: int, naive_candidates: int) -> dict:
         result = plan(scene, scorer, steps + 2, seed=0, track_metrics=True)
         reset_s = time.perf_counter() - t - sum(sum(s.timings.values()) for s in result.steps)
         nbv = [s.timings["score"] for s in result.steps if s.kind == "nbv"]
-        step_s[name] = {"score_s": float(np.mean(nbv)), "reset_s": max(reset_s, 0.0), "points": len(result.recon)}
+        step_s[name] = {"score_s": float(np.median(nbv)), "reset_s": max(reset_s, 0.0), "points": len(result.recon)}
         if name == "oracle":
             oracle_result = result
     out["step_s"] = step_s
@@ -125,7 +125,7 @@ def main() -> None:
     for r in rows:
         print(f"\n## {r['mesh']}: {r['faces']} faces, {r['gt_points']} GT points")
         print(f"set-up {r['setup_s']:.2f} s, ground truth {r['gt_s']:.2f} s, peak RSS {r['peak_rss_mb']:.0f} MB")
-        print("| scorer | time per step (s) | one-off reset (s) | points after plan |")
+        print("| scorer | median time per step (s) | one-off reset (s) | points after plan |")
         print("|---|---:|---:|---:|")
         for name, s in r["step_s"].items():
             print(f"| {name} | {s['score_s']:.3f} | {s['reset_s']:.2f} | {s['points']} |")
