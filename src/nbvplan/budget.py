@@ -106,12 +106,15 @@ def segment_clearance(start: np.ndarray, ends: np.ndarray, points: np.ndarray, r
     out = np.full(len(ends), np.inf)
     if len(points) == 0:
         return out
-    tree = tree or cKDTree(points)
-    mids = 0.5 * (start + ends)
-    half = 0.5 * np.linalg.norm(ends - start, axis=1)
-    near = tree.query_ball_point(mids, half + radius)
+    if np.isfinite(radius):
+        tree = tree or cKDTree(points)
+        mids = 0.5 * (start + ends)
+        half = 0.5 * np.linalg.norm(ends - start, axis=1)
+        near = tree.query_ball_point(mids, half + radius)
+    else:  # every point counts: no neighbourhood to find
+        near = [slice(None)] * len(ends)
     for i, idx in enumerate(near):
-        if not idx:
+        if isinstance(idx, list) and not idx:
             continue
         p = points[idx]
         d = ends[i] - start

@@ -165,7 +165,7 @@ def plan(
     """Plan views over MESH and write poses.json, cloud.ply, report.json and report.md."""
     from .io import check_output_dir
     from .mesh import load_mesh
-    from .pipeline import PLAN_OUTPUTS, MeshOptions, PlanConfig, run_plan, write_plan
+    from .pipeline import PLAN_OUTPUTS, MeshOptions, PlanConfig, build_scene, run_plan, write_plan
     from .policy import check_max_views
     from .scoring import make_scorer
 
@@ -182,15 +182,8 @@ def plan(
     if candidates_file is None:
         check_max_views(max_views, candidates)
     m = load_mesh(mesh, config.mesh.up, config.mesh.scale_to)
-    scene = None
-    if candidates_file is not None:
-        from .camera import Intrinsics
-        from .candidates import load_candidates
-        from .scene import Scene
-
-        cands = load_candidates(candidates_file, Intrinsics.from_fov(width, height, fov), m.center)
-        check_max_views(max_views, len(cands))
-        scene = Scene(m, scene_cfg, cands)
+    scene = build_scene(m, config)  # a bad candidates file fails here, before any work
+    check_max_views(max_views, len(scene.candidates))
     out = out or Path("runs") / m.name
     check_output_dir(out, PLAN_OUTPUTS, force)
     con = console()
@@ -283,7 +276,8 @@ def evaluate(
         sweep, clear, selects, parse_speed(speed), capture_time,
     )
     check_output_dir(out, EVALUATE_OUTPUTS, force)
-    total = len(find_meshes_with_categories(meshes)) * len(names) * len(seed_list) * max(1, len(sweep) * len(clear) * len(selects))
+    per_mesh = len(names) * len(seed_list) * max(1, len(sweep) * len(clear) * len(selects))
+    total = len(find_meshes_with_categories(meshes)) * per_mesh
     con = console()
     if quiet:
         doc = run_evaluate(meshes, config)
@@ -307,7 +301,7 @@ def evaluate(
                     finals.clear()
 
             def on_skip(skip):
-                progress.update(task, advance=len(names) * len(seed_list))
+                progress.update(task, advance=per_mesh)
                 progress.console.print(f"[yellow]skipped[/] {skip['reason']}")
 
             doc = run_evaluate(meshes, config, on_run, on_skip)
@@ -374,12 +368,11 @@ def train_data(
     from .errors import InputError
     from .evaluation import find_meshes_with_categories
     from .scene import SceneConfig
-    from .training import DataConfig, build_dataset
+    from .training import DataConfig, assign_splits, build_dataset
 
     if workers < 1 or stages < 1 or val_every < 2:
         raise InputError("--workers and --stages must be at least 1 and --val-every at least 2")
-    found = sorted(find_meshes_with_categories(meshes), key=lambda m: str(m[0]))
-    listed = [(p, c, "val" if i % val_every == val_every - 1 else "train") for i, (p, c) in enumerate(found)]
+    listed = assign_splits(find_meshes_with_categories(meshes), val_every)
     con = console()
     manifest = build_dataset(
         listed, out, DataConfig(stages=stages, seed=seed), workers,

@@ -60,21 +60,25 @@ def settings_dict(config: PlanConfig) -> dict:
     return dataclasses.asdict(config)
 
 
+def build_scene(mesh: Mesh, config: PlanConfig) -> Scene:
+    """The scene of a plan: the default shells, or the poses of ``config.candidates_file``."""
+    cands = None
+    if config.candidates_file:
+        from .camera import Intrinsics
+        from .candidates import load_candidates
+
+        k = Intrinsics.from_fov(config.scene.width, config.scene.height, config.scene.fov_deg)
+        cands = load_candidates(config.candidates_file, k, mesh.center)
+    return Scene(mesh, config.scene, cands)
+
+
 def run_plan(
     mesh: Mesh, config: PlanConfig, on_step: Callable[[Step], None] | None = None, scene: Scene | None = None, scorer=None
 ) -> PlanOutcome:
     """Plan ``config.max_views`` views over ``mesh`` with ``config.policy`` (or a ready ``scorer``)."""
     t0 = time.perf_counter()
     scorer = scorer or make_scorer(config.policy, weights=config.weights)
-    if scene is None:
-        cands = None
-        if config.candidates_file:
-            from .camera import Intrinsics
-            from .candidates import load_candidates
-
-            k = Intrinsics.from_fov(config.scene.width, config.scene.height, config.scene.fov_deg)
-            cands = load_candidates(config.candidates_file, k, mesh.center)
-        scene = Scene(mesh, config.scene, cands)
+    scene = scene or build_scene(mesh, config)
     check_max_views(config.max_views, len(scene.candidates))
     t1 = time.perf_counter()
     _ = scene.gt

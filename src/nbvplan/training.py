@@ -88,6 +88,12 @@ class LabelBinning:
         return cls({int(k): (float(v[0]), float(v[1])) for k, v in d["stats"].items()}, np.asarray(d["edges"], dtype=np.float64))
 
 
+def assign_splits(meshes: list[tuple[Path, str]], val_every: int) -> list[tuple[Path, str, str]]:
+    """Sort ``[(path, category)]`` by path and hold out every ``val_every``-th mesh for validation."""
+    ordered = sorted(meshes, key=lambda m: str(m[0]))
+    return [(p, c, "val" if i % val_every == val_every - 1 else "train") for i, (p, c) in enumerate(ordered)]
+
+
 def candidate_features(state, config: FeatureConfig, device=None):
     """VIN features of every candidate at a plan state."""
     scene, recon = state.scene, state.recon
@@ -421,8 +427,7 @@ def train_all(config: TrainAllConfig, out: str | Path, weights: str | Path, mode
     if config.real_root and not config.quick:
         for p in sample_meshes(Path(config.real_root), config.real_count, offset=0):
             meshes.append((p, p.parent.name))
-    meshes.sort(key=lambda m: str(m[0]))
-    listed = [(p, c, "val" if (i % config.val_every == config.val_every - 1) else "train") for i, (p, c) in enumerate(meshes)]
+    listed = assign_splits(meshes, config.val_every)
     if config.quick:
         listed = [(listed[0][0], listed[0][1], "train"), (listed[1][0], listed[1][1], "val")]
     data_cfg = dataclasses.replace(config.data, stages=3) if config.quick else config.data
