@@ -169,3 +169,37 @@ def load_candidates(path, intrinsics: Intrinsics, center: np.ndarray) -> Candida
             raise InputError(f"candidates file '{path}': entries disagree on intrinsics; give the same intrinsics for all or none")
         intrinsics = intr[0]
     return CandidateSet(np.stack(poses), intrinsics, np.stack(targets))
+
+
+def load_pose(path) -> np.ndarray:
+    """One ``(4, 4) float64`` camera-to-world pose (OpenCV axes) from a JSON file.
+
+    Accepted: ``{"camera_to_world": 4x4}``, the JSON ``nbvplan next --json`` prints (its
+    ``next`` view), ``{"position": [x, y, z], "look_at": [x, y, z]}``, or a bare 4x4 list.
+    """
+    import json
+    from pathlib import Path
+
+    from .camera import check_pose
+
+    path = Path(path)
+    try:
+        doc = json.loads(path.read_text())
+    except OSError as exc:
+        raise InputError(f"pose file '{path}' cannot be read ({exc.strerror}); check the path") from None
+    except ValueError as exc:
+        raise InputError(f"pose file '{path}' is not valid JSON ({exc}); give {{\"camera_to_world\": 4x4}}") from None
+    if isinstance(doc, dict) and "next" in doc and "frames" in doc:
+        if doc["next"] is None:
+            raise InputError(f"pose file '{path}' has no next view (the survey is done: {doc.get('stop_reason')}); stop capturing")
+        doc = doc["next"]
+    try:
+        if isinstance(doc, dict) and "camera_to_world" in doc:
+            return check_pose(np.asarray(doc["camera_to_world"], dtype=np.float64), f"'{path}' camera_to_world")
+        if isinstance(doc, dict) and "position" in doc and "look_at" in doc:
+            return look_at(np.asarray(doc["position"], dtype=np.float64).reshape(3), np.asarray(doc["look_at"], dtype=np.float64).reshape(3))
+        if isinstance(doc, list):
+            return check_pose(np.asarray(doc, dtype=np.float64), f"'{path}'")
+    except (TypeError, ValueError):
+        raise InputError(f"pose file '{path}' holds values that are not numbers; give a 4x4 matrix of numbers") from None
+    raise InputError(f"pose file '{path}' has no pose; give {{\"camera_to_world\": 4x4}} or {{\"position\": ..., \"look_at\": ...}}")

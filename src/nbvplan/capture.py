@@ -24,18 +24,41 @@ class Frame:
     """(4, 4) float64 camera-to-world matrix (OpenCV axes)."""
     intrinsics: Intrinsics
     """The camera's intrinsics."""
+    color: np.ndarray | None = None
+    """(H, W, 3) uint8 colour image, when the frame has one (read from files; never required)."""
+
+    def shaded(self) -> np.ndarray:
+        """``(H, W, 3) uint8`` grey image shaded by the normals (headlight at the camera).
+
+        The simulator has no textures; this stands in for the colour image of saved frames.
+        """
+        from .camera import pixel_directions
+
+        rays = pixel_directions(self.intrinsics) @ self.pose[:3, :3].T
+        rays /= np.linalg.norm(rays, axis=2, keepdims=True)
+        lit = np.clip(-np.einsum("hwk,hwk->hw", self.normals.astype(np.float64), rays), 0.0, 1.0)
+        grey = np.where(self.depth > 0, 40.0 + 200.0 * lit, 255.0)
+        return np.repeat(grey[..., None], 3, axis=2).round().astype(np.uint8)
 
 
 class SimulatedSensor:
-    """A noise-free depth camera that ray-casts a mesh.
+    """A depth camera that ray-casts a mesh, noise-free or with a sensor's noise model.
 
     Parameters
     ----------
     mesh : Mesh
         The scene. The Embree BVH is built once here.
+    noise : str
+        ``none``, ``kinect`` or ``realsense`` (see :mod:`nbvplan.noise`).
+    noise_seed : int
+        Seeds the noise; each view's noise is fixed by this seed and its pose.
     """
 
-    def __init__(self, mesh: Mesh) -> None:
+    def __init__(self, mesh: Mesh, noise: str = "none", noise_seed: int = 0) -> None:
+        from .noise import noise_model
+
+        self.noise = noise_model(noise)
+        self.noise_seed = noise_seed
         o3d = import_open3d()
         self._o3d = o3d
         self.mesh = mesh
@@ -69,7 +92,16 @@ class SimulatedSensor:
         return self.scene.compute_distance(pts).numpy().astype(np.float64)
 
     def render(self, pose: np.ndarray, intrinsics: Intrinsics) -> Frame:
-        """Ray-cast one depth image and normal map from ``pose`` (camera-to-world, OpenCV axes)."""
+        """Capture one frame from ``pose`` (camera-to-world, OpenCV axes), with the sensor's noise."""
+        frame = self.render_clean(pose, intrinsics)
+        if self.noise is None:
+            return frame
+        from .noise import apply_noise
+
+        return apply_noise(self.noise, frame, self.noise_seed)
+
+    def render_clean(self, pose: np.ndarray, intrinsics: Intrinsics) -> Frame:
+        """Ray-cast one noise-free depth image and the mesh's normal map from ``pose``."""
         pose = np.asarray(pose, dtype=np.float64)
         cam_dirs = self._camera_dirs(intrinsics)  # (H*W, 3), camera z = 1
         world_dirs = cam_dirs @ pose[:3, :3].T

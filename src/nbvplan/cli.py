@@ -111,10 +111,14 @@ SpeedOpt = Annotated[str, typer.Option("--speed", help="Flight speed: 4mph, 1.8m
 CaptureOpt = Annotated[float, typer.Option("--capture-time", help="Seconds each capture costs against the time budget.")]
 ClearOpt = Annotated[Optional[float], typer.Option("--clearance", help="Least distance each leg keeps from the reconstruction, metres.")]
 SelectOpt = Annotated[str, typer.Option("--select", help="gain, or gain-per-second (score over leg and capture time).")]
+NoiseOpt = Annotated[str, typer.Option("--depth-noise", help="Simulated depth noise: none, kinect or realsense.")]
+NoiseSeedOpt = Annotated[int, typer.Option("--noise-seed", help="Seeds the depth noise (fixed per view and pose).")]
+DepthFmtOpt = Annotated[str, typer.Option("--depth-format", help="Depth files written: npy (exact float), png (16-bit) or exr.")]
+DepthScaleOpt = Annotated[Optional[float], typer.Option("--depth-scale", help="Integer depth units per metre (default: the file's own, else 1000).")]
 WeightsOpt = Annotated[Optional[Path], typer.Option("--weights", help="VIN weights (.safetensors with its .json); default: the shipped ones.")]
 
 
-def _scene_config(candidates, shells, radii, elevation, width, height, fov, voxel, tau, gt):
+def _scene_config(candidates, shells, radii, elevation, width, height, fov, voxel, tau, gt, depth_noise="none", noise_seed=0):
     from .candidates import ShellConfig
     from .errors import InputError
     from .scene import SceneConfig
@@ -126,8 +130,23 @@ def _scene_config(candidates, shells, radii, elevation, width, height, fov, voxe
         raise InputError(f"--voxel {voxel} is not a positive length; give metres, e.g. 0.05")
     if tau is not None and not tau > 0:
         raise InputError(f"--tau {tau} is not a positive length; give metres, e.g. 0.05")
+    from .noise import noise_model
+
+    noise_model(depth_noise)  # an unknown name fails here
     shell_cfg = ShellConfig(candidates, shells, _floats(radii, "--radii"), elev[0], elev[1])
-    return SceneConfig(width=width, height=height, fov_deg=fov, shells=shell_cfg, tau=tau, gt=gt.value, voxel=voxel)
+    return SceneConfig(
+        width=width, height=height, fov_deg=fov, shells=shell_cfg, tau=tau, gt=gt.value, voxel=voxel,
+        depth_noise=depth_noise, noise_seed=noise_seed,
+    )
+
+
+def _depth_format(fmt: str) -> str:
+    from .errors import InputError
+    from .frames import DEPTH_FORMATS
+
+    if fmt not in DEPTH_FORMATS:
+        raise InputError(f"unknown --depth-format '{fmt}'; choose one of: {', '.join(DEPTH_FORMATS)}")
+    return fmt
 
 
 @app.command()
@@ -161,19 +180,27 @@ def plan(
     clearance: ClearOpt = None,
     select: SelectOpt = "gain",
     candidates_file: Annotated[Optional[Path], typer.Option("--candidates-file", help="JSON list of candidate poses (poses.json form) replacing the shells.")] = None,
+    depth_noise: NoiseOpt = "none",
+    noise_seed: NoiseSeedOpt = 0,
+    save_frames: Annotated[Optional[Path], typer.Option("--save-frames", help="Also write the captures as a transforms.json folder (replay with 'nbvplan next').")] = None,
+    depth_format: DepthFmtOpt = "npy",
+    depth_scale: Annotated[float, typer.Option("--depth-scale", help="Depth units per metre of --depth-format png.")] = 1000.0,
+    export: Annotated[Optional[str], typer.Option("--export", help="Also write nerfstudio (camera files) and/or csv (waypoints), comma-separated.")] = None,
 ) -> None:
     """Plan views over MESH and write poses.json, cloud.ply, report.json and report.md."""
+    from .budget import Budget, parse_speed
+    from .export import parse_exports
     from .io import check_output_dir
     from .mesh import load_mesh
-    from .pipeline import PLAN_OUTPUTS, MeshOptions, PlanConfig, build_scene, run_plan, write_plan
+    from .pipeline import FRAME_OUTPUTS, MeshOptions, PlanConfig, build_scene, plan_outputs, run_plan, save_frames as write_frames, write_plan
     from .policy import check_max_views
     from .scoring import make_scorer
 
-    from .budget import Budget, parse_speed
-
     budget = Budget(time_budget, distance_budget, parse_speed(speed), capture_time, clearance, select)
+    exports = parse_exports(export)
+    _depth_format(depth_format)
     scorer = make_scorer(policy, weights=weights)  # an unknown policy or bad weights fail before any work
-    scene_cfg = _scene_config(candidates, shells, radii, elevation, width, height, fov, voxel, tau, gt)
+    scene_cfg = _scene_config(candidates, shells, radii, elevation, width, height, fov, voxel, tau, gt, depth_noise, noise_seed)
     config = PlanConfig(
         policy=policy, max_views=max_views, seed=seed, mesh=MeshOptions(up.value, scale_to), scene=scene_cfg,
         weights=str(scorer.weights) if policy == "vin" else None, budget=budget,
@@ -185,7 +212,9 @@ def plan(
     scene = build_scene(m, config)  # a bad candidates file fails here, before any work
     check_max_views(max_views, len(scene.candidates))
     out = out or Path("runs") / m.name
-    check_output_dir(out, PLAN_OUTPUTS, force)
+    check_output_dir(out, plan_outputs(exports), force)
+    if save_frames is not None:
+        check_output_dir(save_frames, FRAME_OUTPUTS, force)
     con = console()
     if quiet:
         outcome = run_plan(m, config, scene=scene, scorer=scorer)
@@ -202,7 +231,9 @@ def plan(
                 progress.update(task, completed=step.step, cd=f"Chamfer {100 * step.metrics.chamfer:.2f} cm")
 
             outcome = run_plan(m, config, on_step, scene=scene, scorer=scorer)
-    write_plan(outcome, out, force)
+    write_plan(outcome, out, force, exports)
+    if save_frames is not None:
+        write_frames(outcome, save_frames, force, depth_format, depth_scale)
     final = outcome.report["final"]
     if not quiet:
         con.print(
@@ -247,6 +278,8 @@ def evaluate(
     select: Annotated[str, typer.Option("--select", help="Selection rules compared in the sweep: gain,gain-per-second.")] = "gain",
     speed: SpeedOpt = "4mph",
     capture_time: CaptureOpt = 0.0,
+    depth_noise: NoiseOpt = "none",
+    noise_seed: NoiseSeedOpt = 0,
 ) -> None:
     """Run several policies over every mesh with the same seeds; write evaluate.json and evaluate.md."""
     from .evaluation import EVALUATE_OUTPUTS, EvaluateConfig, evaluate as run_evaluate, find_meshes_with_categories, parse_policies, write_evaluation
@@ -257,7 +290,7 @@ def evaluate(
     names = parse_policies(policies)
     seed_list = _ints(seeds, "--seeds")
     check_max_views(max_views, candidates)
-    scene_cfg = _scene_config(candidates, shells, radii, elevation, width, height, fov, voxel, tau, gt)
+    scene_cfg = _scene_config(candidates, shells, radii, elevation, width, height, fov, voxel, tau, gt, depth_noise, noise_seed)
     if "vin" in names:
         from .scoring import make_scorer
 
@@ -326,6 +359,140 @@ def _print_summary(doc: dict) -> None:
     for i, v in enumerate(summary[policies[0]]["views"]):
         table.add_row(str(v), *(f"{summary[p]['chamfer_cm'][i]:.2f} ({summary[p]['coverage'][i]:.0f})" for p in policies))
     console().print(table)
+
+
+@app.command("next")
+@handle_errors
+def next_cmd(
+    frames: Annotated[Path, typer.Argument(help="A transforms.json (or its folder), or an Open3D/Redwood folder (depth/, trajectory.log).")],
+    policy: Annotated[str, typer.Option("--policy", help="vin, coverage, random or uniform (the oracle needs the mesh).")] = "vin",
+    top: Annotated[int, typer.Option("--top", help="How many ranked candidates to list.")] = 5,
+    max_views: Annotated[Optional[int], typer.Option("--max-views", help="No next view once this many frames are in.")] = None,
+    seed: Annotated[int, typer.Option("--seed", help="Seeds the random policy.")] = 0,
+    json_out: Annotated[bool, typer.Option("--json", help="Print the result as one line of JSON to stdout.")] = False,
+    center: Annotated[Optional[str], typer.Option("--center", help="Centre of the candidate shells x,y,z in metres (default: the frames' scene, else the cloud's box).")] = None,
+    radius: Annotated[Optional[float], typer.Option("--radius", help="Bounding radius the shell radii multiply, metres.")] = None,
+    candidates: CandOpt = 120,
+    shells: ShellsOpt = 3,
+    radii: RadiiOpt = "1.5,2.0,2.5",
+    elevation: ElevOpt = "10,80",
+    voxel: VoxelOpt = None,
+    candidates_file: Annotated[Optional[Path], typer.Option("--candidates-file", help="JSON list of candidate poses replacing the shells.")] = None,
+    depth_scale: DepthScaleOpt = None,
+    weights: WeightsOpt = None,
+    time_budget: TimeOpt = None,
+    distance_budget: DistOpt = None,
+    speed: SpeedOpt = "4mph",
+    capture_time: CaptureOpt = 0.0,
+    clearance: ClearOpt = None,
+    select: SelectOpt = "gain",
+) -> None:
+    """Print the next view to capture after FRAMES: pose, position, look-at, score and the ranking.
+
+    Exits 0 with a next view, 3 when there is none (the budget or --max-views is spent), 2 on bad input.
+    """
+    from .budget import Budget, parse_speed
+    from .candidates import ShellConfig, load_candidates
+    from .errors import InputError
+    from .frames import read_frames
+    from .scoring import make_scorer
+    from .survey import NextConfig, next_document, next_view
+
+    budget = Budget(time_budget, distance_budget, parse_speed(speed), capture_time, clearance, select)
+    scorer = make_scorer(policy, weights=weights)
+    c = None
+    if center is not None:
+        c = _floats(center, "--center")
+        if len(c) != 3:
+            raise InputError(f"--center '{center}' needs three numbers x,y,z in metres")
+    if radius is not None and not radius > 0:
+        raise InputError(f"--radius {radius} is not a positive length; give metres")
+    if max_views is not None and max_views < 1:
+        raise InputError(f"--max-views {max_views} is not positive")
+    shell_given = (candidates, shells, radii, elevation) != (120, 3, "1.5,2.0,2.5", "10,80")
+    shell_cfg = None
+    if shell_given:
+        elev = _floats(elevation, "--elevation")
+        if len(elev) != 2:
+            raise InputError(f"--elevation '{elevation}' needs two numbers MIN,MAX in degrees, e.g. 10,80")
+        shell_cfg = ShellConfig(candidates, shells, _floats(radii, "--radii"), elev[0], elev[1])
+    fs = read_frames(frames, depth_scale)
+    cands = None
+    if candidates_file is not None:
+        centre = c if c is not None else fs.positions.mean(axis=0)
+        cands = load_candidates(candidates_file, fs.frames[-1].intrinsics, centre)
+    cfg = NextConfig(
+        policy=policy, weights=str(scorer.weights) if policy == "vin" else None, top=top, seed=seed, max_views=max_views,
+        budget=budget, center=c, radius=radius, shells=shell_cfg, voxel=voxel, candidates=cands,
+    )
+    nv = next_view(fs, cfg, scorer)
+    doc = next_document(nv, fs, cfg)
+    con = console()
+    if nv.done:
+        con.print(f"{nv.frames} frames, {len(nv.recon)} points: no next view ({nv.stop_reason})")
+    else:
+        from rich.table import Table
+
+        nxt = doc["next"]
+        fmt = lambda v: ", ".join(f"{x:.3f}" for x in v)  # noqa: E731
+        con.print(
+            f"{nv.frames} frames, {len(nv.recon)} points (voxel {nv.scene.voxel_size:.3f} m), spent {nv.spent_s:.1f} s / {nv.spent_m:.1f} m\n"
+            f"next: candidate {nxt['candidate']}, score {nxt['score']:.4g}, position ({fmt(nxt['position'])}), "
+            f"look-at ({fmt(nxt['look_at'])}), leg {nv.leg['length_m']:.2f} m"
+        )
+        table = Table(title=f"top {len(doc['ranking'])} of {doc['candidates']} candidates ({policy})")
+        for col in ("rank", "candidate", "score", "position (m)"):
+            table.add_column(col, justify="right")
+        for r, v in enumerate(doc["ranking"], start=1):
+            table.add_row(str(r), str(v["candidate"]), f"{v['score']:.4g}", fmt(v["position"]))
+        con.print(table)
+    if json_out:
+        sys.stdout.write(json.dumps(doc) + "\n")
+    if nv.done:
+        raise typer.Exit(3)
+
+
+@app.command()
+@handle_errors
+def capture(
+    mesh: Annotated[Path, typer.Argument(help="Mesh file to render (the simulated world).")],
+    out: Annotated[Path, typer.Option("--out", help="Frames folder; its transforms.json is created or appended to.")],
+    pose: Annotated[Optional[Path], typer.Option("--pose", help="JSON pose: {camera_to_world}, {position, look_at}, or the output of 'nbvplan next --json'.")] = None,
+    base_views: Annotated[bool, typer.Option("--base-views", help="Capture the two base views a plan with --seed starts from.")] = False,
+    seed: Annotated[int, typer.Option("--seed", help="Seeds the base views.")] = 0,
+    up: UpOpt = Up.z,
+    scale_to: ScaleOpt = None,
+    candidates: CandOpt = 120,
+    shells: ShellsOpt = 3,
+    radii: RadiiOpt = "1.5,2.0,2.5",
+    elevation: ElevOpt = "10,80",
+    width: WidthOpt = 512,
+    height: HeightOpt = 512,
+    fov: FovOpt = 60.0,
+    voxel: VoxelOpt = None,
+    depth_noise: NoiseOpt = "none",
+    noise_seed: NoiseSeedOpt = 0,
+    depth_format: DepthFmtOpt = "npy",
+    depth_scale: Annotated[float, typer.Option("--depth-scale", help="Depth units per metre of --depth-format png.")] = 1000.0,
+) -> None:
+    """Render one simulated frame (or the two base views) of MESH into a frames folder."""
+    from .candidates import load_pose
+    from .errors import InputError
+    from .mesh import load_mesh
+    from .pipeline import capture_frames
+    from .policy import base_views as plan_base_views
+    from .scene import Scene
+
+    if (pose is None) == (not base_views):
+        raise InputError("give either --pose POSE.json or --base-views")
+    _depth_format(depth_format)
+    scene_cfg = _scene_config(candidates, shells, radii, elevation, width, height, fov, voxel, None, GTChoice.visible, depth_noise, noise_seed)
+    poses = [load_pose(pose)] if pose is not None else None
+    scene = Scene(load_mesh(mesh, up.value, scale_to), scene_cfg)
+    if poses is None:
+        poses = [scene.candidates.poses[i] for i in plan_base_views(scene, seed)]
+    n = capture_frames(scene, poses, out, depth_format, depth_scale)
+    console().print(f"{len(poses)} frame(s) -> {out / 'transforms.json'} ({n} in all)")
 
 
 @generate_app.command("houses")

@@ -96,14 +96,53 @@ def run_plan(
     return PlanOutcome(result, scene, report)
 
 
-def write_plan(outcome: PlanOutcome, out: str | Path, force: bool = False) -> Path:
-    """Write poses.json, cloud.ply, report.json and report.md into ``out``, atomically."""
-    with output_dir(out, PLAN_OUTPUTS, force) as tmp:
+def plan_outputs(exports: tuple[str, ...] = ()) -> tuple[str, ...]:
+    """The names a plan writes into its ``--out`` folder with ``exports``."""
+    from .export import EXPORT_OUTPUTS
+
+    return PLAN_OUTPUTS + tuple(EXPORT_OUTPUTS[e] for e in exports)
+
+
+def write_plan(outcome: PlanOutcome, out: str | Path, force: bool = False, exports: tuple[str, ...] = ()) -> Path:
+    """Write poses.json, cloud.ply, report.json, report.md (and ``exports``) into ``out``, atomically."""
+    from .export import write_exports
+
+    with output_dir(out, plan_outputs(exports), force) as tmp:
         write_json_atomic(tmp / "poses.json", poses_document(outcome.result, outcome.scene))
         outcome.result.recon.write_ply(tmp / "cloud.ply")
         write_json_atomic(tmp / "report.json", outcome.report)
         write_text_atomic(tmp / "report.md", report_markdown(outcome.report))
+        cands = outcome.scene.candidates
+        write_exports(tmp, exports, cands.poses[[s.candidate for s in outcome.result.steps]], cands.intrinsics)
     return Path(out)
+
+
+FRAME_OUTPUTS = ("transforms.json", "depth", "images", "normals")
+
+
+def frames_meta(scene: Scene) -> dict:
+    """The ``nbvplan`` block of a simulated frames folder: what ``next`` needs to rebuild the scene."""
+    return {"scene": scene.geometry()}
+
+
+def save_frames(outcome: PlanOutcome, folder: str | Path, force: bool = False, depth_format: str = "npy", depth_scale: float = 1000.0) -> Path:
+    """Write the plan's captures, in order, as a transforms.json folder that ``nbvplan next`` replays."""
+    from .frames import write_frames
+
+    scene = outcome.scene
+    frames = [scene.render(s.candidate) for s in outcome.result.steps]
+    with output_dir(folder, FRAME_OUTPUTS, force) as tmp:
+        write_frames(tmp, frames, frames_meta(scene), depth_format, depth_scale)
+    return Path(folder)
+
+
+def capture_frames(scene: Scene, poses: list, folder: str | Path, depth_format: str = "npy", depth_scale: float = 1000.0) -> int:
+    """Render ``poses`` over ``scene``'s mesh and append them to the frames folder; returns the frame count."""
+    from .frames import append_frames
+
+    k = scene.candidates.intrinsics
+    frames = [scene.sensor.render(p, k) for p in poses]
+    return append_frames(Path(folder), frames, frames_meta(scene), depth_format, depth_scale)
 
 
 def plan_file(path: str | Path, config: PlanConfig, on_step=None) -> PlanOutcome:

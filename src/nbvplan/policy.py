@@ -28,13 +28,28 @@ class PlanState:
     """(C,) bool: candidates already captured."""
     order: list[int]
     """Captured candidate indices in capture order (base views first)."""
-    tracker: ChamferTracker
+    tracker: ChamferTracker | None
     """Current metrics state (only the oracle may use it: it reads the ground truth)."""
+    frame_positions: np.ndarray | None = None
+    """(F, 3) float64 positions of the captured frames when they are not candidates (``nbvplan
+    next`` over real frames); None when every capture is a candidate (``order``)."""
+
+    @property
+    def views(self) -> int:
+        """Number of views captured so far (F_base)."""
+        return len(self.order) if self.frame_positions is None else len(self.frame_positions)
+
+    @property
+    def captured_positions(self) -> np.ndarray:
+        """(V, 3) float64 camera positions of the captures in order, metres."""
+        if self.frame_positions is None:
+            return self.scene.candidates.positions[self.order]
+        return self.frame_positions
 
     @property
     def position(self) -> np.ndarray:
         """(3,) float64 current camera position (the last capture), metres."""
-        return self.scene.candidates.positions[self.order[-1]]
+        return self.captured_positions[-1]
 
     @classmethod
     def start(cls, scene: Scene, views=(), track_metrics: bool = True) -> "PlanState":

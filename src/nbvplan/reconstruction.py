@@ -58,6 +58,8 @@ class Observation:
     """(K,) float64 sum of their depths, metres."""
     centers: np.ndarray
     """(K, 3) float64 voxel centres, metres."""
+    color_sum: np.ndarray | None = None
+    """(K, 3) float64 sum of the RGB colours (0..255) of the pixels, when the frame had colour."""
 
     def __len__(self) -> int:
         return len(self.keys)
@@ -71,18 +73,24 @@ def _reduce(keys: np.ndarray, normals: np.ndarray, depths: np.ndarray):
     return uniq, inv, count.astype(np.int64), normal_sum, depth_sum
 
 
-def _frame_samples(frame: Frame) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _frame_samples(frame: Frame) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]:
     points, pix = backproject(frame.depth, frame.pose, frame.intrinsics)
     normals = frame.normals[pix[:, 1], pix[:, 0]].astype(np.float64)
     depths = frame.depth[pix[:, 1], pix[:, 0]].astype(np.float64)
-    return points, normals, depths
+    colors = None if frame.color is None else frame.color[pix[:, 1], pix[:, 0]].astype(np.float64)
+    return points, normals, depths, colors
+
+
+def _color_sums(inv: np.ndarray, colors: np.ndarray, n: int) -> np.ndarray:
+    return np.stack([np.bincount(inv, weights=colors[:, a], minlength=n) for a in range(3)], axis=1)
 
 
 def observe(frame: Frame, grid: VoxelGrid) -> Observation:
     """Back-project a frame and reduce its points to voxels of ``grid``."""
-    points, normals, depths = _frame_samples(frame)
-    uniq, _, count, normal_sum, depth_sum = _reduce(grid.keys(points), normals, depths)
-    return Observation(uniq, count, normal_sum, depth_sum, grid.centers(uniq))
+    points, normals, depths, colors = _frame_samples(frame)
+    uniq, inv, count, normal_sum, depth_sum = _reduce(grid.keys(points), normals, depths)
+    color_sum = None if colors is None else _color_sums(inv, colors, len(uniq))
+    return Observation(uniq, count, normal_sum, depth_sum, grid.centers(uniq), color_sum)
 
 
 class Reconstruction:
@@ -95,6 +103,8 @@ class Reconstruction:
         self.normal_sum = np.empty((0, 3), dtype=np.float64)
         self.depth_sum = np.empty(0, dtype=np.float64)
         self.visibility = np.empty(0, dtype=np.int64)
+        self.color_sum = np.empty((0, 3), dtype=np.float64)
+        self.color_count = np.empty(0, dtype=np.int64)
         self.views = 0
 
     def __len__(self) -> int:
@@ -102,7 +112,7 @@ class Reconstruction:
 
     def copy(self) -> "Reconstruction":
         other = Reconstruction(self.grid)
-        for name in ("keys", "count", "normal_sum", "depth_sum", "visibility"):
+        for name in ("keys", "count", "normal_sum", "depth_sum", "visibility", "color_sum", "color_count"):
             setattr(other, name, getattr(self, name).copy())
         other.views = self.views
         return other
@@ -123,6 +133,10 @@ class Reconstruction:
         self.normal_sum[hit] += obs.normal_sum[present]
         self.depth_sum[hit] += obs.depth_sum[present]
         self.visibility[hit] += 1
+        colored = obs.color_sum is not None
+        if colored:
+            self.color_sum[hit] += obs.color_sum[present]
+            self.color_count[hit] += obs.count[present]
         new = ~present
         at = pos[new]
         self.keys = np.insert(self.keys, at, obs.keys[new])
@@ -130,6 +144,9 @@ class Reconstruction:
         self.normal_sum = np.insert(self.normal_sum, at, obs.normal_sum[new], axis=0)
         self.depth_sum = np.insert(self.depth_sum, at, obs.depth_sum[new])
         self.visibility = np.insert(self.visibility, at, np.ones(int(new.sum()), dtype=np.int64))
+        k = int(new.sum())
+        self.color_sum = np.insert(self.color_sum, at, obs.color_sum[new] if colored else np.zeros((k, 3)), axis=0)
+        self.color_count = np.insert(self.color_count, at, obs.count[new] if colored else np.zeros(k, dtype=np.int64))
         self.views += 1
         return new
 
@@ -140,11 +157,15 @@ class Reconstruction:
         if not frames:
             return recon
         samples = [_frame_samples(f) for f in frames]
-        keys = np.concatenate([grid.keys(p) for p, _, _ in samples])
-        view = np.concatenate([np.full(len(p), i, dtype=np.int64) for i, (p, _, _) in enumerate(samples)])
-        normals = np.concatenate([n for _, n, _ in samples])
-        depths = np.concatenate([d for _, _, d in samples])
+        keys = np.concatenate([grid.keys(p) for p, _, _, _ in samples])
+        view = np.concatenate([np.full(len(p), i, dtype=np.int64) for i, (p, _, _, _) in enumerate(samples)])
+        normals = np.concatenate([n for _, n, _, _ in samples])
+        depths = np.concatenate([d for _, _, d, _ in samples])
+        colors = np.concatenate([np.zeros((len(p), 3)) if c is None else c for p, _, _, c in samples])
+        has_color = np.concatenate([np.full(len(p), c is not None) for p, _, _, c in samples])
         uniq, inv, count, normal_sum, depth_sum = _reduce(keys, normals, depths)
+        recon.color_sum = _color_sums(inv, colors, len(uniq))
+        recon.color_count = np.bincount(inv, weights=has_color, minlength=len(uniq)).astype(np.int64)
         pairs = np.unique(inv * len(frames) + view)
         recon.keys, recon.count, recon.normal_sum, recon.depth_sum = uniq, count, normal_sum, depth_sum
         recon.visibility = np.bincount(pairs // len(frames), minlength=len(uniq)).astype(np.int64)
@@ -167,13 +188,24 @@ class Reconstruction:
         """(M,) float64 mean depth at which each point was seen, metres."""
         return self.depth_sum / np.maximum(self.count, 1)
 
+    @property
+    def colors(self) -> np.ndarray | None:
+        """(M, 3) float64 mean RGB in 0..1 (grey where no coloured pixel fell), or None without colour."""
+        if not np.any(self.color_count):
+            return None
+        mean = self.color_sum / np.maximum(self.color_count, 1)[:, None] / 255.0
+        mean[self.color_count == 0] = 0.5
+        return mean
+
     def write_ply(self, path: str | Path) -> None:
-        """Write the points with their normals as a binary PLY file (Open3D writes it)."""
+        """Write the points with their normals (and colours, if any) as binary PLY (Open3D writes it)."""
         from ._open3d import import_open3d
 
         o3d = import_open3d()
         pcd = o3d.geometry.PointCloud()
         pcd.points = o3d.utility.Vector3dVector(self.points)
         pcd.normals = o3d.utility.Vector3dVector(self.normals)
+        if self.colors is not None:
+            pcd.colors = o3d.utility.Vector3dVector(self.colors)
         if not o3d.io.write_point_cloud(str(path), pcd, write_ascii=False):
             raise OSError(f"could not write '{path}'")

@@ -50,6 +50,10 @@ class SceneConfig:
     gt_max_points: int = 150_000
     gt_seed: int = 0
     """Seed of the GT surface sampling (fixed, so every policy and run sees the same GT)."""
+    depth_noise: str = "none"
+    """Simulated sensor noise: ``none``, ``kinect`` or ``realsense`` (:mod:`nbvplan.noise`)."""
+    noise_seed: int = 0
+    """Seeds the depth noise (each view's noise is fixed by it and the view's pose)."""
 
 
 class Scene:
@@ -77,13 +81,32 @@ class Scene:
             raise InputError(f"tau {self.tau} is not a positive distance; give metres, e.g. --tau 0.05")
         self.candidates = candidates or hemisphere_shells(self.center, self.radius, self.intrinsics, config.shells)
         self.grid = VoxelGrid(origin=mesh.bounds[0] - self.voxel_size * 0.5, size=self.voxel_size)
-        self.sensor = SimulatedSensor(mesh)
+        self.sensor = SimulatedSensor(mesh, config.depth_noise, config.noise_seed)
         self._gt: GroundTruth | None = None
         self._obs: dict[int, Observation] = {}
         self._acc: dict[int, np.ndarray] = {}
         self._comp: dict[int, np.ndarray] = {}
         self.renders = 0
         """How many views were ray-cast (each candidate at most once)."""
+
+    def geometry(self) -> dict:
+        """What a frames folder records so that ``nbvplan next`` rebuilds this scene's grid and shells.
+
+        Keys: ``center`` (3,), ``radius`` and ``voxel_size`` (metres), ``grid_origin`` (3,),
+        ``shells`` (the :class:`ShellConfig` fields), ``mesh`` (the mesh name).
+        """
+        from dataclasses import asdict
+
+        return {
+            "mesh": self.mesh.name,
+            "center": [float(x) for x in self.center],
+            "radius": float(self.radius),
+            "voxel_size": float(self.voxel_size),
+            "grid_origin": [float(x) for x in self.grid.origin],
+            "shells": {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self.config.shells).items()},
+            "depth_noise": self.config.depth_noise,
+            "noise_seed": self.config.noise_seed,
+        }
 
     @property
     def gt(self) -> GroundTruth:

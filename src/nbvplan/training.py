@@ -99,7 +99,7 @@ def candidate_features(state, config: FeatureConfig, device=None):
     scene, recon = state.scene, state.recon
     cs = scene.candidates
     return view_features(
-        recon.points, recon.normals, recon.visibility, len(state.order), scene.voxel_size,
+        recon.points, recon.normals, recon.visibility, state.views, scene.voxel_size,
         cs.poses, cs.targets, cs.intrinsics, config, device,
     )
 

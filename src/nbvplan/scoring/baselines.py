@@ -31,6 +31,6 @@ class UniformScorer(Scorer):
 
     def score(self, state) -> np.ndarray:
         pos = state.scene.candidates.positions
-        seen = pos[state.order]
+        seen = state.captured_positions
         d = np.linalg.norm(pos[:, None, :] - seen[None, :, :], axis=2)
         return d.min(axis=1)

@@ -1,0 +1,162 @@
+"""Real captures in the loop: replaying saved frames through ``next``, ``capture``, and the survey script."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from nbvplan.cli import app
+
+SMALL = ["--width", "64", "--height", "64", "--candidates", "24"]
+runner = CliRunner()
+ROOT = Path(__file__).resolve().parent.parent
+
+
+@pytest.fixture(scope="module")
+def house_file(tmp_path_factory):
+    from nbvplan.houses import generate_house, write_mesh
+
+    p = tmp_path_factory.mktemp("house") / "house.obj"
+    write_mesh(generate_house(5), p)
+    return p
+
+
+def _poses(out: Path) -> list:
+    return json.loads((out / "poses.json").read_text())["views"]
+
+
+@pytest.mark.parametrize("policy", ["vin", "coverage"])
+def test_next_on_saved_frames_picks_the_plans_seventh_view(house_file, tmp_path, policy):
+    args = [str(house_file), "--policy", policy, "--quiet", *SMALL]
+    r = runner.invoke(app, ["plan", *args, "--max-views", "6", "--out", str(tmp_path / "p6"), "--save-frames", str(tmp_path / "frames")])
+    assert r.exit_code == 0, r.output
+    r = runner.invoke(app, ["plan", *args, "--max-views", "7", "--out", str(tmp_path / "p7")])
+    assert r.exit_code == 0, r.output
+    seventh = _poses(tmp_path / "p7")[6]
+    r = runner.invoke(app, ["next", str(tmp_path / "frames"), "--policy", policy, "--json", "--top", "4"])
+    assert r.exit_code == 0, r.output
+    doc = json.loads(r.stdout.strip())
+    assert doc["frames"] == 6 and not doc["done"]
+    assert doc["next"]["candidate"] == seventh["candidate"]
+    assert doc["next"]["score"] == seventh["score"]  # the same cloud and features, bit for bit
+    assert np.array_equal(doc["next"]["camera_to_world"], seventh["camera_to_world"])
+    assert [v["candidate"] for v in doc["ranking"]][0] == seventh["candidate"] and len(doc["ranking"]) == 4
+    assert doc["points"] == json.loads((tmp_path / "p6" / "report.json").read_text())["final"]["points"]
+
+
+def test_next_applies_budgets_from_the_last_frame(house_file, tmp_path):
+    frames = tmp_path / "frames"
+    r = runner.invoke(app, ["capture", str(house_file), "--base-views", "--out", str(frames), *SMALL])
+    assert r.exit_code == 0, r.output
+    r = runner.invoke(app, ["next", str(frames), "--policy", "coverage", "--json", "--time-budget", "20"])
+    assert r.exit_code == 0, r.output
+    doc = json.loads(r.stdout.strip())
+    assert doc["spent"]["seconds"] + doc["next"]["leg"]["travel_s"] <= 20 + 1e-9
+    r = runner.invoke(app, ["next", str(frames), "--policy", "coverage", "--json", "--time-budget", "0.01"])
+    assert r.exit_code == 3
+    doc = json.loads(r.stdout.strip())
+    assert doc["done"] and doc["next"] is None and "time budget" in doc["stop_reason"]
+    r = runner.invoke(app, ["next", str(frames), "--max-views", "2"])
+    assert r.exit_code == 3 and "max views" in r.output
+    r = runner.invoke(app, ["next", str(frames), "--policy", "oracle"])
+    assert r.exit_code == 2 and "true mesh" in r.output
+
+
+def test_next_without_scene_metadata_uses_the_clouds_box(house_file, tmp_path):
+    frames = tmp_path / "frames"
+    assert runner.invoke(app, ["capture", str(house_file), "--base-views", "--out", str(frames), *SMALL]).exit_code == 0
+    doc = json.loads((frames / "transforms.json").read_text())
+    del doc["nbvplan"]  # as a real capture would be: no mesh, no grid
+    (frames / "transforms.json").write_text(json.dumps(doc))
+    r = runner.invoke(app, ["next", str(frames), "--policy", "coverage", "--json"])
+    assert r.exit_code == 0, r.output
+    d = json.loads(r.stdout.strip())
+    assert d["candidates"] == 120 and d["points"] > 0
+    r = runner.invoke(app, ["next", str(frames), "--policy", "coverage", "--json", "--center", "0,0,2", "--radius", "9"])
+    d = json.loads(r.stdout.strip())
+    assert d["center"] == [0, 0, 2] and d["radius_m"] == 9
+    assert np.isclose(np.linalg.norm(np.array(d["next"]["position"]) - [0, 0, 2]), 9 * np.array([1.5, 2.0, 2.5])).any()
+
+
+def test_capture_refuses_bad_input(house_file, tmp_path):
+    r = runner.invoke(app, ["capture", str(house_file), "--out", str(tmp_path / "f")])
+    assert r.exit_code == 2 and "--pose" in r.output
+    p = tmp_path / "pose.json"
+    p.write_text(json.dumps({"camera_to_world": [[2, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]}))
+    r = runner.invoke(app, ["capture", str(house_file), "--pose", str(p), "--out", str(tmp_path / "f")])
+    assert r.exit_code == 2 and "not rigid" in r.output and not (tmp_path / "f").exists()
+    p.write_text(json.dumps({"position": [30, 0, 10], "look_at": [0, 0, 3]}))
+    r = runner.invoke(app, ["capture", str(house_file), "--pose", str(p), "--out", str(tmp_path / "f"), *SMALL])
+    assert r.exit_code == 0, r.output
+    r = runner.invoke(app, ["capture", str(house_file), "--pose", str(p), "--out", str(tmp_path / "f"), "--width", "80"])
+    assert r.exit_code == 2 and "other intrinsics" in r.output
+    assert len(json.loads((tmp_path / "f" / "transforms.json").read_text())["frames"]) == 1
+
+
+def test_survey_loop_script_reproduces_the_plan(house_file, tmp_path):
+    env = dict(os.environ)
+    env["PATH"] = f"{Path(sys.executable).parent}{os.pathsep}{env['PATH']}"
+    env["CAPTURE_OPTS"] = " ".join(SMALL)
+    env["NEXT_OPTS"] = "--policy coverage --max-views 5"
+    frames = tmp_path / "survey"
+    r = subprocess.run(["bash", str(ROOT / "examples" / "survey_loop.sh"), str(house_file), str(frames)], env=env, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    assert "survey done: 5 frames" in r.stderr
+    r2 = runner.invoke(app, ["plan", str(house_file), "--policy", "coverage", "--max-views", "5", "--quiet", "--out", str(tmp_path / "p"), *SMALL])
+    assert r2.exit_code == 0
+    planned = [np.array(v["camera_to_world"]) for v in _poses(tmp_path / "p")]
+    flown = [np.array(f["transform_matrix"]) @ np.diag([1.0, -1, -1, 1]) for f in json.loads((frames / "transforms.json").read_text())["frames"]]
+    assert len(flown) == 5 and all(np.array_equal(a, b) for a, b in zip(planned, flown))
+
+
+def test_plan_exports_waypoints_and_nerfstudio_files(house_file, tmp_path):
+    out = tmp_path / "p"
+    r = runner.invoke(app, ["plan", str(house_file), "--policy", "coverage", "--max-views", "4", "--quiet", "--out", str(out), "--export", "csv,nerfstudio", *SMALL])
+    assert r.exit_code == 0, r.output
+    views = _poses(out)
+    rows = (out / "waypoints.csv").read_text().splitlines()
+    assert rows[0] == "step,x,y,z,yaw,pitch" and len(rows) == 5
+    for row, v in zip(rows[1:], views):
+        step, x, y, z, yaw, pitch = map(float, row.split(","))
+        d = np.array(v["look_at"]) - np.array(v["position"])
+        assert np.allclose([x, y, z], v["position"], atol=1e-6)
+        assert np.isclose(yaw, np.degrees(np.arctan2(d[1], d[0])), atol=1e-3)
+        assert np.isclose(pitch, np.degrees(np.arcsin(d[2] / np.linalg.norm(d))), atol=1e-3) and pitch < 0
+    cam = json.loads((out / "nerfstudio" / "camera_path.json").read_text())
+    tf = json.loads((out / "nerfstudio" / "transforms.json").read_text())
+    assert len(cam["camera_path"]) == 4 and cam["render_width"] == 64 and len(tf["frames"]) == 4
+    for c, f, v in zip(cam["camera_path"], tf["frames"], views):
+        gl = np.array(c["camera_to_world"]).reshape(4, 4)
+        assert np.allclose(gl, f["transform_matrix"]) and np.allclose(gl @ np.diag([1.0, -1, -1, 1]), v["camera_to_world"])
+    r = runner.invoke(app, ["plan", str(house_file), "--quiet", "--out", str(tmp_path / "q"), "--export", "kml", *SMALL])
+    assert r.exit_code == 2 and "unknown export" in r.output
+
+
+def test_next_reads_a_redwood_style_folder(house_file, tmp_path):
+    """Frames with no normals and no metadata (a real sensor's folder) still give a next view."""
+    from PIL import Image
+
+    from nbvplan.camera import Intrinsics
+    from nbvplan.mesh import load_mesh
+    from nbvplan.scene import Scene, SceneConfig
+
+    scene = Scene(load_mesh(house_file), SceneConfig(width=64, height=64))
+    (tmp_path / "depth").mkdir()
+    log = []
+    for i, c in enumerate((0, 7, 50)):
+        f = scene.render(c)
+        Image.fromarray(np.rint(f.depth * 1000).astype(np.uint16)).save(tmp_path / "depth" / f"{i:06d}.png")
+        log.append(f"{i} {i} {i + 1}")
+        log += [" ".join(f"{x:.10f}" for x in row) for row in f.pose]
+    (tmp_path / "trajectory.log").write_text("\n".join(log) + "\n")
+    k: Intrinsics = scene.intrinsics
+    (tmp_path / "intrinsic.json").write_text(json.dumps({"width": 64, "height": 64, "intrinsic_matrix": [k.fx, 0, 0, 0, k.fy, 0, k.cx, k.cy, 1]}))
+    r = runner.invoke(app, ["next", str(tmp_path), "--policy", "vin", "--json", "--top", "3"])
+    assert r.exit_code == 0, r.output
+    d = json.loads(r.stdout.strip())
+    assert d["frames"] == 3 and d["points"] > 100 and len(d["ranking"]) == 3
