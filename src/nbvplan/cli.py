@@ -62,7 +62,7 @@ def handle_errors(fn):
             console().print(f"[bold red]error:[/] {exc}", markup=True, soft_wrap=True)
             raise typer.Exit(exc.exit_code) from None
         except KeyboardInterrupt:
-            console().print("[red]interrupted; nothing was written[/]", markup=True)
+            console().print("[red]interrupted; nothing half-written was left (evaluate and train data resume on a rerun)[/]", markup=True)
             raise typer.Exit(130) from None
 
     return wrapper
@@ -115,6 +115,8 @@ NoiseOpt = Annotated[str, typer.Option("--depth-noise", help="Simulated depth no
 NoiseSeedOpt = Annotated[int, typer.Option("--noise-seed", help="Seeds the depth noise (fixed per view and pose).")]
 DepthFmtOpt = Annotated[str, typer.Option("--depth-format", help="Depth files written: npy (exact float), png (16-bit) or exr.")]
 DepthScaleOpt = Annotated[Optional[float], typer.Option("--depth-scale", help="Integer depth units per metre (default: the file's own, else 1000).")]
+WorkersOpt = Annotated[int, typer.Option("--workers", help="Meshes run in this many parallel processes.")]
+RayOpt = Annotated[Optional[str], typer.Option("--ray", help="Run the meshes on Ray: local (a private instance), auto, or a cluster address (needs nbvplan[ray]).")]
 WeightsOpt = Annotated[Optional[Path], typer.Option("--weights", help="VIN weights (.safetensors with its .json); default: the shipped ones.")]
 
 
@@ -186,8 +188,9 @@ def plan(
     depth_format: DepthFmtOpt = "npy",
     depth_scale: Annotated[float, typer.Option("--depth-scale", help="Depth units per metre of --depth-format png.")] = 1000.0,
     export: Annotated[Optional[str], typer.Option("--export", help="Also write nerfstudio (camera files) and/or csv (waypoints), comma-separated.")] = None,
+    html: Annotated[bool, typer.Option("--html/--no-html", help="Write report.html (3D view, plots, step table).")] = True,
 ) -> None:
-    """Plan views over MESH and write poses.json, cloud.ply, report.json and report.md."""
+    """Plan views over MESH and write poses.json, cloud.ply, report.json and report.md, report.html."""
     from .budget import Budget, parse_speed
     from .export import parse_exports
     from .io import check_output_dir
@@ -231,7 +234,7 @@ def plan(
                 progress.update(task, completed=step.step, cd=f"Chamfer {100 * step.metrics.chamfer:.2f} cm")
 
             outcome = run_plan(m, config, on_step, scene=scene, scorer=scorer)
-    write_plan(outcome, out, force, exports)
+    write_plan(outcome, out, force, exports, html)
     if save_frames is not None:
         write_frames(outcome, save_frames, force, depth_format, depth_scale)
     final = outcome.report["final"]
@@ -280,8 +283,15 @@ def evaluate(
     capture_time: CaptureOpt = 0.0,
     depth_noise: NoiseOpt = "none",
     noise_seed: NoiseSeedOpt = 0,
+    workers: WorkersOpt = 1,
+    ray: RayOpt = None,
+    html: Annotated[bool, typer.Option("--html/--no-html", help="Also write report.html and plots/ (matplotlib, plotly).")] = True,
 ) -> None:
-    """Run several policies over every mesh with the same seeds; write evaluate.json and evaluate.md."""
+    """Run several policies over every mesh with the same seeds; write evaluate.json and evaluate.md.
+
+    Each mesh's result is stored in OUT/meshes/ as it finishes; rerunning an interrupted
+    evaluation with the same settings picks up where it stopped.
+    """
     from .evaluation import EVALUATE_OUTPUTS, EvaluateConfig, evaluate as run_evaluate, find_meshes_with_categories, parse_policies, write_evaluation
     from .io import check_output_dir
     from .pipeline import MeshOptions
@@ -308,41 +318,45 @@ def evaluate(
         names, seed_list, max_views, MeshOptions(up.value, scale_to), scene_cfg, str(weights) if weights else None,
         sweep, clear, selects, parse_speed(speed), capture_time,
     )
+    from .parallel import check_backend
+
+    check_backend(workers, ray)
     check_output_dir(out, EVALUATE_OUTPUTS, force)
     per_mesh = len(names) * len(seed_list) * max(1, len(sweep) * len(clear) * len(selects))
     total = len(find_meshes_with_categories(meshes)) * per_mesh
+    store = out / "meshes"
     con = console()
     if quiet:
-        doc = run_evaluate(meshes, config)
+        doc = run_evaluate(meshes, config, workers=workers, ray_address=ray, store=store)
     else:
         from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
         with Progress(
-            TextColumn("[bold]evaluate"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.fields[last]}"),
-            TimeElapsedColumn(), TimeRemainingColumn(), console=con,
+            TextColumn("[bold]evaluate"), BarColumn(), MofNCompleteColumn(), TextColumn("runs"), TextColumn("{task.fields[last]}"),
+            TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn(), console=con,
         ) as progress:
             task = progress.add_task("evaluate", total=total, last="")
-            finals: dict[str, float] = {}
 
-            def on_run(run):
-                cd = run["steps"][-1]["chamfer_cm"]
-                progress.update(task, advance=1, last=f"{run['name']} {run['policy']}: {cd:.2f} cm")
-                finals[run["policy"]] = finals.get(run["policy"], 0.0) + cd / len(seed_list)
-                if run["policy"] == names[-1] and run["seed"] == seed_list[-1] and "budget" not in run:
-                    parts = ", ".join(f"{p} {v:.2f}" for p, v in finals.items())
-                    progress.console.print(f"{run['name']} ({run['category']}): Chamfer cm after {max_views} views: {parts}")
-                    finals.clear()
+            def on_mesh(res):
+                runs = res["runs"]
+                if res["skipped"]:
+                    progress.update(task, advance=per_mesh)
+                    progress.console.print(f"[yellow]skipped[/] {res['skipped']['reason']}")
+                    return
+                progress.update(task, advance=len(runs), last=runs[-1]["name"])
+                finals: dict[str, list[float]] = {}
+                for r in runs:
+                    finals.setdefault(r["policy"], []).append(r["steps"][-1]["chamfer_cm"])
+                parts = ", ".join(f"{p} {sum(v) / len(v):.2f}" for p, v in finals.items())
+                tag = " [dim](resumed)[/]" if res["resumed"] else ""
+                progress.console.print(f"{runs[0]['name']} ({runs[0]['category']}): final Chamfer cm {parts}{tag}")
 
-            def on_skip(skip):
-                progress.update(task, advance=per_mesh)
-                progress.console.print(f"[yellow]skipped[/] {skip['reason']}")
-
-            doc = run_evaluate(meshes, config, on_run, on_skip)
-    write_evaluation(doc, out, force)
+            doc = run_evaluate(meshes, config, workers=workers, ray_address=ray, store=store, on_mesh=on_mesh)
+    write_evaluation(doc, out, force, html=html)
     if not quiet:
         if doc["summary"]:
             _print_summary(doc)
-        con.print(f"-> {out / 'evaluate.md'}")
+        con.print(f"-> {out / 'evaluate.md'}" + (f", {out / 'report.html'}" if html else ""))
     if json_out:
         sys.stdout.write(json.dumps({"out": str(out), "meshes": doc["meshes"], "summary": doc["summary"]}) + "\n")
 
@@ -530,6 +544,7 @@ def train_data(
     val_every: Annotated[int, typer.Option("--val-every", help="Every n-th mesh goes to the validation split.")] = 5,
     seed: Annotated[int, typer.Option("--seed", help="Seeds the trajectories.")] = 0,
     gt_max_points: Annotated[int, typer.Option("--gt-max-points", help="Ground-truth points per mesh for the labels.")] = 40_000,
+    ray: RayOpt = None,
 ) -> None:
     """Roll out oracle trajectories and store VIN features with exact oracle RRI labels."""
     from .errors import InputError
@@ -537,14 +552,17 @@ def train_data(
     from .scene import SceneConfig
     from .training import DataConfig, assign_splits, build_dataset
 
+    from .parallel import check_backend
+
     if workers < 1 or stages < 1 or val_every < 2:
         raise InputError("--workers and --stages must be at least 1 and --val-every at least 2")
+    check_backend(workers, ray)
     listed = assign_splits(find_meshes_with_categories(meshes), val_every)
     con = console()
     manifest = build_dataset(
         listed, out, DataConfig(stages=stages, seed=seed), workers,
         lambda e: con.print(f"{e['mesh']} ({e['split']}): {e['samples']} samples, {e['seconds']:.0f} s"),
-        SceneConfig(gt_max_points=gt_max_points),
+        SceneConfig(gt_max_points=gt_max_points), ray_address=ray,
     )
     con.print(f"{len(manifest['meshes'])} meshes -> {out}")
 

@@ -115,55 +115,139 @@ def find_meshes_with_categories(paths: list[str | Path]) -> list[tuple[Path, str
     return found
 
 
+_SCORERS: dict = {}
+
+
+def _scorer(policy: str, weights: str | None):
+    """One scorer per policy and process (VIN's weights load once per worker)."""
+    key = (policy, weights)
+    if key not in _SCORERS:
+        _SCORERS[key] = make_scorer(policy, weights=weights)
+    return _SCORERS[key]
+
+
+def evaluate_mesh(task: tuple[str, str, EvaluateConfig]) -> dict:
+    """Every policy, seed and budget of one mesh: ``{"mesh", "runs": [...], "skipped": None}``, or
+    ``{"mesh", "runs": [], "skipped": {"mesh", "reason"}}`` when the file cannot be read.
+
+    A top-level function of one argument, so that worker processes and Ray can run it.
+    """
+    path, category, config = task
+    try:
+        mesh = load_mesh(path, config.mesh.up, config.mesh.scale_to)
+    except MeshError as exc:
+        return {"mesh": str(path), "runs": [], "skipped": {"mesh": str(path), "reason": str(exc)}}
+    scene = Scene(mesh, config.scene)
+    check_max_views(config.max_views, len(scene.candidates))
+    views = len(scene.candidates) if config.time_budgets else config.max_views
+    runs = []
+    for seed, policy, (label, budget) in ((sd, po, bu) for sd in config.seeds for po in config.policies for bu in _budget_runs(config)):
+        t = time.perf_counter()
+        result = plan(scene, _scorer(policy, config.weights), views, seed, budget=budget)
+        run = {
+            "mesh": str(path),
+            "name": mesh.name,
+            "category": category,
+            "policy": policy,
+            "seed": seed,
+            "diagonal_m": mesh.diagonal,
+            "stop_reason": result.stop_reason,
+            "seconds": time.perf_counter() - t,
+            "steps": [{"step": s.step, "candidate": s.candidate, **s.metrics.to_dict()} for s in result.steps],
+        }
+        if label is not None:
+            run |= {"budget": label, "flight_s": result.flight_seconds, "travel_m": result.steps[-1].travel, "unsafe_legs": result.unsafe_legs()}
+        runs.append(json_safe(run))
+    return {"mesh": str(path), "runs": runs, "skipped": None}
+
+
+def _fingerprint(config: EvaluateConfig, path: str, category: str) -> str:
+    """What a stored per-mesh result must match to be reused: settings, version, weights, mesh file."""
+    import hashlib
+    import json
+
+    h = hashlib.sha256()
+    h.update(json.dumps([dataclasses.asdict(config), __version__, str(path), category], sort_keys=True, default=str).encode())
+    for f in [Path(path)] + ([Path(config.weights)] if config.weights and "vin" in config.policies else []):
+        try:
+            h.update(hashlib.sha256(f.read_bytes()).digest())
+        except OSError:
+            h.update(b"missing")
+    return h.hexdigest()
+
+
+def _store_path(store: Path, path: str) -> Path:
+    import zlib
+
+    return store / f"{zlib.crc32(str(path).encode()):08x}_{Path(path).stem}.json"
+
+
+def _load_stored(store: Path | None, path: str, fingerprint: str) -> dict | None:
+    import json
+
+    if store is None:
+        return None
+    f = _store_path(store, path)
+    try:
+        doc = json.loads(f.read_text())
+    except (OSError, ValueError):
+        return None
+    return doc.get("result") if doc.get("fingerprint") == fingerprint else None
+
+
 def evaluate(
     paths: list[str | Path],
     config: EvaluateConfig,
     on_run: Callable[[dict], None] | None = None,
     on_skip: Callable[[dict], None] | None = None,
+    workers: int = 1,
+    ray_address: str | None = None,
+    store: str | Path | None = None,
+    on_mesh: Callable[[dict], None] | None = None,
 ) -> dict:
     """Plan with every policy and seed over every mesh; returns the ``evaluate.json`` document.
 
-    A mesh that cannot be read is skipped and listed under ``skipped`` with its reason.
-    ``on_run`` is called with each finished run, ``on_skip`` with each skipped mesh.
+    Meshes run in ``workers`` processes, or on Ray at ``ray_address`` (see
+    :mod:`nbvplan.parallel`); the document is the same whatever the backend, apart from timings.
+    With ``store`` (a folder), each mesh's result is written there as it finishes, and results
+    already there from the same settings, nbvplan version, weights and mesh file are reused, so an
+    interrupted evaluation resumes. A mesh that cannot be read is skipped and listed under
+    ``skipped`` with its reason. ``on_run`` is called with each finished run, ``on_skip`` with each
+    skipped mesh, ``on_mesh`` with each mesh's result (``"resumed": True`` if it was reused).
     """
+    from .parallel import check_backend, run_tasks
+
     for p in config.policies:
         if p not in POLICIES:
             raise InputError(f"unknown policy '{p}'; choose one of: {', '.join(POLICIES)}")
+    check_backend(workers, ray_address)
     meshes = find_meshes_with_categories(paths)
-    scorers = {p: make_scorer(p, weights=config.weights) for p in config.policies}  # VIN weights load once
-    runs: list[dict] = []
-    skipped: list[dict] = []
+    for p in set(config.policies) & {"vin"}:
+        _scorer(p, config.weights)  # bad weights fail before any work
+    store = Path(store) if store is not None else None
+    if store is not None:
+        store.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    for path, category in meshes:
-        try:
-            mesh = load_mesh(path, config.mesh.up, config.mesh.scale_to)
-        except MeshError as exc:
-            skipped.append({"mesh": str(path), "reason": str(exc)})
-            if on_skip is not None:
-                on_skip(skipped[-1])
-            continue
-        scene = Scene(mesh, config.scene)
-        check_max_views(config.max_views, len(scene.candidates))
-        views = len(scene.candidates) if config.time_budgets else config.max_views
-        for seed, policy, (label, budget) in ((sd, po, bu) for sd in config.seeds for po in config.policies for bu in _budget_runs(config)):
-            t = time.perf_counter()
-            result = plan(scene, scorers[policy], views, seed, budget=budget)
-            run = {
-                "mesh": str(path),
-                "name": mesh.name,
-                "category": category,
-                "policy": policy,
-                "seed": seed,
-                "diagonal_m": mesh.diagonal,
-                "stop_reason": result.stop_reason,
-                "seconds": time.perf_counter() - t,
-                "steps": [{"step": s.step, "candidate": s.candidate, **s.metrics.to_dict()} for s in result.steps],
-            }
-            if label is not None:
-                run |= {"budget": label, "flight_s": result.flight_seconds, "travel_m": result.steps[-1].travel, "unsafe_legs": result.unsafe_legs()}
-            runs.append(run)
-            if on_run is not None:
-                on_run(run)
+    results: dict[int, dict] = {}
+    tasks, todo = [], []
+    for i, (path, category) in enumerate(meshes):
+        fp = _fingerprint(config, str(path), category)
+        stored = _load_stored(store, str(path), fp)
+        if stored is not None:
+            results[i] = stored
+            _report(stored, on_run, on_skip, on_mesh, resumed=True)
+        else:
+            tasks.append((str(path), category, config))
+            todo.append((i, fp))
+    for j, res in run_tasks(evaluate_mesh, tasks, workers, ray_address):
+        i, fp = todo[j]
+        results[i] = res
+        if store is not None:
+            write_json_atomic(_store_path(store, res["mesh"]), {"fingerprint": fp, "result": res})
+        _report(res, on_run, on_skip, on_mesh, resumed=False)
+    ordered = [results[i] for i in range(len(meshes))]
+    runs = [r for res in ordered for r in res["runs"]]
+    skipped = [res["skipped"] for res in ordered if res["skipped"]]
     if not runs:
         raise MeshError("none of the meshes could be read; " + "; ".join(s["reason"] for s in skipped[:3]))
     categories = sorted({r["category"] for r in runs})
@@ -181,6 +265,16 @@ def evaluate(
         "runs": runs,
     }
     return json_safe(doc)
+
+
+def _report(res: dict, on_run, on_skip, on_mesh, resumed: bool) -> None:
+    if res["skipped"] and on_skip is not None:
+        on_skip(res["skipped"])
+    for run in res["runs"]:
+        if on_run is not None:
+            on_run(run)
+    if on_mesh is not None:
+        on_mesh({**res, "resumed": resumed})
 
 
 def _series(run: dict, key: str, max_views: int) -> np.ndarray:
@@ -279,8 +373,19 @@ def evaluate_markdown(doc: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_evaluation(doc: dict, out: str | Path, force: bool = False) -> Path:
-    with output_dir(out, EVALUATE_OUTPUTS, force) as tmp:
+def write_evaluation(doc: dict, out: str | Path, force: bool = False, html: bool = True) -> Path:
+    """Write evaluate.json and evaluate.md (and with ``html``, report.html and plots/*.png) into ``out``."""
+    names = EVALUATE_OUTPUTS + (("report.html", "plots") if html else ())
+    with output_dir(out, names, force) as tmp:
         write_json_atomic(tmp / "evaluate.json", doc)
         write_text_atomic(tmp / "evaluate.md", evaluate_markdown(doc))
+        if html:
+            from .html_report import evaluation_html
+            from .plots import evaluation_plots
+
+            plots = evaluation_plots(doc)
+            (tmp / "plots").mkdir()
+            for name, png in plots.items():
+                (tmp / "plots" / f"{name}.png").write_bytes(png)
+            write_text_atomic(tmp / "report.html", evaluation_html(doc, plots))
     return Path(out)

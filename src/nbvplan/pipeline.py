@@ -16,7 +16,7 @@ from .report import poses_document, report_document, report_markdown
 from .scene import Scene, SceneConfig
 from .scoring import make_scorer
 
-PLAN_OUTPUTS = ("poses.json", "cloud.ply", "report.json", "report.md")
+PLAN_OUTPUTS = ("poses.json", "cloud.ply", "report.json", "report.md", "report.html")
 
 
 @dataclass(frozen=True)
@@ -103,8 +103,8 @@ def plan_outputs(exports: tuple[str, ...] = ()) -> tuple[str, ...]:
     return PLAN_OUTPUTS + tuple(EXPORT_OUTPUTS[e] for e in exports)
 
 
-def write_plan(outcome: PlanOutcome, out: str | Path, force: bool = False, exports: tuple[str, ...] = ()) -> Path:
-    """Write poses.json, cloud.ply, report.json, report.md (and ``exports``) into ``out``, atomically."""
+def write_plan(outcome: PlanOutcome, out: str | Path, force: bool = False, exports: tuple[str, ...] = (), html: bool = True) -> Path:
+    """Write poses.json, cloud.ply, report.json, report.md, report.html (and ``exports``) into ``out``, atomically."""
     from .export import write_exports
 
     with output_dir(out, plan_outputs(exports), force) as tmp:
@@ -113,6 +113,13 @@ def write_plan(outcome: PlanOutcome, out: str | Path, force: bool = False, expor
         write_json_atomic(tmp / "report.json", outcome.report)
         write_text_atomic(tmp / "report.md", report_markdown(outcome.report))
         cands = outcome.scene.candidates
+        if html:
+            from .html_report import plan_html
+
+            recon = outcome.result.recon
+            poses = cands.poses[[s.candidate for s in outcome.result.steps]]
+            page = plan_html(outcome.report, recon.points, recon.colors, poses, cands.intrinsics, outcome.scene.radius)
+            write_text_atomic(tmp / "report.html", page)
         write_exports(tmp, exports, cands.poses[[s.candidate for s in outcome.result.steps]], cands.intrinsics)
     return Path(out)
 

@@ -169,8 +169,11 @@ def build_dataset(
     workers: int = 1,
     on_mesh: Callable[[dict], None] | None = None,
     scene_config=None,
+    ray_address: str | None = None,
 ) -> dict:
     """Roll out oracle data for ``meshes`` ``[(path, category, split)]`` into ``out``; resumable.
+
+    Meshes run in ``workers`` processes or on Ray at ``ray_address`` (:mod:`nbvplan.parallel`).
 
     Returns the manifest. A mesh whose shard is already listed in the manifest is skipped; the
     manifest is rewritten atomically after each mesh, so an interrupted run loses at most the
@@ -206,16 +209,11 @@ def build_dataset(
         if on_mesh is not None:
             on_mesh({"mesh": key, "category": category, "split": split, **res})
 
-    write_json_atomic(manifest_path, manifest)
-    if workers <= 1:
-        for item, a in zip(todo, args):
-            record(item, _dataset_worker(a))
-    else:
-        import multiprocessing as mp
+    from .parallel import run_tasks
 
-        with mp.get_context("spawn").Pool(workers) as pool:
-            for item, res in zip(todo, pool.imap(_dataset_worker, args)):
-                record(item, res)
+    write_json_atomic(manifest_path, manifest)
+    for i, res in run_tasks(_dataset_worker, args, workers, ray_address, ordered=True):
+        record(todo[i], res)
     return manifest
 
 

@@ -1,0 +1,98 @@
+"""Run independent per-mesh tasks in this process, in worker processes, or on a Ray cluster.
+
+Every task is a top-level function of one argument, so its result cannot depend on where it
+ran: the results are the same, bit for bit, whatever the backend and the number of workers
+(tests check this). Worker processes are started with ``spawn`` (Open3D and torch do not
+survive ``fork``) and use one torch thread each, since the workers already fill the cores.
+
+Ray (``pip install "nbvplan[ray]"``): ``ray_address="local"`` starts a private instance with
+``workers`` CPUs; ``"auto"`` or ``"ray://host:10001"`` joins a running cluster, whose nodes need
+nbvplan installed and the mesh paths readable.
+"""
+
+from __future__ import annotations
+
+from typing import Callable, Iterator, Sequence
+
+from .errors import InputError
+
+
+def _one_thread(fn: Callable, arg):
+    import torch
+
+    torch.set_num_threads(1)
+    return fn(arg)
+
+
+def _call(job):
+    fn, arg = job
+    return _one_thread(fn, arg)
+
+
+def check_backend(workers: int, ray_address: str | None) -> None:
+    """Refuse a worker count below 1, and ``--ray`` without Ray installed, before any work."""
+    if workers < 1:
+        raise InputError(f"--workers {workers} is not positive; give 1 or more processes")
+    if ray_address is not None:
+        try:
+            import ray  # noqa: F401
+        except ImportError:
+            raise InputError('--ray needs Ray; install it with: pip install "nbvplan[ray]"') from None
+
+
+def run_tasks(fn: Callable, args: Sequence, workers: int = 1, ray_address: str | None = None, ordered: bool = False) -> Iterator[tuple[int, object]]:
+    """Yield ``(i, fn(args[i]))`` for every task, as each finishes (in input order if ``ordered``).
+
+    An exception in a task is raised here, in the caller, once its result is reached.
+    """
+    check_backend(workers, ray_address)
+    if not args:
+        return
+    if ray_address is not None:
+        yield from _run_ray(fn, args, workers, ray_address, ordered)
+    elif workers == 1 or len(args) == 1:
+        for i, a in enumerate(args):
+            yield i, fn(a)
+    else:
+        import multiprocessing as mp
+
+        jobs = [(fn, a) for a in args]
+        with mp.get_context("spawn").Pool(min(workers, len(args))) as pool:
+            if ordered:
+                yield from enumerate(pool.imap(_call, jobs))
+            else:
+                indexed = pool.imap_unordered(_indexed_call, list(enumerate(jobs)))
+                yield from indexed
+
+
+def _indexed_call(item):
+    i, job = item
+    return i, _call(job)
+
+
+def _run_ray(fn, args, workers, address, ordered):
+    import ray
+
+    started = False
+    if not ray.is_initialized():
+        if address == "local":
+            ray.init(num_cpus=workers, include_dashboard=False, logging_level="ERROR", log_to_driver=False)
+        else:
+            ray.init(address=address, logging_level="ERROR", log_to_driver=False)
+        started = True
+    try:
+        remote = ray.remote(num_cpus=1)(_one_thread)
+        refs = [remote.remote(fn, a) for a in args]
+        index = {r: i for i, r in enumerate(refs)}
+        if ordered:
+            for i, r in enumerate(refs):
+                yield i, ray.get(r)
+            return
+        pending = list(refs)
+        while pending:
+            done, pending = ray.wait(pending, num_returns=1)
+            for r in done:
+                yield index[r], ray.get(r)
+    finally:
+        if started:
+            ray.shutdown()

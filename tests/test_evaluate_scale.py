@@ -1,0 +1,97 @@
+"""Evaluation at scale: the same results from 1 or 2 worker processes and from Ray, and resuming."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from nbvplan.evaluation import EvaluateConfig, evaluate
+from nbvplan.scene import SceneConfig
+
+from .conftest import SMALL, box_mesh, fenced_block, rock
+
+CFG = EvaluateConfig(policies=("coverage", "random"), seeds=(0,), max_views=5, scene=SMALL)
+
+
+@pytest.fixture(scope="module")
+def mesh_dir(tmp_path_factory):
+    root = tmp_path_factory.mktemp("meshes")
+    (root / "rocks").mkdir()
+    (root / "blocks").mkdir()
+    for i in range(2):
+        rock(i).to_trimesh().export(str(root / "rocks" / f"rock{i}.ply"))
+    fenced_block().to_trimesh().export(str(root / "blocks" / "fenced.ply"))
+    box_mesh((0, 0, 0), (2, 1, 1)).to_trimesh().export(str(root / "blocks" / "box.ply"))
+    return root
+
+
+def _strip(doc: dict) -> dict:
+    """The document without timings (the only thing allowed to differ between backends)."""
+    d = json.loads(json.dumps(doc))
+    d.pop("seconds")
+    for r in d["runs"]:
+        r.pop("seconds")
+    return d
+
+
+def test_workers_give_the_same_results_bit_for_bit(mesh_dir):
+    one = evaluate([mesh_dir], CFG, workers=1)
+    two = evaluate([mesh_dir], CFG, workers=2)
+    assert one["meshes"] == 4 and set(one["by_category"]) == {"blocks", "rocks"}
+    assert _strip(one) == _strip(two)
+
+
+def test_ray_gives_the_same_results(mesh_dir):
+    pytest.importorskip("ray")
+    one = evaluate([mesh_dir], CFG, workers=1)
+    ray = evaluate([mesh_dir], CFG, workers=2, ray_address="local")
+    assert _strip(one) == _strip(ray)
+
+
+def test_store_resumes_and_ignores_other_settings(mesh_dir, tmp_path):
+    store = tmp_path / "meshes"
+    seen = []
+    first = evaluate([mesh_dir], CFG, store=store, on_mesh=seen.append)
+    assert len(list(store.glob("*.json"))) == 4 and not any(m["resumed"] for m in seen)
+    seen.clear()
+    again = evaluate([mesh_dir], CFG, store=store, on_mesh=seen.append)
+    assert all(m["resumed"] for m in seen) and _strip(first) == _strip(again)
+    seen.clear()
+    other = EvaluateConfig(policies=("coverage",), seeds=(0,), max_views=4, scene=SMALL)
+    evaluate([mesh_dir], other, store=store, on_mesh=seen.append)
+    assert not any(m["resumed"] for m in seen)  # other settings: nothing reused
+
+
+def _evaluate_cmd(mesh_dir, out):
+    return [sys.executable, "-m", "nbvplan.cli", "evaluate", str(mesh_dir), "--policies", "coverage,random", "--max-views", "5",
+            "--width", "96", "--height", "96", "--candidates", "24", "--out", str(out), "--no-html"]
+
+
+def test_interrupted_evaluate_resumes_to_the_same_result(mesh_dir, tmp_path):
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    out = tmp_path / "run"
+    proc = subprocess.Popen(_evaluate_cmd(mesh_dir, out), env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 300
+    while time.time() < deadline and len(list((out / "meshes").glob("*.json"))) < 1:
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGINT)  # Ctrl-C
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    stored = list((out / "meshes").glob("*.json"))
+    assert 1 <= len(stored) < 4
+    assert not (out / "evaluate.json").exists()
+    assert not [p for p in out.rglob("*") if p.name.endswith(".tmp")]  # nothing half-written
+    r = subprocess.run(_evaluate_cmd(mesh_dir, out), env=env, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    assert r.stderr.count("(resumed)") == len(stored)
+    full = tmp_path / "full"
+    r = subprocess.run(_evaluate_cmd(mesh_dir, full), env=env, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    a = json.loads((out / "evaluate.json").read_text())
+    b = json.loads((full / "evaluate.json").read_text())
+    assert _strip(a) == _strip(b)
