@@ -160,3 +160,17 @@ def test_next_reads_a_redwood_style_folder(house_file, tmp_path):
     assert r.exit_code == 0, r.output
     d = json.loads(r.stdout.strip())
     assert d["frames"] == 3 and d["points"] > 100 and len(d["ranking"]) == 3
+
+
+def test_next_on_bad_frames_is_one_line_and_exit_2(house_file, tmp_path):
+    frames = tmp_path / "frames"
+    assert runner.invoke(app, ["capture", str(house_file), "--base-views", "--out", str(frames), *SMALL]).exit_code == 0
+    doc = json.loads((frames / "transforms.json").read_text())
+    del doc["frames"][1]["depth_file_path"]
+    (frames / "transforms.json").write_text(json.dumps(doc))
+    r = runner.invoke(app, ["next", str(frames)])
+    assert r.exit_code == 2
+    lines = r.output.strip().splitlines()
+    assert len(lines) == 1 and "frames[1]" in lines[0] and "depth_file_path" in lines[0] and "Traceback" not in r.output
+    r = runner.invoke(app, ["next", str(tmp_path / "nowhere")])
+    assert r.exit_code == 2 and "do not exist" in r.output

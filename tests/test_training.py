@@ -50,3 +50,24 @@ def test_bad_datasets(tmp_path):
     (tmp_path / "manifest.json").write_text(json.dumps({"format": "nbvplan-dataset-1", "settings": {}, "meshes": {}}))
     with pytest.raises(InputError, match="no training samples"):
         fit(tmp_path)
+
+
+def test_dataset_is_the_same_from_two_worker_processes(quick, tmp_path):
+    import numpy as np
+
+    from nbvplan.candidates import ShellConfig
+    from nbvplan.scene import SceneConfig
+    from nbvplan.training import DataConfig
+
+    out, _ = quick
+    manifest = read_manifest(out / "dataset")
+    listed = [(k, v["category"], v["split"]) for k, v in manifest["meshes"].items()]
+    quick_scene = SceneConfig(gt_max_points=TrainAllConfig().gt_max_points, width=128, height=128, shells=ShellConfig(count=40))
+    two = build_dataset(listed, tmp_path / "ds", DataConfig(stages=3), 2, scene_config=quick_scene)
+    assert list(two["meshes"]) == list(manifest["meshes"])
+    for key, entry in manifest["meshes"].items():
+        a = np.load(out / "dataset" / entry["shard"])
+        b = np.load(tmp_path / "ds" / two["meshes"][key]["shard"])
+        assert sorted(a.files) == sorted(b.files)
+        for name in a.files:
+            assert np.array_equal(a[name], b[name]), name
