@@ -48,11 +48,11 @@ def main() -> None:
     cfg = EvaluateConfig(policies=parse_policies(a.policies), max_views=a.max_views)
     print(f"{len(meshes)} meshes from {a.root}, policies {a.policies}, {a.max_views} views, default scene (512x512, 120 candidates)")
     backends = [("workers=1", {"workers": 1}), ("workers=2", {"workers": 2})]
-    try:
-        import ray  # noqa: F401
+    import importlib.util
 
+    if importlib.util.find_spec("ray") is not None:
         backends.append(("ray num_cpus=2", {"workers": 2, "ray_address": "local"}))
-    except ImportError:
+    else:
         print("Ray is not installed (pip install 'nbvplan[ray]'): no Ray run")
     base = None
     base_s = None

@@ -6,12 +6,10 @@ import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import pytest
 
 from nbvplan.evaluation import EvaluateConfig, evaluate
-from nbvplan.scene import SceneConfig
 
 from .conftest import SMALL, box_mesh, fenced_block, rock
 

@@ -8,7 +8,7 @@ import pytest
 from nbvplan.camera import Intrinsics, look_at
 from nbvplan.capture import SimulatedSensor
 from nbvplan.errors import InputError
-from nbvplan.noise import apply_noise, noise_model
+from nbvplan.noise import noise_model
 
 from .conftest import box_mesh
 

@@ -133,18 +133,13 @@ def load_candidates(path, intrinsics: Intrinsics, center: np.ndarray) -> Candida
     point on the optical axis nearest to ``center``). Entries may carry ``intrinsics``; if they do,
     all must agree and they replace ``intrinsics``.
     """
-    import json
     from pathlib import Path
 
     from .camera import check_pose
+    from .io import read_json
 
     path = Path(path)
-    try:
-        doc = json.loads(path.read_text())
-    except OSError as exc:
-        raise InputError(f"candidates file '{path}' cannot be read ({exc.strerror}); check the path") from None
-    except ValueError as exc:
-        raise InputError(f"candidates file '{path}' is not valid JSON ({exc}); give a poses.json or a list of poses") from None
+    doc = read_json(path, "candidates file", "a poses.json or a list of poses")
     entries = doc.get("views") if isinstance(doc, dict) else doc
     if not isinstance(entries, list) or not entries:
         raise InputError(f"candidates file '{path}' holds no poses; give a poses.json or a JSON list of {{\"camera_to_world\": ...}}")
@@ -177,18 +172,13 @@ def load_pose(path) -> np.ndarray:
     Accepted: ``{"camera_to_world": 4x4}``, the JSON ``nbvplan next --json`` prints (its
     ``next`` view), ``{"position": [x, y, z], "look_at": [x, y, z]}``, or a bare 4x4 list.
     """
-    import json
     from pathlib import Path
 
     from .camera import check_pose
+    from .io import read_json
 
     path = Path(path)
-    try:
-        doc = json.loads(path.read_text())
-    except OSError as exc:
-        raise InputError(f"pose file '{path}' cannot be read ({exc.strerror}); check the path") from None
-    except ValueError as exc:
-        raise InputError(f"pose file '{path}' is not valid JSON ({exc}); give {{\"camera_to_world\": 4x4}}") from None
+    doc = read_json(path, "pose file", '{"camera_to_world": 4x4}')
     if isinstance(doc, dict) and "next" in doc and "frames" in doc:
         if doc["next"] is None:
             raise InputError(f"pose file '{path}' has no next view (the survey is done: {doc.get('stop_reason')}); stop capturing")

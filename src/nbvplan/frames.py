@@ -34,7 +34,7 @@ import numpy as np
 from .camera import Intrinsics, check_pose
 from .capture import Frame
 from .errors import InputError
-from .io import write_json_atomic
+from .io import read_json, write_json_atomic
 
 GL_TO_CV = np.diag([1.0, -1.0, -1.0, 1.0])
 """Right-multiplying a camera-to-world matrix by this flips its camera y and z axes (OpenGL <-> OpenCV)."""
@@ -198,12 +198,7 @@ def read_transforms(path: Path, depth_scale: float | None = None) -> FrameSet:
     ``depth_scale`` (units per metre) overrides the file's ``depth_unit_scale_factor``, which
     nerfstudio multiplies every depth value by; with neither, integer depth is millimetres.
     """
-    try:
-        doc = json.loads(path.read_text())
-    except OSError as exc:
-        raise InputError(f"'{path}' cannot be read ({exc.strerror}); check the path") from None
-    except ValueError as exc:
-        raise InputError(f"'{path}' is not valid JSON ({exc}); give a nerfstudio transforms.json") from None
+    doc = read_json(path, "frames file", "a nerfstudio transforms.json")
     if not isinstance(doc, dict):
         raise InputError(f"'{path}' is not a JSON object; give a nerfstudio transforms.json")
     entries = doc.get("frames")

@@ -33,6 +33,20 @@ def write_text_atomic(path: str | Path, text: str) -> None:
         raise
 
 
+def read_json(path: str | Path, what: str, expected: str):
+    """The JSON document at ``path``; a missing or broken file is an :class:`InputError` that names
+    ``what`` it was (e.g. ``"pose file"``) and the ``expected`` content."""
+    from .errors import InputError
+
+    path = Path(path)
+    try:
+        return json.loads(path.read_text())
+    except OSError as exc:
+        raise InputError(f"{what} '{path}' cannot be read ({exc.strerror}); check the path") from None
+    except ValueError as exc:
+        raise InputError(f"{what} '{path}' is not valid JSON ({exc}); give {expected}") from None
+
+
 def write_json_atomic(path: str | Path, obj) -> None:
     """Write ``obj`` as indented JSON, atomically."""
     write_text_atomic(path, json.dumps(obj, indent=2, allow_nan=True) + "\n")

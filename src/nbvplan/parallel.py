@@ -34,10 +34,10 @@ def check_backend(workers: int, ray_address: str | None) -> None:
     if workers < 1:
         raise InputError(f"--workers {workers} is not positive; give 1 or more processes")
     if ray_address is not None:
-        try:
-            import ray  # noqa: F401
-        except ImportError:
-            raise InputError('--ray needs Ray; install it with: pip install "nbvplan[ray]"') from None
+        import importlib.util
+
+        if importlib.util.find_spec("ray") is None:
+            raise InputError('--ray needs Ray; install it with: pip install "nbvplan[ray]"')
 
 
 def run_tasks(fn: Callable, args: Sequence, workers: int = 1, ray_address: str | None = None, ordered: bool = False) -> Iterator[tuple[int, object]]:
