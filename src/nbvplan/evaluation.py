@@ -284,7 +284,7 @@ def _series(run: dict, key: str, max_views: int) -> np.ndarray:
     last = np.nan
     for k in range(1, max_views + 1):
         if k in vals:
-            last = float(vals[k])
+            last = np.nan if vals[k] is None else float(vals[k])  # None: a non-finite value in JSON
         out[k - 1] = last
     return out
 

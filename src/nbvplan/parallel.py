@@ -24,6 +24,13 @@ def _one_thread(fn: Callable, arg):
     return fn(arg)
 
 
+def _ignore_sigint() -> None:
+    """Workers leave Ctrl-C to the parent, which stops the pool (one message, no worker tracebacks)."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 def _call(job):
     fn, arg = job
     return _one_thread(fn, arg)
@@ -57,7 +64,7 @@ def run_tasks(fn: Callable, args: Sequence, workers: int = 1, ray_address: str |
         import multiprocessing as mp
 
         jobs = [(fn, a) for a in args]
-        with mp.get_context("spawn").Pool(min(workers, len(args))) as pool:
+        with mp.get_context("spawn").Pool(min(workers, len(args)), initializer=_ignore_sigint) as pool:
             if ordered:
                 yield from enumerate(pool.imap(_call, jobs))
             else:
