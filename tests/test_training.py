@@ -71,3 +71,23 @@ def test_dataset_is_the_same_from_two_worker_processes(quick, tmp_path):
         assert sorted(a.files) == sorted(b.files)
         for name in a.files:
             assert np.array_equal(a[name], b[name]), name
+
+
+def test_fit_runs_data_parallel_under_torchrun(quick, tmp_path):
+    """Two DDP ranks (gloo, CPU) train one model; rank 0 writes weights that load and score."""
+    import os
+    import subprocess
+    import sys
+
+    out, _ = quick
+    weights = tmp_path / "ddp.safetensors"
+    cmd = [sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc-per-node", "2",
+           "-m", "nbvplan.cli", "train", "fit", str(out / "dataset"), "--out", str(weights), "--epochs", "2"]
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=dict(os.environ, OMP_NUM_THREADS="1"))
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert r.stderr.count("epoch 2:") == 1  # rank 0 alone reports
+    meta = json.loads(weights.with_suffix(".json").read_text())
+    assert meta["fit"]["world_size"] == 2 and len(meta["log"]) == 2
+    from nbvplan.scoring.vin import VINScorer
+
+    assert VINScorer(weights).bundle.config.hidden == 32

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import functools
 import json
+import os
 import sys
 from enum import Enum
 from pathlib import Path
@@ -578,7 +579,12 @@ def train_fit(
     device: Annotated[str, typer.Option("--device", help="auto, cpu or cuda.")] = "auto",
     force: Annotated[bool, typer.Option("--force", help="Overwrite existing weights.")] = False,
 ) -> None:
-    """Train VIN with the CORAL loss on a dataset and write the weights."""
+    """Train VIN with the CORAL loss on a dataset and write the weights.
+
+    Data-parallel over processes or machines with torch DDP: launch it with torchrun, e.g.
+    torchrun --nproc-per-node 2 -m nbvplan.cli train fit DATASET (add --nnodes and --rdzv-endpoint
+    for several machines).
+    """
     from .errors import InputError, OutputExistsError
     from .model import VINConfig, save_weights
     from .training import FitConfig, fit
@@ -588,10 +594,12 @@ def train_fit(
     if epochs < 1 or hidden < 8:
         raise InputError("--epochs must be at least 1 and --hidden at least 8")
     con = console()
-    bundle = fit(dataset, VINConfig(hidden=hidden), FitConfig(epochs=epochs, lr=lr, device=device), _epoch_printer(con))
+    show = _epoch_printer(con) if os.environ.get("RANK", "0") == "0" else None
+    bundle = fit(dataset, VINConfig(hidden=hidden), FitConfig(epochs=epochs, lr=lr, device=device), show)
     bundle.meta["command"] = "nbvplan train fit " + " ".join(sys.argv[3:])
-    save_weights(bundle, out)
-    con.print(f"-> {out}")
+    if os.environ.get("RANK", "0") == "0":  # under torchrun, rank 0 writes
+        save_weights(bundle, out)
+        con.print(f"-> {out}")
 
 
 def _epoch_printer(con):

@@ -274,7 +274,15 @@ def fit(
     config: FitConfig = FitConfig(),
     on_epoch: Callable[[dict], None] | None = None,
 ):
-    """Train VIN on ``dataset``; returns a :class:`nbvplan.model.VINBundle` with its training log."""
+    """Train VIN on ``dataset``; returns a :class:`nbvplan.model.VINBundle` with its training log.
+
+    Under ``torchrun`` (``WORLD_SIZE`` > 1) it trains data-parallel with torch DDP, on one or many
+    machines: every rank takes its share of each epoch's (mesh, stage) batches, gradients are
+    averaged over the ranks at each step (gloo on CPU, NCCL on CUDA, one GPU per local rank), and
+    rank 0 validates; the bundle of every rank holds the same weights.
+    """
+    import os
+
     import torch
 
     from .features import FeatureConfig
@@ -290,14 +298,31 @@ def fit(
     for g in train + val:
         g["label"] = binning.labels(g["rri"], g["base"])
     device = torch.device(("cuda" if torch.cuda.is_available() else "cpu") if config.device == "auto" else config.device)
+    world = int(os.environ.get("WORLD_SIZE", "1"))
+    rank = 0
+    if world > 1:
+        import torch.distributed as dist
+
+        if not dist.is_initialized():
+            dist.init_process_group(backend="nccl" if device.type == "cuda" else "gloo")
+        rank = dist.get_rank()
+        if device.type == "cuda":
+            device = torch.device("cuda", int(os.environ.get("LOCAL_RANK", "0")))
+            torch.cuda.set_device(device)
     torch.manual_seed(config.seed)
     model = build_model(cfg).to(device)
     allg = np.concatenate([g["grid"] for g in train]).astype(np.float32)
     model.grid_mean.copy_(torch.as_tensor(allg.mean(axis=(0, 2, 3))))
     model.grid_std.copy_(torch.as_tensor(allg.std(axis=(0, 2, 3)) + 1e-3))
     del allg
-    opt = torch.optim.AdamW(model.parameters(), lr=config.lr, weight_decay=config.weight_decay)
-    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=max(1, config.epochs * len(train)))
+    net = model
+    if world > 1:
+        from torch.nn.parallel import DistributedDataParallel
+
+        net = DistributedDataParallel(model, device_ids=[device.index] if device.type == "cuda" else None)
+    steps = max(1, len(train) // world)  # the same number of steps on every rank
+    opt = torch.optim.AdamW(net.parameters(), lr=config.lr, weight_decay=config.weight_decay)
+    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=max(1, config.epochs * steps))
     rng = np.random.default_rng(config.seed)
 
     def tensors(g):
@@ -335,23 +360,31 @@ def fit(
     t0 = time.perf_counter()
     model.train()
     for epoch in range(config.epochs):
-        order = rng.permutation(len(train))
+        order = rng.permutation(len(train))  # the same on every rank (same seed)
+        if world > 1:
+            order = order[rank::world][:steps]
         batch_losses = []
         for i in order:
             grid, empty, base, label = tensors(train[i])
-            loss = coral_loss(model(grid, empty, base), label)
+            loss = coral_loss(net(grid, empty, base), label)
             opt.zero_grad()
             loss.backward()
             opt.step()
             sched.step()
             batch_losses.append(loss.item())
+        if world > 1:  # the epoch's losses over all ranks, in step order
+            import torch.distributed as dist
+
+            gathered: list = [None] * world
+            dist.all_gather_object(gathered, batch_losses)
+            batch_losses = [x for step in zip(*gathered) for x in step]
         q = max(1, len(batch_losses) // 4)
         entry = {
             "epoch": epoch + 1,
             "train_loss": float(np.mean(batch_losses)),
             "train_loss_first_quarter": float(np.mean(batch_losses[:q])),
             "train_loss_last_quarter": float(np.mean(batch_losses[-q:])),
-            "val": evaluate(val) if val else None,
+            "val": evaluate(val) if val and rank == 0 else None,
             "seconds": time.perf_counter() - t0,
         }
         log.append(entry)
@@ -359,11 +392,16 @@ def fit(
             on_epoch(entry)
     model.eval()
     model.cpu()
+    if world > 1:
+        import torch.distributed as dist
+
+        dist.barrier()
+        dist.destroy_process_group()
     splits = {s: sorted(k for k, e in manifest["meshes"].items() if e["split"] == s) for s in ("train", "val")}
     meta = {
         "nbvplan_version": __version__,
         "labels": binning.to_dict(),
-        "fit": dataclasses.asdict(config),
+        "fit": dataclasses.asdict(config) | {"world_size": world},
         "data": {
             "settings": manifest["settings"],
             "train_meshes": len(splits["train"]),
