@@ -38,8 +38,13 @@ def test_next_on_saved_frames_picks_the_plans_seventh_view(house_file, tmp_path,
     r = runner.invoke(app, ["plan", *args, "--max-views", "7", "--out", str(tmp_path / "p7")])
     assert r.exit_code == 0, r.output
     seventh = _poses(tmp_path / "p7")[6]
-    r = runner.invoke(app, ["next", str(tmp_path / "frames"), "--policy", policy, "--json", "--top", "4"])
+    cloud = tmp_path / "next_cloud.ply"
+    r = runner.invoke(app, ["next", str(tmp_path / "frames"), "--policy", policy, "--json", "--top", "4", "--cloud", str(cloud)])
     assert r.exit_code == 0, r.output
+    import open3d as o3d
+
+    pcd = o3d.io.read_point_cloud(str(cloud))
+    assert pcd.has_colors() and len(pcd.points) == json.loads(r.stdout.strip())["points"]
     doc = json.loads(r.stdout.strip())
     assert doc["frames"] == 6 and not doc["done"]
     assert doc["next"]["candidate"] == seventh["candidate"]

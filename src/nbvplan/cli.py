@@ -385,6 +385,8 @@ def next_cmd(
     max_views: Annotated[Optional[int], typer.Option("--max-views", help="No next view once this many frames are in.")] = None,
     seed: Annotated[int, typer.Option("--seed", help="Seeds the random policy.")] = 0,
     json_out: Annotated[bool, typer.Option("--json", help="Print the result as one line of JSON to stdout.")] = False,
+    cloud: Annotated[Optional[Path], typer.Option("--cloud", help="Also write the fused reconstruction (with colours, if the frames have them) as PLY.")] = None,
+    force: Annotated[bool, typer.Option("--force", help="Overwrite an existing --cloud file.")] = False,
     center: Annotated[Optional[str], typer.Option("--center", help="Centre of the candidate shells x,y,z in metres (default: the frames' scene, else the cloud's box).")] = None,
     radius: Annotated[Optional[float], typer.Option("--radius", help="Bounding radius the shell radii multiply, metres.")] = None,
     candidates: CandOpt = 120,
@@ -440,8 +442,16 @@ def next_cmd(
         policy=policy, weights=str(scorer.weights) if policy == "vin" else None, top=top, seed=seed, max_views=max_views,
         budget=budget, center=c, radius=radius, shells=shell_cfg, voxel=voxel, candidates=cands,
     )
+    if cloud is not None and cloud.exists() and not force:
+        from .errors import OutputExistsError
+
+        raise OutputExistsError(f"'{cloud}' exists; pass --force to overwrite it or give another --cloud")
     nv = next_view(fs, cfg, scorer)
     doc = next_document(nv, fs, cfg)
+    if cloud is not None:
+        from .io import write_atomic
+
+        write_atomic(cloud, nv.recon.write_ply)
     con = console()
     if nv.done:
         con.print(f"{nv.frames} frames, {len(nv.recon)} points: no next view ({nv.stop_reason})")

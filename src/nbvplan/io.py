@@ -33,6 +33,21 @@ def write_text_atomic(path: str | Path, text: str) -> None:
         raise
 
 
+def write_atomic(path: str | Path, writer) -> None:
+    """Call ``writer(tmp_path)`` on a temporary file beside ``path``, then rename it to ``path``."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix, dir=path.parent)
+    os.close(fd)
+    try:
+        writer(tmp)
+        os.chmod(tmp, 0o666 & ~_umask())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
 def read_json(path: str | Path, what: str, expected: str):
     """The JSON document at ``path``; a missing or broken file is an :class:`InputError` that names
     ``what`` it was (e.g. ``"pose file"``) and the ``expected`` content."""
