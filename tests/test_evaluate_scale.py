@@ -93,3 +93,19 @@ def test_interrupted_evaluate_resumes_to_the_same_result(mesh_dir, tmp_path):
     a = json.loads((out / "evaluate.json").read_text())
     b = json.loads((full / "evaluate.json").read_text())
     assert _strip(a) == _strip(b)
+
+
+def test_categories_from_a_manifest(mesh_dir, tmp_path):
+    manifest = tmp_path / "manifest.json"
+    manifest.write_text(json.dumps([
+        {"file": str(mesh_dir / "rocks" / "rock0.ply"), "category": "stone"},
+        {"file": str(mesh_dir / "blocks" / "box.ply"), "category": "stone"},
+    ]))
+    cfg = EvaluateConfig(policies=("random",), seeds=(0,), max_views=3, scene=SMALL)
+    doc = evaluate([mesh_dir], cfg, categories=manifest)
+    cats = {r["name"]: r["category"] for r in doc["runs"]}
+    assert cats == {"rock0": "stone", "box": "stone", "rock1": "rocks", "fenced": "blocks"}
+    assert set(doc["by_category"]) == {"stone", "rocks", "blocks"}
+    manifest.write_text("[]")
+    with pytest.raises(Exception, match="names no file"):
+        evaluate([mesh_dir], cfg, categories=manifest)

@@ -287,6 +287,7 @@ def evaluate(
     workers: WorkersOpt = 1,
     ray: RayOpt = None,
     html: Annotated[bool, typer.Option("--html/--no-html", help="Also write report.html and plots/ (matplotlib, plotly).")] = True,
+    categories: Annotated[Optional[Path], typer.Option("--categories", help="Manifest JSON giving each mesh file's category (default: its sub-folder).")] = None,
 ) -> None:
     """Run several policies over every mesh with the same seeds; write evaluate.json and evaluate.md.
 
@@ -324,11 +325,11 @@ def evaluate(
     check_backend(workers, ray)
     check_output_dir(out, EVALUATE_OUTPUTS, force)
     per_mesh = len(names) * len(seed_list) * max(1, len(sweep) * len(clear) * len(selects))
-    total = len(find_meshes_with_categories(meshes)) * per_mesh
+    total = len(find_meshes_with_categories(meshes, categories)) * per_mesh
     store = out / "meshes"
     con = console()
     if quiet:
-        doc = run_evaluate(meshes, config, workers=workers, ray_address=ray, store=store)
+        doc = run_evaluate(meshes, config, workers=workers, ray_address=ray, store=store, categories=categories)
     else:
         from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
@@ -352,7 +353,7 @@ def evaluate(
                 tag = " [dim](resumed)[/]" if res["resumed"] else ""
                 progress.console.print(f"{runs[0]['name']} ({runs[0]['category']}): final Chamfer cm {parts}{tag}")
 
-            doc = run_evaluate(meshes, config, workers=workers, ray_address=ray, store=store, on_mesh=on_mesh)
+            doc = run_evaluate(meshes, config, workers=workers, ray_address=ray, store=store, on_mesh=on_mesh, categories=categories)
     write_evaluation(doc, out, force, html=html)
     if not quiet:
         if doc["summary"]:

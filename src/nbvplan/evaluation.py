@@ -97,8 +97,26 @@ def parse_policies(text: str) -> tuple[str, ...]:
     return names
 
 
-def find_meshes_with_categories(paths: list[str | Path]) -> list[tuple[Path, str]]:
-    """Mesh files under ``paths`` with a category: the sub-folder under a given folder, else the parent's name."""
+def read_categories(path: str | Path) -> dict[Path, str]:
+    """Categories from a manifest: a JSON list of ``{"file": ..., "category": ...}`` entries (as
+    ``../shared/meshes/manifest.json``) or an object ``{file: category}``; files are relative to
+    the manifest's folder. Returns resolved path -> category."""
+    from .io import read_json
+
+    path = Path(path)
+    doc = read_json(path, "categories manifest", 'a list of {"file": ..., "category": ...}')
+    pairs = doc.items() if isinstance(doc, dict) else ((e.get("file"), e.get("category")) for e in doc if isinstance(e, dict)) if isinstance(doc, list) else None
+    if pairs is None:
+        raise InputError(f"categories manifest '{path}' is neither a list nor an object; give a list of {{\"file\": ..., \"category\": ...}}")
+    out = {(path.parent / str(f)).resolve(): str(c) for f, c in pairs if f and c}
+    if not out:
+        raise InputError(f"categories manifest '{path}' names no file with a category; give entries with \"file\" and \"category\"")
+    return out
+
+
+def find_meshes_with_categories(paths: list[str | Path], categories: str | Path | None = None) -> list[tuple[Path, str]]:
+    """Mesh files under ``paths`` with a category: from the ``categories`` manifest when it names
+    the file, else the sub-folder under a given folder, else the parent folder's name."""
     found: list[tuple[Path, str]] = []
     for p in map(Path, paths):
         if p.is_dir():
@@ -112,6 +130,9 @@ def find_meshes_with_categories(paths: list[str | Path]) -> list[tuple[Path, str
             raise MeshError(f"'{p}' does not exist; give mesh files or folders that hold them")
     if not found:
         raise MeshError(f"no mesh files ({', '.join(MESH_SUFFIXES)}) found in {', '.join(map(str, paths))}")
+    if categories is not None:
+        table = read_categories(categories)
+        found = [(p, table.get(p.resolve(), c)) for p, c in found]
     return found
 
 
@@ -204,6 +225,7 @@ def evaluate(
     ray_address: str | None = None,
     store: str | Path | None = None,
     on_mesh: Callable[[dict], None] | None = None,
+    categories: str | Path | None = None,
 ) -> dict:
     """Plan with every policy and seed over every mesh; returns the ``evaluate.json`` document.
 
@@ -214,6 +236,7 @@ def evaluate(
     interrupted evaluation resumes. A mesh that cannot be read is skipped and listed under
     ``skipped`` with its reason. ``on_run`` is called with each finished run, ``on_skip`` with each
     skipped mesh, ``on_mesh`` with each mesh's result (``"resumed": True`` if it was reused).
+    ``categories``: a manifest naming each file's category (:func:`read_categories`).
     """
     from .parallel import check_backend, run_tasks
 
@@ -221,7 +244,7 @@ def evaluate(
         if p not in POLICIES:
             raise InputError(f"unknown policy '{p}'; choose one of: {', '.join(POLICIES)}")
     check_backend(workers, ray_address)
-    meshes = find_meshes_with_categories(paths)
+    meshes = find_meshes_with_categories(paths, categories)
     for p in set(config.policies) & {"vin"}:
         _scorer(p, config.weights)  # bad weights fail before any work
     store = Path(store) if store is not None else None
