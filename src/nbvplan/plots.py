@@ -53,6 +53,9 @@ def _curves(ax, runs: list[dict], policies, key: str, label: str, max_views: int
         color = _COLORS.get(p)
         ax.plot(st["views"], st["mean"], label=p, color=color, lw=1.8)
         ax.fill_between(st["views"], st["q25"], st["q75"], color=color, alpha=0.15, lw=0)
+    from matplotlib.ticker import MaxNLocator
+
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_xlabel("views")
     ax.set_ylabel(label)
     ax.grid(alpha=0.3)
