@@ -9,8 +9,10 @@ Evaluates ``--count`` category-balanced meshes of MESH_ROOT (default ``../shared
 2. ``workers=2`` (two spawned processes, one torch thread each);
 3. Ray, ``ray.init(num_cpus=2)`` (a local instance with 2 CPUs), when Ray is installed.
 
-It prints each wall time, the speed-ups over the baseline, and whether every result (all runs,
-every step's metrics, the summaries) is identical to the baseline's, timings aside. Target on
+First it times the first ``--thread-check`` meshes in this process with torch's default threads
+and with 1, which bounds what two 1-thread workers can gain over one process. Then it prints each
+wall time, the speed-ups over the baseline, and whether every result (all runs, every step's
+metrics, the summaries) is identical to the baseline's, timings aside. Target on
 the 2-core CI machine: 2 workers at least 1.7x faster than 1, and identical results everywhere.
 Start-up costs (spawning workers, starting Ray) are inside the measured times.
 """
@@ -40,6 +42,7 @@ def main() -> None:
     ap.add_argument("--count", type=int, default=16)
     ap.add_argument("--policies", default="coverage,random")
     ap.add_argument("--max-views", type=int, default=10)
+    ap.add_argument("--thread-check", type=int, default=3, help="meshes timed in-process with 2 and 1 torch threads")
     a = ap.parse_args()
 
     from nbvplan.evaluation import EvaluateConfig, evaluate, parse_policies, sample_meshes
@@ -54,6 +57,25 @@ def main() -> None:
         backends.append(("ray num_cpus=2", {"workers": 2, "ray_address": "local"}))
     else:
         print("Ray is not installed (pip install 'nbvplan[ray]'): no Ray run")
+    # How much one process already uses both cores: the first meshes with torch's default threads, then 1.
+    import torch
+
+    from nbvplan.evaluation import evaluate_mesh
+
+    few = meshes[: a.thread_check]
+    default_threads = torch.get_num_threads()
+    times = {}
+    for n in (default_threads, 1):
+        torch.set_num_threads(n)
+        t = time.perf_counter()
+        for m in few:
+            evaluate_mesh((str(m), "x", cfg))
+        times[n] = time.perf_counter() - t
+    torch.set_num_threads(default_threads)
+    print(
+        f"one process, first {len(few)} meshes: {times[default_threads]:.1f} s with {default_threads} torch threads, "
+        f"{times[1]:.1f} s with 1 -> two 1-thread workers can be at most {2 * times[default_threads] / times[1]:.2f}x faster"
+    )
     base = None
     base_s = None
     for name, kw in backends:

@@ -3,7 +3,11 @@
 Every task is a top-level function of one argument, so its result cannot depend on where it
 ran: the results are the same, bit for bit, whatever the backend and the number of workers
 (tests check this). Worker processes are started with ``spawn`` (Open3D and torch do not
-survive ``fork``) and use one torch thread each, since the workers already fill the cores.
+survive ``fork``) and use one thread each, since the workers already fill the cores: torch's
+intra-op threads are set to 1, and ``OMP_NUM_THREADS``, ``OPENBLAS_NUM_THREADS`` and
+``MKL_NUM_THREADS`` are 1 in their environment (measured: two such workers side by side each run
+as fast as one alone; with the libraries' default thread pools they slow each other down by a
+fifth).
 
 Ray (``pip install "nbvplan[ray]"``): ``ray_address="local"`` starts a private instance with
 ``workers`` CPUs; ``"auto"`` or ``"ray://host:10001"`` joins a running cluster, whose nodes need
@@ -15,6 +19,10 @@ from __future__ import annotations
 from typing import Callable, Iterator, Sequence
 
 from .errors import InputError
+
+
+ONE_THREAD_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+"""Environment of worker processes: the native thread pools of NumPy's BLAS, Open3D and torch at one thread."""
 
 
 def _one_thread(fn: Callable, arg):
@@ -64,12 +72,35 @@ def run_tasks(fn: Callable, args: Sequence, workers: int = 1, ray_address: str |
         import multiprocessing as mp
 
         jobs = [(fn, a) for a in args]
-        with mp.get_context("spawn").Pool(min(workers, len(args)), initializer=_ignore_sigint) as pool:
+        with _environment(ONE_THREAD_ENV), mp.get_context("spawn").Pool(min(workers, len(args)), initializer=_ignore_sigint) as pool:
             if ordered:
                 yield from enumerate(pool.imap(_call, jobs))
             else:
                 indexed = pool.imap_unordered(_indexed_call, list(enumerate(jobs)))
                 yield from indexed
+
+
+class _environment:
+    """Set environment variables while the pool's processes are spawned (they inherit them)."""
+
+    def __init__(self, env: dict[str, str]) -> None:
+        self.env = env
+
+    def __enter__(self):
+        import os
+
+        self.saved = {k: os.environ.get(k) for k in self.env}
+        os.environ.update(self.env)
+
+    def __exit__(self, *exc):
+        import os
+
+        for k, v in self.saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+        return False
 
 
 def _indexed_call(item):
@@ -82,10 +113,11 @@ def _run_ray(fn, args, workers, address, ordered):
 
     started = False
     if not ray.is_initialized():
+        runtime_env = {"env_vars": ONE_THREAD_ENV}
         if address == "local":
-            ray.init(num_cpus=workers, include_dashboard=False, logging_level="ERROR", log_to_driver=False)
+            ray.init(num_cpus=workers, include_dashboard=False, logging_level="ERROR", log_to_driver=False, runtime_env=runtime_env)
         else:
-            ray.init(address=address, logging_level="ERROR", log_to_driver=False)
+            ray.init(address=address, logging_level="ERROR", log_to_driver=False, runtime_env=runtime_env)
         started = True
     try:
         remote = ray.remote(num_cpus=1)(_one_thread)
