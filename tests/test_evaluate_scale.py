@@ -73,7 +73,12 @@ def _evaluate_cmd(mesh_dir, out):
 def test_interrupted_evaluate_resumes_to_the_same_result(mesh_dir, tmp_path):
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     out = tmp_path / "run"
-    proc = subprocess.Popen(_evaluate_cmd(mesh_dir, out), env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    # A background job of a non-interactive shell (CI) inherits SIGINT ignored: restore the default
+    # so that Python turns Ctrl-C into KeyboardInterrupt, as in a terminal.
+    proc = subprocess.Popen(
+        _evaluate_cmd(mesh_dir, out), env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
     deadline = time.time() + 300
     while time.time() < deadline and len(list((out / "meshes").glob("*.json"))) < 1:
         time.sleep(0.2)
