@@ -91,3 +91,25 @@ def test_fit_runs_data_parallel_under_torchrun(quick, tmp_path):
     from nbvplan.scoring.vin import VINScorer
 
     assert VINScorer(weights).bundle.config.hidden == 32
+
+
+def test_a_dataset_from_before_a_new_setting_still_resumes(quick, tmp_path):
+    """A manifest without a setting added later (here depth_noise) equals one made at its default."""
+    import shutil
+
+    from nbvplan.candidates import ShellConfig
+    from nbvplan.scene import SceneConfig
+    from nbvplan.training import DataConfig
+
+    out, _ = quick
+    ds = tmp_path / "ds"
+    shutil.copytree(out / "dataset", ds)
+    m = json.loads((ds / "manifest.json").read_text())
+    del m["settings"]["scene"]["depth_noise"], m["settings"]["scene"]["noise_seed"]
+    (ds / "manifest.json").write_text(json.dumps(m))
+    listed = [(k, v["category"], v["split"]) for k, v in m["meshes"].items()]
+    quick_scene = SceneConfig(gt_max_points=TrainAllConfig().gt_max_points, width=128, height=128, shells=ShellConfig(count=40))
+    again = build_dataset(listed, ds, DataConfig(stages=3), 1, scene_config=quick_scene)
+    assert {k: v["seconds"] for k, v in again["meshes"].items()} == {k: v["seconds"] for k, v in m["meshes"].items()}
+    with pytest.raises(InputError, match="other settings"):
+        build_dataset(listed, ds, DataConfig(stages=3), 1, scene_config=SceneConfig(depth_noise="kinect", width=128, height=128, shells=ShellConfig(count=40), gt_max_points=40000))

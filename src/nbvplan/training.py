@@ -162,6 +162,19 @@ def _dataset_worker(args) -> dict:
     return {"samples": int(len(data["rri"])), "seconds": time.perf_counter() - t}
 
 
+def _with_defaults(stored: dict) -> dict:
+    """Stored dataset settings with the fields added since (absent there) at their defaults: a
+    dataset made before a setting existed was made as with its default."""
+    from .scene import SceneConfig
+
+    defaults = {"data": json.loads(json.dumps(dataclasses.asdict(DataConfig()))), "scene": json.loads(json.dumps(dataclasses.asdict(SceneConfig())))}
+    out = json.loads(json.dumps(stored))
+    for part, d in defaults.items():
+        if isinstance(out.get(part), dict):
+            out[part] = {**{k: v for k, v in d.items() if k not in out[part]}, **out[part]}
+    return out
+
+
 def build_dataset(
     meshes: list[tuple[Path, str, str]],
     out: str | Path,
@@ -188,8 +201,9 @@ def build_dataset(
     manifest_path = out / "manifest.json"
     if manifest_path.exists():
         manifest = read_manifest(out)
-        if manifest["settings"] != json.loads(json.dumps(settings)):
+        if _with_defaults(manifest["settings"]) != json.loads(json.dumps(settings)):
             raise InputError(f"dataset '{out}' was made with other settings; give a new --out or the same settings")
+        manifest["settings"] = json.loads(json.dumps(settings))
     else:
         manifest = {"format": DATASET_FORMAT, "nbvplan_version": __version__, "settings": settings, "meshes": {}}
     todo = []
