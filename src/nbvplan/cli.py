@@ -294,7 +294,7 @@ def evaluate(
     Each mesh's result is stored in OUT/meshes/ as it finishes; rerunning an interrupted
     evaluation with the same settings picks up where it stopped.
     """
-    from .evaluation import EVALUATE_OUTPUTS, EvaluateConfig, evaluate as run_evaluate, find_meshes_with_categories, parse_policies, write_evaluation
+    from .evaluation import EvaluateConfig, evaluate as run_evaluate, evaluate_outputs, find_meshes_with_categories, parse_policies, write_evaluation
     from .io import check_output_dir
     from .pipeline import MeshOptions
     from .policy import check_max_views
@@ -323,7 +323,7 @@ def evaluate(
     from .parallel import check_backend
 
     check_backend(workers, ray)
-    check_output_dir(out, EVALUATE_OUTPUTS, force)
+    check_output_dir(out, evaluate_outputs(html), force)
     per_mesh = len(names) * len(seed_list) * max(1, len(sweep) * len(clear) * len(selects))
     total = len(find_meshes_with_categories(meshes, categories)) * per_mesh
     store = out / "meshes"

@@ -396,9 +396,14 @@ def evaluate_markdown(doc: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+def evaluate_outputs(html: bool = True) -> tuple[str, ...]:
+    """The names an evaluation writes into its output folder."""
+    return EVALUATE_OUTPUTS + (("report.html", "plots") if html else ())
+
+
 def write_evaluation(doc: dict, out: str | Path, force: bool = False, html: bool = True) -> Path:
     """Write evaluate.json and evaluate.md (and with ``html``, report.html and plots/*.png) into ``out``."""
-    names = EVALUATE_OUTPUTS + (("report.html", "plots") if html else ())
+    names = evaluate_outputs(html)
     with output_dir(out, names, force) as tmp:
         write_json_atomic(tmp / "evaluate.json", doc)
         write_text_atomic(tmp / "evaluate.md", evaluate_markdown(doc))
