@@ -635,7 +635,7 @@ def train_all_cmd(
     out: Annotated[Path, typer.Option("--out", help="Working folder (houses, dataset); reruns resume.")] = Path("runs/train"),
     weights: Annotated[Path, typer.Option("--weights", help="Where to write the weights.")] = Path("weights/vin.safetensors"),
     real: Annotated[Optional[Path], typer.Option("--real", help="Folder of real mesh sub-folders to add (e.g. ../shared/meshes).")] = None,
-    houses: Annotated[int, typer.Option("--houses", help="Procedural training houses.")] = 30,
+    houses: Annotated[int, typer.Option("--houses", help="Procedural training houses.")] = 60,
     real_count: Annotated[int, typer.Option("--real-count", help="Real meshes taken from --real.")] = 18,
     workers: Annotated[int, typer.Option("--workers", help="Parallel processes for the data step.")] = 2,
     epochs: Annotated[int, typer.Option("--epochs", help="Training epochs.")] = 20,

@@ -435,7 +435,7 @@ def fit(
 class TrainAllConfig:
     """Everything ``nbvplan train all`` does; the shipped weights record the values used."""
 
-    houses: int = 30
+    houses: int = 60
     """Procedural houses generated for training (seeds 0..houses-1)."""
     real_root: str | None = None
     """Folder of real meshes (e.g. ../shared/meshes); None for houses only."""
