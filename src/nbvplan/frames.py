@@ -173,8 +173,9 @@ def _intrinsics(d: dict, where: str, fallback: Intrinsics | None) -> Intrinsics:
         else:
             fx = fallback.fx
         fy = float(d.get("fl_y", fx))
-        cx = float(d["cx"]) - 0.5 if "cx" in d else (w - 1) / 2.0
-        cy = float(d["cy"]) - 0.5 if "cy" in d else (h - 1) / 2.0
+        same = fallback is not None and (w, h) == (fallback.width, fallback.height)
+        cx = float(d["cx"]) - 0.5 if "cx" in d else (fallback.cx if same else (w - 1) / 2.0)
+        cy = float(d["cy"]) - 0.5 if "cy" in d else (fallback.cy if same else (h - 1) / 2.0)
     except (TypeError, ValueError, AttributeError):
         raise InputError(f"{where}: intrinsics are incomplete or not numbers; give fl_x, fl_y, cx, cy, w, h") from None
     if not (w > 0 and h > 0 and fx > 0 and fy > 0 and all(map(math.isfinite, (fx, fy, cx, cy)))):
