@@ -9,8 +9,8 @@ Evaluates ``--count`` category-balanced meshes of MESH_ROOT (default ``../shared
 2. ``workers=2`` (two spawned processes, one torch thread each);
 3. Ray, ``ray.init(num_cpus=2)`` (a local instance with 2 CPUs), when Ray is installed.
 
-First it times the first ``--thread-check`` meshes in this process with torch's default threads
-and with 1, which bounds what two 1-thread workers can gain over one process. Then it prints each
+First it times the first ``--thread-check`` meshes in this process (after one untimed warm-up
+mesh) with torch's default threads and with 1, which bounds what two 1-thread workers can gain over one process. Then it prints each
 wall time, the speed-ups over the baseline, and whether every result (all runs, every step's
 metrics, the summaries) is identical to the baseline's, timings aside. Target on
 the 2-core CI machine: 2 workers at least 1.7x faster than 1, and identical results everywhere.
@@ -20,20 +20,11 @@ Start-up costs (spawning workers, starting Ray) are inside the measured times.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def strip(doc: dict) -> dict:
-    d = json.loads(json.dumps(doc))
-    d.pop("seconds")
-    for r in d["runs"]:
-        r.pop("seconds")
-    return d
 
 
 def main() -> None:
@@ -45,7 +36,7 @@ def main() -> None:
     ap.add_argument("--thread-check", type=int, default=3, help="meshes timed in-process with 2 and 1 torch threads")
     a = ap.parse_args()
 
-    from nbvplan.evaluation import EvaluateConfig, evaluate, parse_policies, sample_meshes
+    from nbvplan.evaluation import EvaluateConfig, evaluate, parse_policies, sample_meshes, without_timings
 
     meshes = sample_meshes(a.root, a.count)
     cfg = EvaluateConfig(policies=parse_policies(a.policies), max_views=a.max_views)
@@ -64,6 +55,7 @@ def main() -> None:
 
     few = meshes[: a.thread_check]
     default_threads = torch.get_num_threads()
+    evaluate_mesh((str(meshes[-1]), "x", cfg))  # warm-up (imports, first torch kernels), not timed
     times = {}
     for n in (default_threads, 1):
         torch.set_num_threads(n)
@@ -82,9 +74,9 @@ def main() -> None:
         t = time.perf_counter()
         doc = evaluate(meshes, cfg, **kw)
         sec = time.perf_counter() - t
-        same = "baseline" if base is None else ("identical" if strip(doc) == base else "DIFFERENT")
+        same = "baseline" if base is None else ("identical" if without_timings(doc) == base else "DIFFERENT")
         if base is None:
-            base, base_s = strip(doc), sec
+            base, base_s = without_timings(doc), sec
         print(f"{name:>15}: {sec:7.1f} s   speed-up {base_s / sec:4.2f}x   results {same}   ({doc['meshes']} meshes, {len(doc['runs'])} runs)")
         sys.stdout.flush()
 

@@ -9,7 +9,7 @@ import time
 
 import pytest
 
-from nbvplan.evaluation import EvaluateConfig, evaluate
+from nbvplan.evaluation import EvaluateConfig, evaluate, without_timings
 
 from .conftest import SMALL, box_mesh, fenced_block, rock
 
@@ -28,27 +28,18 @@ def mesh_dir(tmp_path_factory):
     return root
 
 
-def _strip(doc: dict) -> dict:
-    """The document without timings (the only thing allowed to differ between backends)."""
-    d = json.loads(json.dumps(doc))
-    d.pop("seconds")
-    for r in d["runs"]:
-        r.pop("seconds")
-    return d
-
-
 def test_workers_give_the_same_results_bit_for_bit(mesh_dir):
     one = evaluate([mesh_dir], CFG, workers=1)
     two = evaluate([mesh_dir], CFG, workers=2)
     assert one["meshes"] == 4 and set(one["by_category"]) == {"blocks", "rocks"}
-    assert _strip(one) == _strip(two)
+    assert without_timings(one) == without_timings(two)
 
 
 def test_ray_gives_the_same_results(mesh_dir):
     pytest.importorskip("ray")
     one = evaluate([mesh_dir], CFG, workers=1)
     ray = evaluate([mesh_dir], CFG, workers=2, ray_address="local")
-    assert _strip(one) == _strip(ray)
+    assert without_timings(one) == without_timings(ray)
 
 
 def test_store_resumes_and_ignores_other_settings(mesh_dir, tmp_path):
@@ -58,7 +49,7 @@ def test_store_resumes_and_ignores_other_settings(mesh_dir, tmp_path):
     assert len(list(store.glob("*.json"))) == 4 and not any(m["resumed"] for m in seen)
     seen.clear()
     again = evaluate([mesh_dir], CFG, store=store, on_mesh=seen.append)
-    assert all(m["resumed"] for m in seen) and _strip(first) == _strip(again)
+    assert all(m["resumed"] for m in seen) and without_timings(first) == without_timings(again)
     seen.clear()
     other = EvaluateConfig(policies=("coverage",), seeds=(0,), max_views=4, scene=SMALL)
     evaluate([mesh_dir], other, store=store, on_mesh=seen.append)
@@ -97,7 +88,7 @@ def test_interrupted_evaluate_resumes_to_the_same_result(mesh_dir, tmp_path):
     assert r.returncode == 0, r.stderr
     a = json.loads((out / "evaluate.json").read_text())
     b = json.loads((full / "evaluate.json").read_text())
-    assert _strip(a) == _strip(b)
+    assert without_timings(a) == without_timings(b)
 
 
 def test_categories_from_a_manifest(mesh_dir, tmp_path):

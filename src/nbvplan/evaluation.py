@@ -290,6 +290,18 @@ def evaluate(
     return json_safe(doc)
 
 
+def without_timings(doc: dict) -> dict:
+    """A copy of an evaluate document without its wall times, the only part that may differ
+    between backends, worker counts and resumed runs."""
+    import json
+
+    d = json.loads(json.dumps(doc))
+    d.pop("seconds", None)
+    for r in d["runs"]:
+        r.pop("seconds", None)
+    return d
+
+
 def _report(res: dict, on_run, on_skip, on_mesh, resumed: bool) -> None:
     if res["skipped"] and on_skip is not None:
         on_skip(res["skipped"])
