@@ -10,7 +10,8 @@ Evaluates ``--count`` category-balanced meshes of MESH_ROOT (default ``../shared
 3. Ray, ``ray.init(num_cpus=2)`` (a local instance with 2 CPUs), when Ray is installed.
 
 First it times the first ``--thread-check`` meshes in this process (after one untimed warm-up
-mesh) with torch's default threads and with 1, which bounds what two 1-thread workers can gain over one process. Then it prints each
+mesh) with torch's default threads and with 1, a rough estimate of what two 1-thread workers can
+gain over one process. Then it prints each
 wall time, the speed-ups over the baseline, and whether every result (all runs, every step's
 metrics, the summaries) is identical to the baseline's, timings aside. Target on
 the 2-core CI machine: 2 workers at least 1.7x faster than 1, and identical results everywhere.
@@ -66,7 +67,7 @@ def main() -> None:
     torch.set_num_threads(default_threads)
     print(
         f"one process, first {len(few)} meshes: {times[default_threads]:.1f} s with {default_threads} torch threads, "
-        f"{times[1]:.1f} s with 1 -> two 1-thread workers can be at most {2 * times[default_threads] / times[1]:.2f}x faster"
+        f"{times[1]:.1f} s with 1 -> two 1-thread workers: about {2 * times[default_threads] / times[1]:.2f}x (an estimate from these meshes)"
     )
     base = None
     base_s = None
