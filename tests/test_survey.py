@@ -52,6 +52,11 @@ def test_next_on_saved_frames_picks_the_plans_seventh_view(house_file, tmp_path,
     assert np.array_equal(doc["next"]["camera_to_world"], seventh["camera_to_world"])
     assert [v["candidate"] for v in doc["ranking"]][0] == seventh["candidate"] and len(doc["ranking"]) == 4
     assert doc["points"] == json.loads((tmp_path / "p6" / "report.json").read_text())["final"]["points"]
+    # The plan's own 7 views as the candidate set: the 6 flown ones match frames, the 7th is left.
+    r = runner.invoke(app, ["next", str(tmp_path / "frames"), "--policy", policy, "--json", "--candidates-file", str(tmp_path / "p7" / "poses.json")])
+    assert r.exit_code == 0, r.output
+    d = json.loads(r.stdout.strip())
+    assert d["candidates"] == 7 and d["next"]["candidate"] == 6 and len(d["ranking"]) == 1
 
 
 def test_next_applies_budgets_from_the_last_frame(house_file, tmp_path):

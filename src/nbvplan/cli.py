@@ -437,7 +437,9 @@ def next_cmd(
     fs = read_frames(frames, depth_scale)
     cands = None
     if candidates_file is not None:
-        centre = c if c is not None else fs.positions.mean(axis=0)
+        from .survey import cloud_center
+
+        centre = c if c is not None else cloud_center(fs)  # the default look-at of entries without one
         cands = load_candidates(candidates_file, fs.frames[-1].intrinsics, centre)
     cfg = NextConfig(
         policy=policy, weights=str(scorer.weights) if policy == "vin" else None, top=top, seed=seed, max_views=max_views,

@@ -108,6 +108,14 @@ def _geometry(fs: FrameSet, config: NextConfig) -> tuple[np.ndarray, float, floa
     return center, radius, voxel, origin, shells or ShellConfig()
 
 
+def cloud_center(fs: FrameSet) -> np.ndarray:
+    """``(3,) float64`` centre of the bounding box of all the frames' back-projected points."""
+    pts = np.concatenate([_points(f) for f in fs.frames])
+    if len(pts) == 0:
+        raise PlanningError(f"the frames of '{fs.source}' hold no valid depth; check the depth files and --depth-scale")
+    return 0.5 * (pts.min(axis=0) + pts.max(axis=0))
+
+
 def _points(frame) -> np.ndarray:
     from .camera import backproject
 
