@@ -121,14 +121,21 @@ RayOpt = Annotated[Optional[str], typer.Option("--ray", help="Run the meshes on 
 WeightsOpt = Annotated[Optional[Path], typer.Option("--weights", help="VIN weights (.safetensors with its .json); default: the shipped ones.")]
 
 
-def _scene_config(candidates, shells, radii, elevation, width, height, fov, voxel, tau, gt, depth_noise="none", noise_seed=0):
+def _shell_config(candidates, shells, radii, elevation):
     from .candidates import ShellConfig
     from .errors import InputError
-    from .scene import SceneConfig
 
     elev = _floats(elevation, "--elevation")
     if len(elev) != 2:
         raise InputError(f"--elevation '{elevation}' needs two numbers MIN,MAX in degrees, e.g. 10,80")
+    return ShellConfig(candidates, shells, _floats(radii, "--radii"), elev[0], elev[1])
+
+
+def _scene_config(candidates, shells, radii, elevation, width, height, fov, voxel, tau, gt, depth_noise="none", noise_seed=0):
+    from .errors import InputError
+    from .scene import SceneConfig
+
+    shell_cfg = _shell_config(candidates, shells, radii, elevation)
     if voxel is not None and not voxel > 0:
         raise InputError(f"--voxel {voxel} is not a positive length; give metres, e.g. 0.05")
     if tau is not None and not tau > 0:
@@ -136,7 +143,6 @@ def _scene_config(candidates, shells, radii, elevation, width, height, fov, voxe
     from .noise import noise_model
 
     noise_model(depth_noise)  # an unknown name fails here
-    shell_cfg = ShellConfig(candidates, shells, _floats(radii, "--radii"), elev[0], elev[1])
     return SceneConfig(
         width=width, height=height, fov_deg=fov, shells=shell_cfg, tau=tau, gt=gt.value, voxel=voxel,
         depth_noise=depth_noise, noise_seed=noise_seed,
@@ -410,7 +416,7 @@ def next_cmd(
     Exits 0 with a next view, 3 when there is none (the budget or --max-views is spent), 2 on bad input.
     """
     from .budget import Budget, parse_speed
-    from .candidates import ShellConfig, load_candidates
+    from .candidates import load_candidates
     from .errors import InputError
     from .frames import read_frames
     from .scoring import make_scorer
@@ -428,12 +434,7 @@ def next_cmd(
     if max_views is not None and max_views < 1:
         raise InputError(f"--max-views {max_views} is not positive")
     shell_given = (candidates, shells, radii, elevation) != (120, 3, "1.5,2.0,2.5", "10,80")
-    shell_cfg = None
-    if shell_given:
-        elev = _floats(elevation, "--elevation")
-        if len(elev) != 2:
-            raise InputError(f"--elevation '{elevation}' needs two numbers MIN,MAX in degrees, e.g. 10,80")
-        shell_cfg = ShellConfig(candidates, shells, _floats(radii, "--radii"), elev[0], elev[1])
+    shell_cfg = _shell_config(candidates, shells, radii, elevation) if shell_given else None
     fs = read_frames(frames, depth_scale)
     cands = None
     if candidates_file is not None:

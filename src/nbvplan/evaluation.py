@@ -182,18 +182,26 @@ def evaluate_mesh(task: tuple[str, str, EvaluateConfig]) -> dict:
     return {"mesh": str(path), "runs": runs, "skipped": None}
 
 
-def _fingerprint(config: EvaluateConfig, path: str, category: str) -> str:
-    """What a stored per-mesh result must match to be reused: settings, version, weights, mesh file."""
+def _file_digest(path: str | Path) -> bytes:
+    import hashlib
+
+    try:
+        return hashlib.sha256(Path(path).read_bytes()).digest()
+    except OSError:
+        return b"missing"
+
+
+def _fingerprint(settings: dict, path: str, category: str, weights_digest: bytes | None) -> str:
+    """What a stored per-mesh result must match to be reused: ``settings`` (the config as a dict),
+    version, mesh file and category, and the VIN weights' digest (None when VIN does not run)."""
     import hashlib
     import json
 
     h = hashlib.sha256()
-    h.update(json.dumps([dataclasses.asdict(config), __version__, str(path), category], sort_keys=True, default=str).encode())
-    for f in [Path(path)] + ([Path(config.weights)] if config.weights and "vin" in config.policies else []):
-        try:
-            h.update(hashlib.sha256(f.read_bytes()).digest())
-        except OSError:
-            h.update(b"missing")
+    h.update(json.dumps([settings, __version__, str(path), category], sort_keys=True, default=str).encode())
+    h.update(_file_digest(path))
+    if weights_digest is not None:
+        h.update(weights_digest)
     return h.hexdigest()
 
 
@@ -253,8 +261,10 @@ def evaluate(
     t0 = time.perf_counter()
     results: dict[int, dict] = {}
     tasks, todo = [], []
+    settings = dataclasses.asdict(config)
+    weights_digest = _file_digest(config.weights) if config.weights and "vin" in config.policies else None
     for i, (path, category) in enumerate(meshes):
-        fp = _fingerprint(config, str(path), category)
+        fp = _fingerprint(settings, str(path), category, weights_digest)
         stored = _load_stored(store, str(path), fp)
         if stored is not None:
             results[i] = stored

@@ -10,9 +10,10 @@ from __future__ import annotations
 
 import base64
 import html
-import math
 
 import numpy as np
+
+from .report import _fmt
 
 _STYLE = """
 body{font-family:system-ui,sans-serif;margin:2em auto;max-width:1100px;color:#222;padding:0 1em}
@@ -53,10 +54,6 @@ def _page(title: str, body: str, plotly_js: bool = False) -> str:
         f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{html.escape(title)}</title>"
         f"<style>{_STYLE}</style>{js}</head><body><h1>{html.escape(title)}</h1>{body}{_READY}</body></html>\n"
     )
-
-
-def _f(x, digits=2) -> str:
-    return "-" if x is None or (isinstance(x, float) and not math.isfinite(x)) else f"{x:.{digits}f}"
 
 
 def frustum_lines(poses: np.ndarray, intrinsics, size: float) -> np.ndarray:
@@ -115,8 +112,8 @@ def plan_html(report: dict, points: np.ndarray, colors, poses: np.ndarray, intri
         f"nbvplan {html.escape(report['nbvplan_version'])}</p>"
     )
     rows = [
-        [str(s["step"]), str(s["candidate"]), s["kind"], ("-" if s["score"] is None else f"{s['score']:.5g}"), _f(None if s["chamfer"] is None else 100 * s["chamfer"]),
-         _f(s["coverage"], 1), _f(s["f1"], 3), _f(s["travel_m"], 1)]
+        [str(s["step"]), str(s["candidate"]), s["kind"], ("-" if s["score"] is None else f"{s['score']:.5g}"), _fmt(None if s["chamfer"] is None else 100 * s["chamfer"]),
+         _fmt(s["coverage"], 1), _fmt(s["f1"], 3), _fmt(s["travel_m"], 1)]
         for s in report["steps"]
     ]
     table = _table(["views", "candidate", "kind", "score", "Chamfer (cm)", "coverage %", "F1", "travel (m)"], rows)
@@ -138,7 +135,7 @@ def evaluation_html(doc: dict, plots: dict[str, bytes]) -> str:
     parts = [meta]
     if "sweep" in plots:
         parts.append("<h2>Time-budget sweep</h2>" + _img("sweep", plots["sweep"]))
-        rows = [[e["policy"], _f(e["clearance_m"], 1), e["select"], _f(e["time_s"], 0), _f(e["chamfer_cm"]), _f(e["coverage"], 1), _f(e["views"], 1), str(e["unsafe_legs"])]
+        rows = [[e["policy"], _fmt(e["clearance_m"], 1), e["select"], _fmt(e["time_s"], 0), _fmt(e["chamfer_cm"]), _fmt(e["coverage"], 1), _fmt(e["views"], 1), str(e["unsafe_legs"])]
                 for e in doc["sweep"]]
         parts.append(_table(["policy", "clearance (m)", "select", "budget (s)", "Chamfer (cm)", "coverage %", "views", "unsafe legs"], rows))
     for key in ("chamfer_cm", "coverage", "f1"):
@@ -148,12 +145,12 @@ def evaluation_html(doc: dict, plots: dict[str, bytes]) -> str:
     if summary:
         policies = list(summary)
         for key, title, digits in TABLE_METRICS:
-            rows = [[str(v)] + [_f(summary[p][key][i], digits) for p in policies] for i, v in enumerate(summary[policies[0]]["views"])]
+            rows = [[str(v)] + [_fmt(summary[p][key][i], digits) for p in policies] for i, v in enumerate(summary[policies[0]]["views"])]
             parts.append(f"<h2>{html.escape(title)}</h2>" + _table(["views", *policies], rows))
     if doc["by_category"]:
         parts.append("<h2>Per category</h2>" + (_img("by_category", plots["by_category"]) if "by_category" in plots else ""))
         for cat, summ in doc["by_category"].items():
             policies = list(summ)
-            rows = [[str(v)] + [_f(summ[p]["chamfer_cm"][i]) for p in policies] for i, v in enumerate(summ[policies[0]]["views"])]
+            rows = [[str(v)] + [_fmt(summ[p]["chamfer_cm"][i]) for p in policies] for i, v in enumerate(summ[policies[0]]["views"])]
             parts.append(f"<h3>{html.escape(cat)}: Chamfer distance (cm)</h3>" + _table(["views", *policies], rows))
     return _page("nbvplan evaluate", "".join(parts))

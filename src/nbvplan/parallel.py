@@ -16,6 +16,8 @@ nbvplan installed and the mesh paths readable.
 
 from __future__ import annotations
 
+import os
+from contextlib import contextmanager
 from typing import Callable, Iterator, Sequence
 
 from .errors import InputError
@@ -80,27 +82,19 @@ def run_tasks(fn: Callable, args: Sequence, workers: int = 1, ray_address: str |
                 yield from indexed
 
 
-class _environment:
+@contextmanager
+def _environment(env: dict[str, str]) -> Iterator[None]:
     """Set environment variables while the pool's processes are spawned (they inherit them)."""
-
-    def __init__(self, env: dict[str, str]) -> None:
-        self.env = env
-
-    def __enter__(self):
-        import os
-
-        self.saved = {k: os.environ.get(k) for k in self.env}
-        os.environ.update(self.env)
-
-    def __exit__(self, *exc):
-        import os
-
-        for k, v in self.saved.items():
+    saved = {k: os.environ.get(k) for k in env}
+    os.environ.update(env)
+    try:
+        yield
+    finally:
+        for k, v in saved.items():
             if v is None:
                 os.environ.pop(k, None)
             else:
                 os.environ[k] = v
-        return False
 
 
 def _indexed_call(item):

@@ -95,10 +95,7 @@ def _geometry(fs: FrameSet, config: NextConfig) -> tuple[np.ndarray, float, floa
         except (KeyError, TypeError, ValueError):
             raise InputError(f"'{fs.source}': the nbvplan block is damaged; remove it or give --center and --radius") from None
         return center, radius, voxel, origin, shells
-    pts = np.concatenate([_points(f) for f in fs.frames])
-    if len(pts) == 0:
-        raise PlanningError(f"the frames of '{fs.source}' hold no valid depth; check the depth files and --depth-scale")
-    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    lo, hi = _cloud_box(fs)
     center = np.asarray(config.center, dtype=np.float64) if config.center is not None else 0.5 * (lo + hi)
     radius = float(config.radius) if config.radius is not None else 0.5 * float(np.linalg.norm(hi - lo))
     if not np.isfinite(radius) or radius <= 0:
@@ -108,12 +105,18 @@ def _geometry(fs: FrameSet, config: NextConfig) -> tuple[np.ndarray, float, floa
     return center, radius, voxel, origin, shells or ShellConfig()
 
 
-def cloud_center(fs: FrameSet) -> np.ndarray:
-    """``(3,) float64`` centre of the bounding box of all the frames' back-projected points."""
+def _cloud_box(fs: FrameSet) -> tuple[np.ndarray, np.ndarray]:
+    """``(3,), (3,) float64`` corners of the bounding box of all the frames' back-projected points."""
     pts = np.concatenate([_points(f) for f in fs.frames])
     if len(pts) == 0:
         raise PlanningError(f"the frames of '{fs.source}' hold no valid depth; check the depth files and --depth-scale")
-    return 0.5 * (pts.min(axis=0) + pts.max(axis=0))
+    return pts.min(axis=0), pts.max(axis=0)
+
+
+def cloud_center(fs: FrameSet) -> np.ndarray:
+    """``(3,) float64`` centre of the bounding box of all the frames' back-projected points."""
+    lo, hi = _cloud_box(fs)
+    return 0.5 * (lo + hi)
 
 
 def _points(frame) -> np.ndarray:
