@@ -113,3 +113,23 @@ def test_a_dataset_from_before_a_new_setting_still_resumes(quick, tmp_path):
     assert {k: v["seconds"] for k, v in again["meshes"].items()} == {k: v["seconds"] for k, v in m["meshes"].items()}
     with pytest.raises(InputError, match="other settings"):
         build_dataset(listed, ds, DataConfig(stages=3), 1, scene_config=SceneConfig(depth_noise="kinect", width=128, height=128, shells=ShellConfig(count=40), gt_max_points=40000))
+
+
+def test_a_resumed_dataset_takes_the_splits_of_the_new_mesh_list(quick, tmp_path):
+    """Growing the mesh list re-deals every n-th split; finished shards are reused with new splits."""
+    import shutil
+
+    from nbvplan.candidates import ShellConfig
+    from nbvplan.scene import SceneConfig
+    from nbvplan.training import DataConfig
+
+    out, _ = quick
+    ds = tmp_path / "ds"
+    shutil.copytree(out / "dataset", ds)
+    m = json.loads((ds / "manifest.json").read_text())
+    flipped = [(k, "renamed", "train" if v["split"] == "val" else "val") for k, v in m["meshes"].items()]
+    quick_scene = SceneConfig(gt_max_points=TrainAllConfig().gt_max_points, width=128, height=128, shells=ShellConfig(count=40))
+    again = build_dataset(flipped, ds, DataConfig(stages=3), 1, scene_config=quick_scene)
+    assert {k: (v["category"], v["split"]) for k, v in again["meshes"].items()} == {k: (c, s) for k, c, s in flipped}
+    assert {k: v["seconds"] for k, v in again["meshes"].items()} == {k: v["seconds"] for k, v in m["meshes"].items()}
+    assert read_manifest(ds)["meshes"] == again["meshes"]

@@ -212,6 +212,9 @@ def build_dataset(
         shard = out / "shards" / f"{zlib.crc32(key.encode()):08x}_{Path(path).stem}.npz"
         entry = manifest["meshes"].get(key)
         if entry is not None and (out / entry["shard"]).exists():
+            # A shard does not depend on its split or category, but a grown mesh list re-deals
+            # the splits: the resumed manifest must read as a from-scratch one would.
+            entry["category"], entry["split"] = category, split
             continue
         todo.append((key, shard, category, split))
     args = [(k, s, config, scene_config) for k, s, _, _ in todo]
