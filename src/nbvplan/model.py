@@ -26,8 +26,8 @@ FORMAT = "nbvplan-vin-1"
 class VINConfig:
     """Sizes of the network (paper: hidden 256, embed 256, MLP hidden 256, 15 classes)."""
 
-    hidden: int = 64
-    """Channels of the convolutional encoder (paper 256; smaller by default for CPU)."""
+    hidden: int = 32
+    """Channels of the convolutional encoder (paper 256; 32 by default for CPU, as the CLI and the shipped weights)."""
     conv_layers: int = 4
     """Convolutional layers, each 3x3 with stride 2 after the first."""
     embed: int = 256
