@@ -1,13 +1,13 @@
 """Check an ``evaluate`` run against the VIN quality target: VIN <= 0.8 x Cov-NBV at 4 to 6 views,
 and no worse than the better of Cov-NBV and random at 10 and 20 views, overall and per category.
 
-Usage: python benchmarks/vin_target.py runs/validation [--floor runs/floor]
+Usage: python benchmarks/vin_target.py runs/validation [--bounds runs/bounds.json]
 
 Prints the mean Chamfer distance (cm) per policy, VIN / coverage per category, one line per target
-point (met or missed, by how much), and, with ``--floor``, what the same meshes give when every
-candidate is captured (an ``evaluate --policies random --max-views <all candidates>`` run): the
-Chamfer distance that no choice of views from this candidate set gets much below, set against
-0.8 x coverage. The README's VIN tables are this script's output.
+point (met or missed, by how much), and, with ``--bounds`` (the JSON of
+``benchmarks/chamfer_bounds.py --out`` on the same meshes), what the target asks: at 4 views
+against the best 4-view plan of all, at 5 and 6 views against what completeness can still give
+when every candidate is captured. The README's VIN tables are this script's output.
 """
 
 from __future__ import annotations
@@ -27,7 +27,7 @@ def at(summary: dict, policy: str, views: int, key: str = "chamfer_cm") -> float
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("run", type=Path)
-    ap.add_argument("--floor", type=Path, default=None)
+    ap.add_argument("--bounds", type=Path, default=None)
     ap.add_argument("--views", default="2,3,4,5,6,8,10,15,20")
     a = ap.parse_args()
     doc = json.loads((a.run / "evaluate.json").read_text())
@@ -61,19 +61,27 @@ def main() -> None:
             best = min(at(s, "coverage", v), at(s, "random", v))
             r = at(s, "vin", v) / best
             print(f"- {v} views, {name}: vin / best(coverage, random) {r:.3f} ({'met' if r <= 1.0 else f'missed by {100 * (r - 1):.1f} %'})")
-    if a.floor is not None:
-        fdoc = json.loads((a.floor / "evaluate.json").read_text())
-        fs = next(iter(fdoc["summary"].values()))
-        last = fs["views"][-1]
-        fl = fs["chamfer_cm"][-1]
-        print(f"\nAll {last} candidates captured ({a.floor}, {fdoc['meshes']} meshes): mean Chamfer {fl:.2f} cm "
-              f"(accuracy {100 * fs['accuracy'][-1]:.2f} cm, completeness {100 * fs['completeness'][-1]:.2f} cm; "
-              f"Chamfer = their mean)")
-        for v in NEAR:
-            need = 0.8 * at(summary, "coverage", v)
-            print(f"- {v} views: the target needs {need:.2f} cm, {100 * (fl - need) / fl:.0f} % below the all-candidates figure"
-                  if need < fl else f"- {v} views: the target needs {need:.2f} cm, above the all-candidates figure")
-
+    if a.bounds is not None:
+        bounds = json.loads(a.bounds.read_text())["summary"]
+        print(f"\nWhat the target asks ({a.bounds}, benchmarks/chamfer_bounds.py):")
+        for name, s in groups.items():
+            b = bounds.get(name)
+            if b is None:
+                continue
+            need4 = 0.8 * at(s, "coverage", 4)
+            print(f"- {name} ({b['meshes']} meshes), 4 views: the target needs {need4:.2f} cm; the best 4-view plan of all "
+                  f"gives {b['best4_cm']:.2f} ({'reachable' if b['best4_cm'] <= need4 else 'out of reach'}), the greedy oracle "
+                  f"{b['greedy4_cm']:.2f}, vin {at(s, 'vin', 4):.2f}")
+            # Chamfer = (accuracy + completeness) / 2 and completeness only falls as views are added,
+            # so a plan at the target needs a mean accuracy of at most 2 * target - completeness(all).
+            lowest = min(min(s[p]["accuracy"]) for p in s) * 100
+            for v in NEAR[1:]:
+                need = 0.8 * at(s, "coverage", v)
+                acc_need = 2 * need - b["all_completeness_cm"]
+                print(f"- {name}, {v} views: the target needs {need:.2f} cm; all candidates captured give "
+                      f"{b['all_cm']:.2f} (accuracy {b['all_accuracy_cm']:.2f}, completeness {b['all_completeness_cm']:.2f}); "
+                      f"reaching it needs a mean accuracy <= {acc_need:.2f} cm, the lowest of any policy at any step here "
+                      f"is {lowest:.2f}; vin {at(s, 'vin', v):.2f}")
 
 if __name__ == "__main__":
     main()

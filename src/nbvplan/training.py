@@ -438,11 +438,11 @@ def fit(
 class TrainAllConfig:
     """Everything ``nbvplan train all`` does; the shipped weights record the values used."""
 
-    houses: int = 60
+    houses: int = 120
     """Procedural houses generated for training (seeds 0..houses-1)."""
     real_root: str | None = None
     """Folder of real meshes (e.g. ../shared/meshes); None for houses only."""
-    real_count: int = 18
+    real_count: int = 36
     """Real meshes taken from it (category-balanced, see :func:`nbvplan.evaluation.sample_meshes`)."""
     val_every: int = 5
     """Every n-th mesh (in sorted order) is held out for validation."""
