@@ -26,14 +26,12 @@ from pathlib import Path
 import numpy as np
 
 
-def bounds_of(task: tuple[str, int]) -> dict:
-    from nbvplan.mesh import load_mesh
+def scene_bounds(scene, seed: int) -> dict:
+    """``greedy4``, ``best4`` and ``all`` Chamfer distances (metres) and the accuracy and
+    completeness with every candidate captured, for one :class:`nbvplan.scene.Scene`."""
     from nbvplan.policy import PlanState, base_views
-    from nbvplan.scene import Scene, SceneConfig
     from nbvplan.scoring.oracle import OracleScorer
 
-    path, seed = task
-    scene = Scene(load_mesh(path), SceneConfig())
     base = base_views(scene, seed)
     oracle = OracleScorer()
     oracle.reset(scene, seed)
@@ -47,15 +45,24 @@ def bounds_of(task: tuple[str, int]) -> dict:
     start = PlanState.start(scene, base)
     rri3 = oracle.rri(start)
     rri3[start.visited] = -np.inf
-    greedy4 = best_fourth(int(np.argmax(rri3)))
-    best4 = min(best_fourth(i) for i in np.flatnonzero(~start.visited))
     accuracy = float(oracle.acc_u.mean())
     completeness = float(oracle.comp.min(axis=0).mean())
     return {
-        "mesh": path, "category": Path(path).parent.name, "candidates": len(scene.candidates),
-        "greedy4_cm": 100 * greedy4, "best4_cm": 100 * best4,
-        "all_cm": 100 * 0.5 * (accuracy + completeness), "all_accuracy_cm": 100 * accuracy, "all_completeness_cm": 100 * completeness,
+        "greedy4": best_fourth(int(np.argmax(rri3))),
+        "best4": min(best_fourth(i) for i in np.flatnonzero(~start.visited)),
+        "all": 0.5 * (accuracy + completeness), "all_accuracy": accuracy, "all_completeness": completeness,
     }
+
+
+def bounds_of(task: tuple[str, int]) -> dict:
+    from nbvplan.mesh import load_mesh
+    from nbvplan.scene import Scene, SceneConfig
+
+    path, seed = task
+    scene = Scene(load_mesh(path), SceneConfig())
+    b = scene_bounds(scene, seed)
+    return {"mesh": path, "category": Path(path).parent.name, "candidates": len(scene.candidates),
+            **{f"{k}_cm": 100 * v for k, v in b.items()}}
 
 
 def main() -> None:

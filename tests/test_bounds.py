@@ -1,0 +1,33 @@
+"""benchmarks/chamfer_bounds.py: its best 4-view plan is the best of every pair, checked by brute force."""
+
+import importlib.util
+import itertools
+from pathlib import Path
+
+import numpy as np
+
+from nbvplan.metrics import cloud_metrics
+from nbvplan.policy import PlanState, base_views, plan
+from nbvplan.scoring.oracle import OracleScorer
+
+
+def _bounds_module():
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "chamfer_bounds.py"
+    spec = importlib.util.spec_from_file_location("chamfer_bounds", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_bounds_match_brute_force_and_the_oracle_plan(block_scene):
+    scene, seed = block_scene, 3
+    b = _bounds_module().scene_bounds(scene, seed)
+    base = base_views(scene, seed)
+    rest = [i for i in range(len(scene.candidates)) if i not in base]
+    pairs = [PlanState.start(scene, (*base, i, j)).tracker.metrics().chamfer for i, j in itertools.combinations(rest, 2)]
+    assert np.isclose(b["best4"], min(pairs), rtol=1e-9, atol=0)
+    oracle4 = plan(scene, OracleScorer(), 4, seed).steps[-1].metrics.chamfer
+    assert np.isclose(b["greedy4"], oracle4, rtol=1e-9, atol=0) and b["best4"] <= b["greedy4"] + 1e-12
+    everything = PlanState.start(scene, range(len(scene.candidates)))
+    m = cloud_metrics(everything.recon.points, scene.gt, scene.tau)
+    assert np.isclose(b["all"], m.chamfer) and np.isclose(b["all_accuracy"], m.accuracy) and np.isclose(b["all_completeness"], m.completeness)
