@@ -1,0 +1,61 @@
+"""Roll out some of a dataset's meshes again into a fresh folder: the time it takes, and whether the
+shards come out bit-identical.
+
+Usage: python benchmarks/rebuild_dataset.py DATASET --out FRESH [--workers 2] [MESH ...]
+
+Uses the settings stored in ``DATASET/manifest.json`` (so the shards must match) and the meshes
+given (keys as listed in the manifest; default: all of them). Prints the wall time, the sum of
+the per-mesh times, the same sum from the stored manifest, and how many shards are identical.
+The README's from-scratch time of ``nbvplan train all`` uses it for the meshes whose stored times
+were taken under other conditions:
+
+    python benchmarks/rebuild_dataset.py runs/train/dataset --out runs/retime runs/train/houses/house_00[0-2]?.obj $(python benchmarks/sample_meshes.py ../shared/meshes --count 18)
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def main() -> None:
+    from nbvplan.candidates import ShellConfig
+    from nbvplan.features import FeatureConfig
+    from nbvplan.scene import SceneConfig
+    from nbvplan.training import DataConfig, _with_defaults, build_dataset, read_manifest
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("dataset", type=Path)
+    ap.add_argument("--out", type=Path, required=True)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("meshes", nargs="*")
+    a = ap.parse_intermixed_args()
+    if a.out.exists():
+        raise SystemExit(f"error: '{a.out}' exists; give a fresh folder")
+    manifest = read_manifest(a.dataset)
+    stored = manifest["meshes"]
+    keys = a.meshes or list(stored)
+    missing = [k for k in keys if k not in stored]
+    if missing:
+        raise SystemExit(f"error: '{missing[0]}' is not in {a.dataset}/manifest.json; give meshes as the manifest lists them")
+    settings = _with_defaults(manifest["settings"])
+    data = dict(settings["data"])
+    data = DataConfig(**{**data, "features": FeatureConfig(**data["features"])})
+    scene = dict(settings["scene"])
+    scene = SceneConfig(**{**scene, "shells": ShellConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in scene["shells"].items()})})
+    t = time.perf_counter()
+    fresh = build_dataset([(k, stored[k]["category"], stored[k]["split"]) for k in keys], a.out, data, a.workers, scene_config=scene)
+    wall = time.perf_counter() - t
+    same = 0
+    for k in keys:
+        x, y = np.load(a.dataset / stored[k]["shard"]), np.load(a.out / fresh["meshes"][k]["shard"])
+        same += sorted(x.files) == sorted(y.files) and all(np.array_equal(x[n], y[n]) for n in x.files)
+    print(f"{len(keys)} meshes, {a.workers} workers: wall {wall:.0f} s; sum of per-mesh times {sum(fresh['meshes'][k]['seconds'] for k in keys):.0f} s "
+          f"(stored manifest {sum(stored[k]['seconds'] for k in keys):.0f} s); identical shards {same}/{len(keys)}")
+
+
+if __name__ == "__main__":
+    main()
