@@ -83,5 +83,6 @@ def main() -> None:
                       f"reaching it needs a mean accuracy <= {acc_need:.2f} cm, the lowest of any policy at any step here "
                       f"is {lowest:.2f}; vin {at(s, 'vin', v):.2f}")
 
+
 if __name__ == "__main__":
     main()
