@@ -22,10 +22,7 @@ import numpy as np
 
 
 def main() -> None:
-    from nbvplan.candidates import ShellConfig
-    from nbvplan.features import FeatureConfig
-    from nbvplan.scene import SceneConfig
-    from nbvplan.training import DataConfig, _with_defaults, build_dataset, read_manifest
+    from nbvplan.training import build_dataset, read_manifest, stored_configs
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("dataset", type=Path)
@@ -41,11 +38,7 @@ def main() -> None:
     missing = [k for k in keys if k not in stored]
     if missing:
         raise SystemExit(f"error: '{missing[0]}' is not in {a.dataset}/manifest.json; give meshes as the manifest lists them")
-    settings = _with_defaults(manifest["settings"])
-    data = dict(settings["data"])
-    data = DataConfig(**{**data, "features": FeatureConfig(**data["features"])})
-    scene = dict(settings["scene"])
-    scene = SceneConfig(**{**scene, "shells": ShellConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in scene["shells"].items()})})
+    data, scene = stored_configs(manifest)
     t = time.perf_counter()
     fresh = build_dataset([(k, stored[k]["category"], stored[k]["split"]) for k in keys], a.out, data, a.workers, scene_config=scene)
     wall = time.perf_counter() - t

@@ -1,15 +1,19 @@
+import dataclasses
 import json
 
 import pytest
 
 from nbvplan.errors import InputError
-from nbvplan.training import TrainAllConfig, build_dataset, fit, read_manifest, train_all
+from nbvplan.training import TrainAllConfig, build_dataset, fit, read_manifest, stored_configs, train_all
+
+
+QUICK = TrainAllConfig(quick=True, workers=1)
 
 
 @pytest.fixture(scope="module")
 def quick(tmp_path_factory):
     out = tmp_path_factory.mktemp("train")
-    bundle = train_all(TrainAllConfig(quick=True, workers=1), out, out / "vin.safetensors", command="test")
+    bundle = train_all(QUICK, out, out / "vin.safetensors", command="test")
     return out, bundle
 
 
@@ -30,12 +34,10 @@ def test_dataset_resumes_without_redoing_meshes(quick):
     manifest = read_manifest(out / "dataset")
     before = {k: v["seconds"] for k, v in manifest["meshes"].items()}
     listed = [(k, v["category"], v["split"]) for k, v in manifest["meshes"].items()]
-    from nbvplan.candidates import ShellConfig
-    from nbvplan.scene import SceneConfig
     from nbvplan.training import DataConfig
 
-    quick_scene = SceneConfig(gt_max_points=TrainAllConfig().gt_max_points, width=128, height=128, shells=ShellConfig(count=40))
-    again = build_dataset(listed, out / "dataset", DataConfig(stages=3), 1, scene_config=quick_scene)
+    assert stored_configs(manifest) == (QUICK.data_config(), QUICK.scene_config())
+    again = build_dataset(listed, out / "dataset", QUICK.data_config(), 1, scene_config=QUICK.scene_config())
     assert {k: v["seconds"] for k, v in again["meshes"].items()} == before
     with pytest.raises(InputError, match="other settings"):
         build_dataset(listed, out / "dataset", DataConfig(stages=4), 1)
@@ -55,15 +57,10 @@ def test_bad_datasets(tmp_path):
 def test_dataset_is_the_same_from_two_worker_processes(quick, tmp_path):
     import numpy as np
 
-    from nbvplan.candidates import ShellConfig
-    from nbvplan.scene import SceneConfig
-    from nbvplan.training import DataConfig
-
     out, _ = quick
     manifest = read_manifest(out / "dataset")
     listed = [(k, v["category"], v["split"]) for k, v in manifest["meshes"].items()]
-    quick_scene = SceneConfig(gt_max_points=TrainAllConfig().gt_max_points, width=128, height=128, shells=ShellConfig(count=40))
-    two = build_dataset(listed, tmp_path / "ds", DataConfig(stages=3), 2, scene_config=quick_scene)
+    two = build_dataset(listed, tmp_path / "ds", QUICK.data_config(), 2, scene_config=QUICK.scene_config())
     assert list(two["meshes"]) == list(manifest["meshes"])
     for key, entry in manifest["meshes"].items():
         a = np.load(out / "dataset" / entry["shard"])
@@ -97,10 +94,6 @@ def test_a_dataset_from_before_a_new_setting_still_resumes(quick, tmp_path):
     """A manifest without a setting added later (here depth_noise) equals one made at its default."""
     import shutil
 
-    from nbvplan.candidates import ShellConfig
-    from nbvplan.scene import SceneConfig
-    from nbvplan.training import DataConfig
-
     out, _ = quick
     ds = tmp_path / "ds"
     shutil.copytree(out / "dataset", ds)
@@ -108,28 +101,22 @@ def test_a_dataset_from_before_a_new_setting_still_resumes(quick, tmp_path):
     del m["settings"]["scene"]["depth_noise"], m["settings"]["scene"]["noise_seed"]
     (ds / "manifest.json").write_text(json.dumps(m))
     listed = [(k, v["category"], v["split"]) for k, v in m["meshes"].items()]
-    quick_scene = SceneConfig(gt_max_points=TrainAllConfig().gt_max_points, width=128, height=128, shells=ShellConfig(count=40))
-    again = build_dataset(listed, ds, DataConfig(stages=3), 1, scene_config=quick_scene)
+    again = build_dataset(listed, ds, QUICK.data_config(), 1, scene_config=QUICK.scene_config())
     assert {k: v["seconds"] for k, v in again["meshes"].items()} == {k: v["seconds"] for k, v in m["meshes"].items()}
     with pytest.raises(InputError, match="other settings"):
-        build_dataset(listed, ds, DataConfig(stages=3), 1, scene_config=SceneConfig(depth_noise="kinect", width=128, height=128, shells=ShellConfig(count=40), gt_max_points=40000))
+        build_dataset(listed, ds, QUICK.data_config(), 1, scene_config=dataclasses.replace(QUICK.scene_config(), depth_noise="kinect"))
 
 
 def test_a_resumed_dataset_takes_the_splits_of_the_new_mesh_list(quick, tmp_path):
     """Growing the mesh list re-deals every n-th split; finished shards are reused with new splits."""
     import shutil
 
-    from nbvplan.candidates import ShellConfig
-    from nbvplan.scene import SceneConfig
-    from nbvplan.training import DataConfig
-
     out, _ = quick
     ds = tmp_path / "ds"
     shutil.copytree(out / "dataset", ds)
     m = json.loads((ds / "manifest.json").read_text())
     flipped = [(k, "renamed", "train" if v["split"] == "val" else "val") for k, v in m["meshes"].items()]
-    quick_scene = SceneConfig(gt_max_points=TrainAllConfig().gt_max_points, width=128, height=128, shells=ShellConfig(count=40))
-    again = build_dataset(flipped, ds, DataConfig(stages=3), 1, scene_config=quick_scene)
+    again = build_dataset(flipped, ds, QUICK.data_config(), 1, scene_config=QUICK.scene_config())
     assert {k: (v["category"], v["split"]) for k, v in again["meshes"].items()} == {k: (c, s) for k, c, s in flipped}
     assert {k: v["seconds"] for k, v in again["meshes"].items()} == {k: v["seconds"] for k, v in m["meshes"].items()}
     assert read_manifest(ds)["meshes"] == again["meshes"]

@@ -175,6 +175,18 @@ def _with_defaults(stored: dict) -> dict:
     return out
 
 
+def stored_configs(manifest: dict):
+    """``(DataConfig, SceneConfig)`` a dataset was made with, from its manifest's settings (fields
+    added since at their defaults): rolling its meshes out again with them gives the same shards."""
+    from .candidates import ShellConfig
+    from .scene import SceneConfig
+
+    settings = _with_defaults(manifest["settings"])
+    data, scene = dict(settings["data"]), dict(settings["scene"])
+    shells = {k: tuple(v) if isinstance(v, list) else v for k, v in scene["shells"].items()}
+    return DataConfig(**{**data, "features": FeatureConfig(**data["features"])}), SceneConfig(**{**scene, "shells": ShellConfig(**shells)})
+
+
 def build_dataset(
     meshes: list[tuple[Path, str, str]],
     out: str | Path,
@@ -455,15 +467,24 @@ class TrainAllConfig:
     quick: bool = False
     """2 meshes, 1 epoch, 3 stages, a small scene: a smoke test of the whole pipeline."""
 
+    def data_config(self) -> DataConfig:
+        """How the recipe rolls out oracle data (3 stages when ``quick``)."""
+        return dataclasses.replace(self.data, stages=3) if self.quick else self.data
+
+    def scene_config(self):
+        """The :class:`nbvplan.scene.SceneConfig` of the recipe's data (a small scene when ``quick``)."""
+        from .candidates import ShellConfig
+        from .scene import SceneConfig
+
+        scene = SceneConfig(gt_max_points=self.gt_max_points)
+        return dataclasses.replace(scene, width=128, height=128, shells=ShellConfig(count=40)) if self.quick else scene
+
 
 def train_all(config: TrainAllConfig, out: str | Path, weights: str | Path, model_config=None, command: str = "", on_event=None):
     """Generate houses, roll out oracle data, fit VIN and write ``weights``; returns the bundle."""
     from .evaluation import sample_meshes
     from .houses import generate_house, write_mesh
     from .model import save_weights
-    from .scene import SceneConfig
-    from .candidates import ShellConfig
-
     out = Path(out)
     t0 = time.perf_counter()
     houses_dir = out / "houses"
@@ -483,12 +504,8 @@ def train_all(config: TrainAllConfig, out: str | Path, weights: str | Path, mode
     listed = assign_splits(meshes, config.val_every)
     if config.quick:
         listed = [(listed[0][0], listed[0][1], "train"), (listed[1][0], listed[1][1], "val")]
-    data_cfg = dataclasses.replace(config.data, stages=3) if config.quick else config.data
-    scene_cfg = SceneConfig(gt_max_points=config.gt_max_points)
-    if config.quick:
-        scene_cfg = dataclasses.replace(scene_cfg, width=128, height=128, shells=ShellConfig(count=40))
     t1 = time.perf_counter()
-    manifest = build_dataset(listed, out / "dataset", data_cfg, config.workers, on_event, scene_cfg)
+    manifest = build_dataset(listed, out / "dataset", config.data_config(), config.workers, on_event, config.scene_config())
     t2 = time.perf_counter()
     fit_cfg = dataclasses.replace(config.fit, epochs=1) if config.quick else config.fit
     bundle = fit(out / "dataset", model_config, fit_cfg, on_event)
