@@ -50,6 +50,14 @@ def main() -> None:
     for name, s in cats.items():
         cells = [f"{at(s, 'vin', v) / at(s, 'coverage', v):.2f}" for v in shown]
         print(f"| {name} ({s['vin']['runs']}) | " + " | ".join(cells) + " |")
+    by_mesh: dict[tuple[str, int], dict[str, list[float]]] = {}
+    for r in doc["runs"]:
+        by_mesh.setdefault((r["mesh"], r["seed"]), {})[r["policy"]] = [x["chamfer_cm"] for x in r["steps"]]
+    wins = [sum(m["vin"][v - 1] < m["coverage"][v - 1] for m in by_mesh.values()) for v in NEAR]
+    print(f"\nVIN below coverage on {', '.join(map(str, wins))} of {len(by_mesh)} (mesh, seed) runs at {', '.join(map(str, NEAR))} views")
+    behind = [f"{name} @{v} ({at(s, 'vin', v) / at(s, 'coverage', v):.4f})" for name, s in {"overall": summary, **cats}.items()
+              for v in s["vin"]["views"] if v > 2 and at(s, "vin", v) > at(s, "coverage", v)]
+    print("VIN behind coverage (vin / coverage): " + (", ".join(behind) or "nowhere"))
     print("\nTarget:")
     groups = {"overall": summary, **cats}
     for v in NEAR:
