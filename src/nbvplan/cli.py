@@ -103,7 +103,7 @@ ElevOpt = Annotated[str, typer.Option("--elevation", help="Elevation range of th
 WidthOpt = Annotated[int, typer.Option("--width", help="Image width, pixels.")]
 HeightOpt = Annotated[int, typer.Option("--height", help="Image height, pixels.")]
 FovOpt = Annotated[float, typer.Option("--fov", help="Horizontal field of view, degrees.")]
-VoxelOpt = Annotated[Optional[float], typer.Option("--voxel", help="Voxel edge in metres (default: bbox diagonal / 200).")]
+VoxelOpt = Annotated[Optional[float], typer.Option("--voxel", help="Voxel edge in metres (default: bbox diagonal / 500).")]
 TauOpt = Annotated[Optional[float], typer.Option("--tau", help="Metric threshold in metres (default: bbox diagonal / 100).")]
 GTOpt = Annotated[GTChoice, typer.Option("--gt", help="Ground truth: surface visible from above the ground, or all of it.")]
 TimeOpt = Annotated[Optional[float], typer.Option("--time-budget", help="Flight time budget in seconds (plus capture times).")]

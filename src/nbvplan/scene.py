@@ -33,7 +33,7 @@ class SceneConfig:
     """Horizontal field of view, degrees."""
     shells: ShellConfig = field(default_factory=ShellConfig)
     """Layout of the candidate shells."""
-    voxel_rel: float = 1.0 / 200.0
+    voxel_rel: float = 1.0 / 500.0
     """Voxel edge as a fraction of the bounding-box diagonal (ignored if ``voxel`` set)."""
     voxel: float | None = None
     """Voxel edge in metres, overriding ``voxel_rel``."""

@@ -100,7 +100,7 @@ def _geometry(fs: FrameSet, config: NextConfig) -> tuple[np.ndarray, float, floa
     radius = float(config.radius) if config.radius is not None else 0.5 * float(np.linalg.norm(hi - lo))
     if not np.isfinite(radius) or radius <= 0:
         raise InputError(f"radius {radius} is not a positive length; give --radius in metres")
-    voxel = config.voxel if config.voxel is not None else 2.0 * radius / 200.0
+    voxel = config.voxel if config.voxel is not None else 2.0 * radius / 500.0
     origin = center - radius - 0.5 * voxel
     return center, radius, voxel, origin, shells or ShellConfig()
 
