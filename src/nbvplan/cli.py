@@ -103,7 +103,8 @@ ElevOpt = Annotated[str, typer.Option("--elevation", help="Elevation range of th
 WidthOpt = Annotated[int, typer.Option("--width", help="Image width, pixels.")]
 HeightOpt = Annotated[int, typer.Option("--height", help="Image height, pixels.")]
 FovOpt = Annotated[float, typer.Option("--fov", help="Horizontal field of view, degrees.")]
-VoxelOpt = Annotated[Optional[float], typer.Option("--voxel", help="Voxel edge in metres (default: bbox diagonal / 500).")]
+VoxelOpt = Annotated[Optional[float], typer.Option("--voxel", help="Reconstruction voxel edge in metres (default: bbox diagonal / 500).")]
+ScoreVoxelOpt = Annotated[Optional[float], typer.Option("--score-voxel", help="Voxel edge of the planning cloud the scorers read, metres (default: bbox diagonal / 200; at least --voxel).")]
 TauOpt = Annotated[Optional[float], typer.Option("--tau", help="Metric threshold in metres (default: bbox diagonal / 100).")]
 GTOpt = Annotated[GTChoice, typer.Option("--gt", help="Ground truth: surface visible from above the ground, or all of it.")]
 TimeOpt = Annotated[Optional[float], typer.Option("--time-budget", help="Flight time budget in seconds (plus capture times).")]
@@ -131,20 +132,28 @@ def _shell_config(candidates, shells, radii, elevation):
     return ShellConfig(candidates, shells, _floats(radii, "--radii"), elev[0], elev[1])
 
 
-def _scene_config(candidates, shells, radii, elevation, width, height, fov, voxel, tau, gt, depth_noise="none", noise_seed=0):
+def _check_voxels(voxel, score_voxel) -> None:
+    from .errors import InputError
+
+    if voxel is not None and not voxel > 0:
+        raise InputError(f"--voxel {voxel} is not a positive length; give metres, e.g. 0.05")
+    if score_voxel is not None and not score_voxel > 0:
+        raise InputError(f"--score-voxel {score_voxel} is not a positive length; give metres, e.g. 0.1")
+
+
+def _scene_config(candidates, shells, radii, elevation, width, height, fov, voxel, score_voxel, tau, gt, depth_noise="none", noise_seed=0):
     from .errors import InputError
     from .scene import SceneConfig
 
     shell_cfg = _shell_config(candidates, shells, radii, elevation)
-    if voxel is not None and not voxel > 0:
-        raise InputError(f"--voxel {voxel} is not a positive length; give metres, e.g. 0.05")
+    _check_voxels(voxel, score_voxel)
     if tau is not None and not tau > 0:
         raise InputError(f"--tau {tau} is not a positive length; give metres, e.g. 0.05")
     from .noise import noise_model
 
     noise_model(depth_noise)  # an unknown name fails here
     return SceneConfig(
-        width=width, height=height, fov_deg=fov, shells=shell_cfg, tau=tau, gt=gt.value, voxel=voxel,
+        width=width, height=height, fov_deg=fov, shells=shell_cfg, tau=tau, gt=gt.value, voxel=voxel, score_voxel=score_voxel,
         depth_noise=depth_noise, noise_seed=noise_seed,
     )
 
@@ -179,6 +188,7 @@ def plan(
     height: HeightOpt = 512,
     fov: FovOpt = 60.0,
     voxel: VoxelOpt = None,
+    score_voxel: ScoreVoxelOpt = None,
     tau: TauOpt = None,
     gt: GTOpt = GTChoice.visible,
     weights: WeightsOpt = None,
@@ -210,7 +220,7 @@ def plan(
     exports = parse_exports(export)
     _depth_format(depth_format)
     scorer = make_scorer(policy, weights=weights)  # an unknown policy or bad weights fail before any work
-    scene_cfg = _scene_config(candidates, shells, radii, elevation, width, height, fov, voxel, tau, gt, depth_noise, noise_seed)
+    scene_cfg = _scene_config(candidates, shells, radii, elevation, width, height, fov, voxel, score_voxel, tau, gt, depth_noise, noise_seed)
     config = PlanConfig(
         policy=policy, max_views=max_views, seed=seed, mesh=MeshOptions(up.value, scale_to), scene=scene_cfg,
         weights=str(scorer.weights) if policy == "vin" else None, budget=budget,
@@ -280,6 +290,7 @@ def evaluate(
     height: HeightOpt = 512,
     fov: FovOpt = 60.0,
     voxel: VoxelOpt = None,
+    score_voxel: ScoreVoxelOpt = None,
     tau: TauOpt = None,
     gt: GTOpt = GTChoice.visible,
     weights: WeightsOpt = None,
@@ -308,7 +319,7 @@ def evaluate(
     names = parse_policies(policies)
     seed_list = _ints(seeds, "--seeds")
     check_max_views(max_views, candidates)
-    scene_cfg = _scene_config(candidates, shells, radii, elevation, width, height, fov, voxel, tau, gt, depth_noise, noise_seed)
+    scene_cfg = _scene_config(candidates, shells, radii, elevation, width, height, fov, voxel, score_voxel, tau, gt, depth_noise, noise_seed)
     if "vin" in names:
         from .scoring import make_scorer
 
@@ -401,6 +412,7 @@ def next_cmd(
     radii: RadiiOpt = "1.5,2.0,2.5",
     elevation: ElevOpt = "10,80",
     voxel: VoxelOpt = None,
+    score_voxel: ScoreVoxelOpt = None,
     candidates_file: Annotated[Optional[Path], typer.Option("--candidates-file", help="JSON list of candidate poses replacing the shells.")] = None,
     depth_scale: DepthScaleOpt = None,
     weights: WeightsOpt = None,
@@ -433,6 +445,7 @@ def next_cmd(
         raise InputError(f"--radius {radius} is not a positive length; give metres")
     if max_views is not None and max_views < 1:
         raise InputError(f"--max-views {max_views} is not positive")
+    _check_voxels(voxel, score_voxel)
     shell_given = (candidates, shells, radii, elevation) != (120, 3, "1.5,2.0,2.5", "10,80")
     shell_cfg = _shell_config(candidates, shells, radii, elevation) if shell_given else None
     fs = read_frames(frames, depth_scale)
@@ -444,7 +457,7 @@ def next_cmd(
         cands = load_candidates(candidates_file, fs.frames[-1].intrinsics, centre)
     cfg = NextConfig(
         policy=policy, weights=str(scorer.weights) if policy == "vin" else None, top=top, seed=seed, max_views=max_views,
-        budget=budget, center=c, radius=radius, shells=shell_cfg, voxel=voxel, candidates=cands,
+        budget=budget, center=c, radius=radius, shells=shell_cfg, voxel=voxel, score_voxel=score_voxel, candidates=cands,
     )
     if cloud is not None and cloud.exists() and not force:
         from .errors import OutputExistsError
@@ -499,6 +512,7 @@ def capture(
     height: HeightOpt = 512,
     fov: FovOpt = 60.0,
     voxel: VoxelOpt = None,
+    score_voxel: ScoreVoxelOpt = None,
     depth_noise: NoiseOpt = "none",
     noise_seed: NoiseSeedOpt = 0,
     depth_format: DepthFmtOpt = "npy",
@@ -515,7 +529,7 @@ def capture(
     if (pose is None) == (not base_views):
         raise InputError("give either --pose POSE.json or --base-views")
     _depth_format(depth_format)
-    scene_cfg = _scene_config(candidates, shells, radii, elevation, width, height, fov, voxel, None, GTChoice.visible, depth_noise, noise_seed)
+    scene_cfg = _scene_config(candidates, shells, radii, elevation, width, height, fov, voxel, score_voxel, None, GTChoice.visible, depth_noise, noise_seed)
     poses = [load_pose(pose)] if pose is not None else None
     scene = Scene(load_mesh(mesh, up.value, scale_to), scene_cfg)
     if poses is None:
@@ -558,7 +572,7 @@ def train_data(
     stages: Annotated[int, typer.Option("--stages", help="Capture stages recorded per trajectory.")] = 9,
     val_every: Annotated[int, typer.Option("--val-every", help="Every n-th mesh goes to the validation split.")] = 5,
     seed: Annotated[int, typer.Option("--seed", help="Seeds the trajectories.")] = 0,
-    gt_max_points: Annotated[int, typer.Option("--gt-max-points", help="Ground-truth points per mesh for the labels.")] = 40_000,
+    gt_max_points: Annotated[int, typer.Option("--gt-max-points", help="Ground-truth points per mesh for the labels.")] = 150_000,
     ray: RayOpt = None,
 ) -> None:
     """Roll out oracle trajectories and store VIN features with exact oracle RRI labels."""

@@ -23,7 +23,8 @@ class PlanState:
     scene: Scene
     """The mesh, candidates and caches."""
     recon: Reconstruction
-    """The reconstruction fused from the captured views so far."""
+    """The reconstruction fused from the captured views so far (the scene's ``grid``: what a plan
+    writes, what the metrics and the oracle score)."""
     visited: np.ndarray
     """(C,) bool: candidates already captured."""
     order: list[int]
@@ -33,6 +34,13 @@ class PlanState:
     frame_positions: np.ndarray | None = None
     """(F, 3) float64 positions of the captured frames when they are not candidates (``nbvplan
     next`` over real frames); None when every capture is a candidate (``order``)."""
+    score_recon: Reconstruction | None = None
+    """The planning cloud: the same views fused into the scene's coarser ``score_grid``, which the
+    scorers without ground truth read. None: ``recon`` itself (one grid)."""
+
+    def __post_init__(self) -> None:
+        if self.score_recon is None:
+            self.score_recon = self.recon
 
     @property
     def views(self) -> int:
@@ -55,7 +63,9 @@ class PlanState:
     def start(cls, scene: Scene, views=(), track_metrics: bool = True) -> "PlanState":
         """A state with nothing captured, then ``views`` captured in order."""
         tracker = ChamferTracker(scene.gt, scene.tau) if track_metrics else None
-        state = cls(scene, Reconstruction(scene.grid), np.zeros(len(scene.candidates), dtype=bool), [], tracker)  # type: ignore[arg-type]
+        recon = Reconstruction(scene.grid)
+        score_recon = recon if scene.score_grid is scene.grid else Reconstruction(scene.score_grid)
+        state = cls(scene, recon, np.zeros(len(scene.candidates), dtype=bool), [], tracker, score_recon=score_recon)  # type: ignore[arg-type]
         for v in views:
             state.add_view(int(v))
         return state
@@ -63,6 +73,8 @@ class PlanState:
     def add_view(self, index: int) -> None:
         """Capture candidate ``index``: fuse its voxels and update the metrics bookkeeping."""
         new = self.recon.fuse(self.scene.observation(index))
+        if self.score_recon is not self.recon:
+            self.score_recon.fuse(self.scene.score_observation(index))
         if self.tracker is not None:
             self.tracker.add(self.scene.acc_distances(index)[new], self.scene.comp_distances(index))
         self.visited[index] = True

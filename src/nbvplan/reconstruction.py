@@ -87,10 +87,18 @@ def _color_sums(inv: np.ndarray, colors: np.ndarray, n: int) -> np.ndarray:
 
 def observe(frame: Frame, grid: VoxelGrid) -> Observation:
     """Back-project a frame and reduce its points to voxels of ``grid``."""
+    return observe_grids(frame, [grid])[0]
+
+
+def observe_grids(frame: Frame, grids: list[VoxelGrid]) -> list[Observation]:
+    """Back-project a frame once and reduce its points to the voxels of each of ``grids``."""
     points, normals, depths, colors = _frame_samples(frame)
-    uniq, inv, count, normal_sum, depth_sum = _reduce(grid.keys(points), normals, depths)
-    color_sum = None if colors is None else _color_sums(inv, colors, len(uniq))
-    return Observation(uniq, count, normal_sum, depth_sum, grid.centers(uniq), color_sum)
+    out = []
+    for grid in grids:
+        uniq, inv, count, normal_sum, depth_sum = _reduce(grid.keys(points), normals, depths)
+        color_sum = None if colors is None else _color_sums(inv, colors, len(uniq))
+        out.append(Observation(uniq, count, normal_sum, depth_sum, grid.centers(uniq), color_sum))
+    return out
 
 
 class Reconstruction:

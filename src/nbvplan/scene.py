@@ -18,7 +18,7 @@ from .errors import InputError
 from .groundtruth import GroundTruth, GTMode, sample_ground_truth
 from .mesh import Mesh
 from .metrics import nearest_distances
-from .reconstruction import Observation, VoxelGrid, observe
+from .reconstruction import Observation, VoxelGrid, observe, observe_grids
 
 
 @dataclass(frozen=True)
@@ -34,9 +34,16 @@ class SceneConfig:
     shells: ShellConfig = field(default_factory=ShellConfig)
     """Layout of the candidate shells."""
     voxel_rel: float = 1.0 / 500.0
-    """Voxel edge as a fraction of the bounding-box diagonal (ignored if ``voxel`` set)."""
+    """Voxel edge of the reconstruction (the cloud a plan writes and the metrics and the oracle
+    score) as a fraction of the bounding-box diagonal (ignored if ``voxel`` set)."""
     voxel: float | None = None
     """Voxel edge in metres, overriding ``voxel_rel``."""
+    score_voxel_rel: float = 1.0 / 200.0
+    """Voxel edge of the planning cloud, the coarser copy of the reconstruction that the scorers
+    without ground truth read (coverage's splat, VIN's features), as a fraction of the diagonal
+    (ignored if ``score_voxel`` set). Never finer than the reconstruction's."""
+    score_voxel: float | None = None
+    """Planning-cloud voxel edge in metres, overriding ``score_voxel_rel``."""
     tau_rel: float = 1.0 / 100.0
     """Metric threshold tau as a fraction of the bounding-box diagonal (ignored if ``tau`` set)."""
     tau: float | None = None
@@ -76,14 +83,22 @@ class Scene:
         self.center = mesh.center
         self.radius = mesh.radius
         self.voxel_size = config.voxel if config.voxel is not None else config.voxel_rel * mesh.diagonal
+        score = config.score_voxel if config.score_voxel is not None else config.score_voxel_rel * mesh.diagonal
+        self.score_voxel_size = max(float(score), float(self.voxel_size))
+        """Voxel edge of the planning cloud, metres (>= ``voxel_size``)."""
         self.tau = config.tau if config.tau is not None else config.tau_rel * mesh.diagonal
         if not np.isfinite(self.tau) or self.tau <= 0:
             raise InputError(f"tau {self.tau} is not a positive distance; give metres, e.g. --tau 0.05")
         self.candidates = candidates or hemisphere_shells(self.center, self.radius, self.intrinsics, config.shells)
         self.grid = VoxelGrid(origin=mesh.bounds[0] - self.voxel_size * 0.5, size=self.voxel_size)
+        self.score_grid = (
+            self.grid if self.score_voxel_size == self.voxel_size
+            else VoxelGrid(origin=mesh.bounds[0] - self.score_voxel_size * 0.5, size=self.score_voxel_size)
+        )
         self.sensor = SimulatedSensor(mesh, config.depth_noise, config.noise_seed)
         self._gt: GroundTruth | None = None
         self._obs: dict[int, Observation] = {}
+        self._score_obs: dict[int, Observation] = {}
         self._acc: dict[int, np.ndarray] = {}
         self._comp: dict[int, np.ndarray] = {}
         self.renders = 0
@@ -92,8 +107,9 @@ class Scene:
     def geometry(self) -> dict:
         """What a frames folder records so that ``nbvplan next`` rebuilds this scene's grid and shells.
 
-        Keys: ``center`` (3,), ``radius`` and ``voxel_size`` (metres), ``grid_origin`` (3,),
-        ``shells`` (the :class:`ShellConfig` fields), ``mesh`` (the mesh name).
+        Keys: ``center`` (3,), ``radius``, ``voxel_size`` and ``score_voxel_size`` (metres),
+        ``grid_origin`` and ``score_grid_origin`` (3,), ``shells`` (the :class:`ShellConfig`
+        fields), ``mesh`` (the mesh name).
         """
         from dataclasses import asdict
 
@@ -103,6 +119,8 @@ class Scene:
             "radius": float(self.radius),
             "voxel_size": float(self.voxel_size),
             "grid_origin": [float(x) for x in self.grid.origin],
+            "score_voxel_size": float(self.score_voxel_size),
+            "score_grid_origin": [float(x) for x in self.score_grid.origin],
             "shells": {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self.config.shells).items()},
             "depth_noise": self.config.depth_noise,
             "noise_seed": self.config.noise_seed,
@@ -129,12 +147,29 @@ class Scene:
         return self.sensor.render(self.candidates.poses[index], self.candidates.intrinsics)
 
     def observation(self, index: int) -> Observation:
-        """Voxels seen from candidate ``index`` (ray-cast once, then cached)."""
+        """Voxels of the reconstruction grid seen from candidate ``index`` (ray-cast once, then cached)."""
         obs = self._obs.get(index)
         if obs is None:
-            obs = observe(self.render(index), self.grid)
-            self._obs[index] = obs
+            self._observe(index)
+            obs = self._obs[index]
         return obs
+
+    def score_observation(self, index: int) -> Observation:
+        """Voxels of the planning grid seen from candidate ``index`` (from the same single render)."""
+        if self.score_grid is self.grid:
+            return self.observation(index)
+        obs = self._score_obs.get(index)
+        if obs is None:
+            self._observe(index)
+            obs = self._score_obs[index]
+        return obs
+
+    def _observe(self, index: int) -> None:
+        frame = self.render(index)
+        if self.score_grid is self.grid:
+            self._obs[index] = observe(frame, self.grid)
+        else:
+            self._obs[index], self._score_obs[index] = observe_grids(frame, [self.grid, self.score_grid])
 
     def observations(self) -> list[Observation]:
         return [self.observation(i) for i in range(len(self.candidates))]

@@ -7,7 +7,8 @@ distance and clearance budgets from the last frame's position, and returns the b
 Where the frames came from nbvplan's simulator (``plan --save-frames``, ``capture``), their
 ``nbvplan`` block gives the scene's grid and shells, so the choice equals the plan's. Otherwise the
 grid and shells come from the reconstruction: the centre and bounding radius of the box of its
-points (or ``--center``/``--radius``), and a voxel of 1/200 of that box's diagonal.
+points (or ``--center``/``--radius``), and voxels of 1/500 (reconstruction) and 1/200 (planning
+cloud) of that box's diagonal, as :class:`~nbvplan.scene.SceneConfig`.
 """
 
 from __future__ import annotations
@@ -20,7 +21,11 @@ from .budget import Budget
 from .candidates import CandidateSet, ShellConfig, hemisphere_shells
 from .errors import InputError, PlanningError
 from .frames import FrameSet
-from .reconstruction import Reconstruction, VoxelGrid, observe
+from .reconstruction import Reconstruction, VoxelGrid, observe, observe_grids
+from .scene import SceneConfig
+
+DEFAULT_VOXEL_REL = SceneConfig.voxel_rel
+DEFAULT_SCORE_VOXEL_REL = SceneConfig.score_voxel_rel
 
 
 @dataclass(frozen=True)
@@ -42,7 +47,9 @@ class NextConfig:
     shells: ShellConfig | None = None
     """Shell layout (default: the frames' scene, else :class:`ShellConfig`)."""
     voxel: float | None = None
-    """Voxel edge, metres (default: the frames' scene, else 1/200 of the box diagonal)."""
+    """Reconstruction voxel edge, metres (default: the frames' scene, else 1/500 of the box diagonal)."""
+    score_voxel: float | None = None
+    """Planning-cloud voxel edge, metres (default: the frames' scene, else 1/200 of the box diagonal)."""
     candidates: CandidateSet | None = None
     """Candidate poses replacing the shells (``--candidates-file``)."""
 
@@ -57,6 +64,8 @@ class FrameScene:
     center: np.ndarray
     radius: float
     intrinsics: object
+    score_voxel_size: float
+    score_grid: VoxelGrid
     renders: int = 0
 
 
@@ -78,31 +87,38 @@ class NextView:
     leg: dict = field(default_factory=dict)
 
 
-def _geometry(fs: FrameSet, config: NextConfig) -> tuple[np.ndarray, float, float, np.ndarray, ShellConfig]:
-    """Centre, radius, voxel size, grid origin and shells of the survey."""
+def _geometry(fs: FrameSet, config: NextConfig) -> tuple[np.ndarray, float, VoxelGrid, VoxelGrid, ShellConfig]:
+    """Centre, radius, reconstruction grid, planning grid and shells of the survey."""
     meta = fs.meta.get("scene", {}) if isinstance(fs.meta.get("scene"), dict) else {}
-    use_meta = bool(meta) and config.center is None and config.radius is None and config.voxel is None
+    use_meta = bool(meta) and config.center is None and config.radius is None and config.voxel is None and config.score_voxel is None
     shells = config.shells
     if use_meta:
         try:
             center = np.asarray(meta["center"], dtype=np.float64).reshape(3)
             radius, voxel = float(meta["radius"]), float(meta["voxel_size"])
-            origin = np.asarray(meta["grid_origin"], dtype=np.float64).reshape(3)
+            grid = VoxelGrid(origin=np.asarray(meta["grid_origin"], dtype=np.float64).reshape(3), size=voxel)
+            score_grid = grid
+            if "score_voxel_size" in meta:  # frames of versions before the planning grid have one grid
+                score = float(meta["score_voxel_size"])
+                if score != voxel:
+                    score_grid = VoxelGrid(origin=np.asarray(meta["score_grid_origin"], dtype=np.float64).reshape(3), size=score)
             if shells is None:
                 sh = dict(meta["shells"])
                 sh["radii"] = tuple(sh["radii"])
                 shells = ShellConfig(**sh)
         except (KeyError, TypeError, ValueError):
             raise InputError(f"'{fs.source}': the nbvplan block is damaged; remove it or give --center and --radius") from None
-        return center, radius, voxel, origin, shells
+        return center, radius, grid, score_grid, shells
     lo, hi = _cloud_box(fs)
     center = np.asarray(config.center, dtype=np.float64) if config.center is not None else 0.5 * (lo + hi)
     radius = float(config.radius) if config.radius is not None else 0.5 * float(np.linalg.norm(hi - lo))
     if not np.isfinite(radius) or radius <= 0:
         raise InputError(f"radius {radius} is not a positive length; give --radius in metres")
-    voxel = config.voxel if config.voxel is not None else 2.0 * radius / 500.0
-    origin = center - radius - 0.5 * voxel
-    return center, radius, voxel, origin, shells or ShellConfig()
+    voxel = config.voxel if config.voxel is not None else 2.0 * radius * DEFAULT_VOXEL_REL
+    score = max(config.score_voxel if config.score_voxel is not None else 2.0 * radius * DEFAULT_SCORE_VOXEL_REL, voxel)
+    grid = VoxelGrid(origin=center - radius - 0.5 * voxel, size=voxel)
+    score_grid = grid if score == voxel else VoxelGrid(origin=center - radius - 0.5 * score, size=score)
+    return center, radius, grid, score_grid, shells or ShellConfig()
 
 
 def _cloud_box(fs: FrameSet) -> tuple[np.ndarray, np.ndarray]:
@@ -146,21 +162,26 @@ def next_view(fs: FrameSet, config: NextConfig = NextConfig(), scorer=None) -> N
         raise InputError(f"policy '{scorer.name}' needs the true mesh, which next does not have; use vin, coverage, random or uniform")
     if config.top < 1:
         raise InputError(f"--top {config.top} is not positive; give at least 1")
-    center, radius, voxel, origin, shells = _geometry(fs, config)
-    grid = VoxelGrid(origin=origin, size=voxel)
+    center, radius, grid, score_grid, shells = _geometry(fs, config)
     k = fs.frames[-1].intrinsics
     cands = config.candidates or hemisphere_shells(center, radius, k, shells)
-    scene = FrameScene(cands, voxel, grid, center, radius, cands.intrinsics)
+    scene = FrameScene(cands, grid.size, grid, center, radius, cands.intrinsics, score_grid.size, score_grid)
     recon = Reconstruction(grid)
+    score_recon = recon if score_grid is grid else Reconstruction(score_grid)
     for f in fs.frames:
-        recon.fuse(observe(f, grid))
+        if score_grid is grid:
+            recon.fuse(observe(f, grid))
+        else:
+            fine, coarse = observe_grids(f, [grid, score_grid])
+            recon.fuse(fine)
+            score_recon.fuse(coarse)
     if len(recon) == 0:
         raise PlanningError(f"the frames of '{fs.source}' hold no valid depth; check the depth files and --depth-scale")
     pos = fs.positions
     matched = _matches(pos, np.stack([f.pose[:3, :3] for f in fs.frames]), cands, 1e-6 * max(radius, 1.0))
     visited = np.zeros(len(cands), dtype=bool)
     visited[[m for m in matched if m >= 0]] = True
-    state = PlanState(scene, recon, visited, [m for m in matched if m >= 0], None, frame_positions=pos)  # type: ignore[arg-type]
+    state = PlanState(scene, recon, visited, [m for m in matched if m >= 0], None, frame_positions=pos, score_recon=score_recon)  # type: ignore[arg-type]
     budget = config.budget
     legs = np.linalg.norm(np.diff(pos, axis=0), axis=1)
     spent = {"s": 0.0, "m": 0.0}
@@ -223,6 +244,7 @@ def next_document(nv: NextView, fs: FrameSet, config: NextConfig) -> dict:
         "stop_reason": nv.stop_reason or None,
         "points": len(nv.recon),
         "voxel_size_m": nv.scene.voxel_size,
+        "score_voxel_size_m": nv.scene.score_voxel_size,
         "center": nv.scene.center,
         "radius_m": nv.scene.radius,
         "candidates": len(c),

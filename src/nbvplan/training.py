@@ -95,11 +95,11 @@ def assign_splits(meshes: list[tuple[Path, str]], val_every: int) -> list[tuple[
 
 
 def candidate_features(state, config: FeatureConfig, device=None):
-    """VIN features of every candidate at a plan state."""
-    scene, recon = state.scene, state.recon
+    """VIN features of every candidate at a plan state, from its planning cloud (``state.score_recon``)."""
+    scene, recon = state.scene, state.score_recon
     cs = scene.candidates
     return view_features(
-        recon.points, recon.normals, recon.visibility, state.views, scene.voxel_size,
+        recon.points, recon.normals, recon.visibility, state.views, scene.score_voxel_size,
         cs.poses, cs.targets, cs.intrinsics, config, device,
     )
 
@@ -459,9 +459,10 @@ class TrainAllConfig:
     val_every: int = 5
     """Every n-th mesh (in sorted order) is held out for validation."""
     workers: int = 2
-    gt_max_points: int = 40_000
-    """Ground-truth points per mesh for the oracle labels (fewer than for evaluation, for speed:
-    RRI is a relative measure and changes little)."""
+    gt_max_points: int = 150_000
+    """Ground-truth points per mesh for the oracle labels: as many as evaluation uses, so the labels
+    are the RRI of the metric VIN is judged by (with the reconstruction voxel at 1/500 of the
+    diagonal, 40k points would space the ground truth wider than the voxels)."""
     data: DataConfig = field(default_factory=DataConfig)
     fit: FitConfig = field(default_factory=FitConfig)
     quick: bool = False

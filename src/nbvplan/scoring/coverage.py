@@ -11,6 +11,8 @@ from .raster import CoverageRaster
 class CoverageScorer(Scorer):
     """Score = number of empty pixels when the reconstruction is splatted into the candidate view.
 
+    The splat is of the planning cloud (``state.score_recon``, voxel ``scene.score_voxel_size``).
+
     Faithful to eq. 7, background pixels count as empty too, so far views of a small object, and
     views that look past it, score high; the README discusses where this falls behind.
     """
@@ -28,5 +30,5 @@ class CoverageScorer(Scorer):
         k = scene.candidates.intrinsics
         if getattr(self, "raster", None) is None or self.raster.intrinsics != k:
             self.reset(scene, 0)
-        covered = self.raster.counts(state.recon.points, scene.voxel_size, scene.candidates.poses)
+        covered = self.raster.counts(state.score_recon.points, scene.score_voxel_size, scene.candidates.poses)
         return (k.width * k.height - covered).astype(np.float64)
