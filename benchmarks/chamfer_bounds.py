@@ -3,7 +3,7 @@
 Usage: python benchmarks/chamfer_bounds.py MESH... [--workers 2] [--seed 0] [--out runs/bounds.json]
 
 With the settings ``nbvplan evaluate`` uses by default (120 candidates on 3 shells, 512 x 512,
-voxel = diagonal / 200, the same ground truth and the same two seeded base views), per mesh:
+reconstruction voxel = diagonal / 500, the same ground truth and the same two seeded base views), per mesh:
 
 - ``greedy4``: the oracle's own 4-view plan (its best third view, then its best fourth), which
   must equal ``evaluate --policies oracle`` at 4 views (a check of this script);

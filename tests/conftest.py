@@ -66,5 +66,15 @@ def house_scene() -> Scene:
 
 
 @pytest.fixture(scope="session")
+def two_grid_scene() -> Scene:
+    """The house with the defaults' layout: a fine reconstruction grid and a coarser planning grid."""
+    from dataclasses import replace
+
+    from nbvplan.houses import generate_house
+
+    return Scene(generate_house(3), replace(SMALL, voxel_rel=1.0 / 160.0, score_voxel_rel=1.0 / 80.0))
+
+
+@pytest.fixture(scope="session")
 def rock_scene() -> Scene:
     return Scene(rock(1), SMALL)

@@ -95,6 +95,8 @@ def test_bad_mesh_files(case, tmp_path):
         (["--radii", "a,b"], "--radii"),
         (["--elevation", "10"], "--elevation"),
         (["--tau", "-1"], "--tau"),
+        (["--voxel", "0"], "--voxel 0.0 is not a positive length"),
+        (["--score-voxel", "-1"], "--score-voxel -1.0 is not a positive length"),
         (["--scale-to", "0"], "--scale-to"),
         (["--time-budget", "-5"], "--time-budget -5.0 is not positive"),
         (["--distance-budget", "0"], "--distance-budget 0.0 is not positive"),

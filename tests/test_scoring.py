@@ -74,7 +74,7 @@ def test_zbuffer_keeps_the_nearest_point(block_scene):
         assert (flat >= 0).sum().item() == len(best)
 
 
-@pytest.mark.parametrize("scene_name", ["house_scene", "block_scene", "rock_scene"])
+@pytest.mark.parametrize("scene_name", ["house_scene", "block_scene", "rock_scene", "two_grid_scene"])
 def test_fast_oracle_equals_naive_recomputation(scene_name, request):
     scene = request.getfixturevalue(scene_name)
     oracle = make_scorer("oracle")
@@ -103,3 +103,22 @@ def test_random_is_seeded_and_uniform_spreads(house_scene):
 def test_unknown_policy_is_refused_by_name():
     with pytest.raises(InputError, match="unknown policy 'foo'; choose one of: " + ", ".join(POLICIES)):
         make_scorer("foo")
+
+
+def test_scorers_without_ground_truth_read_the_planning_cloud(two_grid_scene):
+    from nbvplan.features import FeatureConfig, view_features
+    from nbvplan.training import candidate_features
+
+    scene = two_grid_scene
+    st = _state(scene, [0, 7, 13])
+    cs = scene.candidates
+    k = cs.intrinsics
+    cov = make_scorer("coverage").score(st)
+    coarse = coverage_counts(st.score_recon.points, scene.score_voxel_size, cs.poses, k)
+    fine = coverage_counts(st.recon.points, scene.voxel_size, cs.poses, k)
+    assert np.array_equal(cov, k.width * k.height - coarse) and not np.array_equal(coarse, fine)
+    cfg = FeatureConfig(32, 8)
+    got = candidate_features(st, cfg)
+    sr = st.score_recon
+    ref = view_features(sr.points, sr.normals, sr.visibility, 3, scene.score_voxel_size, cs.poses, cs.targets, k, cfg)
+    assert np.array_equal(got.grid, ref.grid) and np.array_equal(got.empty, ref.empty)

@@ -77,6 +77,23 @@ def test_next_applies_budgets_from_the_last_frame(house_file, tmp_path):
     assert r.exit_code == 2 and "true mesh" in r.output
 
 
+def test_next_on_frames_of_a_version_with_one_grid_uses_one_grid(house_file, tmp_path):
+    frames = tmp_path / "frames"
+    assert runner.invoke(app, ["capture", str(house_file), "--base-views", "--out", str(frames), *SMALL]).exit_code == 0
+    r = runner.invoke(app, ["next", str(frames), "--policy", "coverage", "--json"])
+    new = json.loads(r.stdout.strip())
+    assert new["score_voxel_size_m"] > new["voxel_size_m"]  # the defaults: 1/200 and 1/500 of the diagonal
+    doc = json.loads((frames / "transforms.json").read_text())
+    for key in ("score_voxel_size", "score_grid_origin"):
+        del doc["nbvplan"]["scene"][key]
+    (frames / "transforms.json").write_text(json.dumps(doc))
+    r = runner.invoke(app, ["next", str(frames), "--policy", "coverage", "--json"])
+    assert r.exit_code == 0, r.output
+    old = json.loads(r.stdout.strip())
+    assert old["score_voxel_size_m"] == old["voxel_size_m"] == new["voxel_size_m"] and old["points"] == new["points"]
+    assert old["next"]["score"] != new["next"]["score"]  # coverage now splats the fine cloud
+
+
 def test_next_without_scene_metadata_uses_the_clouds_box(house_file, tmp_path):
     frames = tmp_path / "frames"
     assert runner.invoke(app, ["capture", str(house_file), "--base-views", "--out", str(frames), *SMALL]).exit_code == 0

@@ -90,6 +90,7 @@ def report_document(result: PlanResult, scene: Scene, settings: dict, timings: d
                 "bounds": scene.mesh.bounds,
                 "diagonal_m": scene.mesh.diagonal,
                 "voxel_m": scene.voxel_size,
+                "score_voxel_m": scene.score_voxel_size,
                 "tau_m": scene.tau,
                 "candidates": len(scene.candidates),
                 "gt_points": len(scene.gt),
@@ -125,7 +126,7 @@ def report_markdown(report: dict) -> str:
         f"# nbvplan plan: {report['mesh']}",
         "",
         f"- policy: `{report['policy']}`, seed {report['seed']}, views: {len(report['steps'])} ({report['stop_reason']})",
-        f"- candidates: {sc['candidates']}, voxel {sc['voxel_m'] * 100:.1f} cm, tau {sc['tau_m'] * 100:.1f} cm, "
+        f"- candidates: {sc['candidates']}, voxel {sc['voxel_m'] * 100:.1f} cm (planning cloud {sc['score_voxel_m'] * 100:.1f} cm), tau {sc['tau_m'] * 100:.1f} cm, "
         f"ground truth: {sc['gt_mode']} ({sc['gt_points']} points)",
         f"- travel {report['totals']['travel_m']:.1f} m, flight {report['totals']['flight_s']:.1f} s; "
         f"legs closer than the clearance to the true mesh: {report['totals']['legs_closer_than_clearance_to_mesh']}",
