@@ -1,6 +1,7 @@
 """VIN's input: the enriched cloud projected into each candidate view (paper section 3.3).
 
-Per candidate, the reconstruction (voxel-centre points with normal, visibility count and depth)
+Per candidate, the planning cloud (the coarser copy of the reconstruction, see
+:class:`nbvplan.scene.SceneConfig`; voxel-centre points with normal, visibility count and depth)
 is z-buffered into a ``raster x raster`` image: each pixel takes the nearest point covering it.
 Per-pixel features are the surface normal in the candidate's camera frame (3), the visibility
 count as a share of the views captured so far (1) and the depth relative to the distance to the
