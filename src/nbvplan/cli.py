@@ -601,7 +601,7 @@ def train_data(
 def train_fit(
     dataset: Annotated[Path, typer.Argument(help="A dataset folder made by 'nbvplan train data'.")],
     out: Annotated[Path, typer.Option("--out", help="Weights file (.safetensors; a .json is written beside it).")] = Path("weights/vin.safetensors"),
-    epochs: Annotated[int, typer.Option("--epochs", help="Training epochs.")] = 20,
+    epochs: Annotated[int, typer.Option("--epochs", help="Training epochs.")] = 14,
     lr: Annotated[float, typer.Option("--lr", help="AdamW learning rate (cosine annealed).")] = 1e-3,
     hidden: Annotated[int, typer.Option("--hidden", help="Encoder channels (paper 256).")] = 32,
     device: Annotated[str, typer.Option("--device", help="auto, cpu or cuda.")] = "auto",
@@ -655,7 +655,7 @@ def train_all_cmd(
     houses: Annotated[int, typer.Option("--houses", help="Procedural training houses.")] = 120,
     real_count: Annotated[int, typer.Option("--real-count", help="Real meshes taken from --real.")] = 36,
     workers: Annotated[int, typer.Option("--workers", help="Parallel processes for the data step.")] = 2,
-    epochs: Annotated[int, typer.Option("--epochs", help="Training epochs.")] = 20,
+    epochs: Annotated[int, typer.Option("--epochs", help="Training epochs.")] = 14,
     hidden: Annotated[int, typer.Option("--hidden", help="Encoder channels (paper 256).")] = 32,
     quick: Annotated[bool, typer.Option("--quick", help="2 meshes, 1 epoch: a smoke test of the recipe.")] = False,
     force: Annotated[bool, typer.Option("--force", help="Overwrite existing weights.")] = False,

@@ -282,7 +282,7 @@ def load_split(path: str | Path, manifest: dict, split: str) -> list[dict]:
 class FitConfig:
     """Training settings (paper: AdamW, lr 1e-3, cosine annealing, one batch per mesh and stage)."""
 
-    epochs: int = 20
+    epochs: int = 14
     lr: float = 1e-3
     weight_decay: float = 1e-2
     seed: int = 0
