@@ -6,8 +6,7 @@ Usage: python benchmarks/rebuild_dataset.py DATASET --out FRESH [--workers 2] [M
 Uses the settings stored in ``DATASET/manifest.json`` (so the shards must match) and the meshes
 given (keys as listed in the manifest; default: all of them). Prints the wall time, the sum of
 the per-mesh times, the same sum from the stored manifest, and how many shards are identical.
-The README's from-scratch time of ``nbvplan train all`` uses it for the meshes whose stored times
-were taken under other conditions:
+For example, to time the first 30 houses and 18 real meshes of ``nbvplan train all``'s dataset again:
 
     python benchmarks/rebuild_dataset.py runs/train/dataset --out runs/retime runs/train/houses/house_00[0-2]?.obj $(python benchmarks/sample_meshes.py ../shared/meshes --count 18)
 """

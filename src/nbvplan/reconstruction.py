@@ -85,20 +85,32 @@ def _color_sums(inv: np.ndarray, colors: np.ndarray, n: int) -> np.ndarray:
     return np.stack([np.bincount(inv, weights=colors[:, a], minlength=n) for a in range(3)], axis=1)
 
 
+def grid_pair(corner: np.ndarray, voxel: float, score_voxel: float) -> tuple[VoxelGrid, VoxelGrid]:
+    """The reconstruction grid and the planning grid, each with a voxel centred half a voxel inside
+    ``corner`` ``(3,)``. The planning voxel is never finer than ``voxel``; where it is not coarser
+    the two grids are one object (one cloud)."""
+    corner = np.asarray(corner, dtype=np.float64)
+    voxel, score_voxel = float(voxel), max(float(score_voxel), float(voxel))
+    grid = VoxelGrid(origin=corner - 0.5 * voxel, size=voxel)
+    return grid, grid if score_voxel == voxel else VoxelGrid(origin=corner - 0.5 * score_voxel, size=score_voxel)
+
+
 def observe(frame: Frame, grid: VoxelGrid) -> Observation:
     """Back-project a frame and reduce its points to voxels of ``grid``."""
     return observe_grids(frame, [grid])[0]
 
 
 def observe_grids(frame: Frame, grids: list[VoxelGrid]) -> list[Observation]:
-    """Back-project a frame once and reduce its points to the voxels of each of ``grids``."""
+    """Back-project a frame once and reduce its points to the voxels of each of ``grids`` (a grid
+    listed twice, as the same object, gives the same :class:`Observation` object twice)."""
     points, normals, depths, colors = _frame_samples(frame)
-    out = []
+    done: dict[int, Observation] = {}
     for grid in grids:
-        uniq, inv, count, normal_sum, depth_sum = _reduce(grid.keys(points), normals, depths)
-        color_sum = None if colors is None else _color_sums(inv, colors, len(uniq))
-        out.append(Observation(uniq, count, normal_sum, depth_sum, grid.centers(uniq), color_sum))
-    return out
+        if id(grid) not in done:
+            uniq, inv, count, normal_sum, depth_sum = _reduce(grid.keys(points), normals, depths)
+            color_sum = None if colors is None else _color_sums(inv, colors, len(uniq))
+            done[id(grid)] = Observation(uniq, count, normal_sum, depth_sum, grid.centers(uniq), color_sum)
+    return [done[id(g)] for g in grids]
 
 
 class Reconstruction:

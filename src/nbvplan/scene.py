@@ -18,7 +18,7 @@ from .errors import InputError
 from .groundtruth import GroundTruth, GTMode, sample_ground_truth
 from .mesh import Mesh
 from .metrics import nearest_distances
-from .reconstruction import Observation, VoxelGrid, observe, observe_grids
+from .reconstruction import Observation, grid_pair, observe_grids
 
 
 @dataclass(frozen=True)
@@ -83,18 +83,14 @@ class Scene:
         self.center = mesh.center
         self.radius = mesh.radius
         self.voxel_size = config.voxel if config.voxel is not None else config.voxel_rel * mesh.diagonal
-        score = config.score_voxel if config.score_voxel is not None else config.score_voxel_rel * mesh.diagonal
-        self.score_voxel_size = max(float(score), float(self.voxel_size))
-        """Voxel edge of the planning cloud, metres (>= ``voxel_size``)."""
         self.tau = config.tau if config.tau is not None else config.tau_rel * mesh.diagonal
         if not np.isfinite(self.tau) or self.tau <= 0:
             raise InputError(f"tau {self.tau} is not a positive distance; give metres, e.g. --tau 0.05")
         self.candidates = candidates or hemisphere_shells(self.center, self.radius, self.intrinsics, config.shells)
-        self.grid = VoxelGrid(origin=mesh.bounds[0] - self.voxel_size * 0.5, size=self.voxel_size)
-        self.score_grid = (
-            self.grid if self.score_voxel_size == self.voxel_size
-            else VoxelGrid(origin=mesh.bounds[0] - self.score_voxel_size * 0.5, size=self.score_voxel_size)
-        )
+        score = config.score_voxel if config.score_voxel is not None else config.score_voxel_rel * mesh.diagonal
+        self.grid, self.score_grid = grid_pair(mesh.bounds[0], self.voxel_size, score)
+        self.score_voxel_size = self.score_grid.size
+        """Voxel edge of the planning cloud, metres (>= ``voxel_size``)."""
         self.sensor = SimulatedSensor(mesh, config.depth_noise, config.noise_seed)
         self._gt: GroundTruth | None = None
         self._obs: dict[int, Observation] = {}
@@ -148,28 +144,19 @@ class Scene:
 
     def observation(self, index: int) -> Observation:
         """Voxels of the reconstruction grid seen from candidate ``index`` (ray-cast once, then cached)."""
-        obs = self._obs.get(index)
-        if obs is None:
+        if index not in self._obs:
             self._observe(index)
-            obs = self._obs[index]
-        return obs
+        return self._obs[index]
 
     def score_observation(self, index: int) -> Observation:
-        """Voxels of the planning grid seen from candidate ``index`` (from the same single render)."""
-        if self.score_grid is self.grid:
-            return self.observation(index)
-        obs = self._score_obs.get(index)
-        if obs is None:
+        """Voxels of the planning grid seen from candidate ``index`` (from the same single render;
+        the same object as :meth:`observation` when the two grids are one)."""
+        if index not in self._score_obs:
             self._observe(index)
-            obs = self._score_obs[index]
-        return obs
+        return self._score_obs[index]
 
     def _observe(self, index: int) -> None:
-        frame = self.render(index)
-        if self.score_grid is self.grid:
-            self._obs[index] = observe(frame, self.grid)
-        else:
-            self._obs[index], self._score_obs[index] = observe_grids(frame, [self.grid, self.score_grid])
+        self._obs[index], self._score_obs[index] = observe_grids(self.render(index), [self.grid, self.score_grid])
 
     def observations(self) -> list[Observation]:
         return [self.observation(i) for i in range(len(self.candidates))]

@@ -21,7 +21,7 @@ from .budget import Budget
 from .candidates import CandidateSet, ShellConfig, hemisphere_shells
 from .errors import InputError, PlanningError
 from .frames import FrameSet
-from .reconstruction import Reconstruction, VoxelGrid, observe, observe_grids
+from .reconstruction import Reconstruction, VoxelGrid, grid_pair, observe_grids
 from .scene import SceneConfig
 
 DEFAULT_VOXEL_REL = SceneConfig.voxel_rel
@@ -115,9 +115,8 @@ def _geometry(fs: FrameSet, config: NextConfig) -> tuple[np.ndarray, float, Voxe
     if not np.isfinite(radius) or radius <= 0:
         raise InputError(f"radius {radius} is not a positive length; give --radius in metres")
     voxel = config.voxel if config.voxel is not None else 2.0 * radius * DEFAULT_VOXEL_REL
-    score = max(config.score_voxel if config.score_voxel is not None else 2.0 * radius * DEFAULT_SCORE_VOXEL_REL, voxel)
-    grid = VoxelGrid(origin=center - radius - 0.5 * voxel, size=voxel)
-    score_grid = grid if score == voxel else VoxelGrid(origin=center - radius - 0.5 * score, size=score)
+    score = config.score_voxel if config.score_voxel is not None else 2.0 * radius * DEFAULT_SCORE_VOXEL_REL
+    grid, score_grid = grid_pair(center - radius, voxel, score)
     return center, radius, grid, score_grid, shells or ShellConfig()
 
 
@@ -169,11 +168,9 @@ def next_view(fs: FrameSet, config: NextConfig = NextConfig(), scorer=None) -> N
     recon = Reconstruction(grid)
     score_recon = recon if score_grid is grid else Reconstruction(score_grid)
     for f in fs.frames:
-        if score_grid is grid:
-            recon.fuse(observe(f, grid))
-        else:
-            fine, coarse = observe_grids(f, [grid, score_grid])
-            recon.fuse(fine)
+        fine, coarse = observe_grids(f, [grid, score_grid])
+        recon.fuse(fine)
+        if score_recon is not recon:
             score_recon.fuse(coarse)
     if len(recon) == 0:
         raise PlanningError(f"the frames of '{fs.source}' hold no valid depth; check the depth files and --depth-scale")
