@@ -145,6 +145,9 @@ def test_bad_weights_on_the_command_line(mesh_file, tmp_path):
     assert r.exit_code == 2 and "not valid JSON" in r.stderr
     r = runner.invoke(app, ["train", "fit", str(tmp_path), "--out", str(tmp_path / "v.safetensors")])
     assert r.exit_code == 2 and "not an nbvplan dataset" in r.stderr
+    for opt, msg in ((["--labels", "mesh"], "--labels 'mesh' is unknown"), (["--temperature", "0"], "--temperature above 0")):
+        r = runner.invoke(app, ["train", "fit", str(tmp_path), "--out", str(tmp_path / "v.safetensors"), *opt])
+        assert r.exit_code == 2 and msg in r.stderr and not (tmp_path / "v.safetensors").exists()
 
 
 def test_a_clearance_that_leaves_no_candidate_stops_the_plan_with_its_reason(mesh_file, tmp_path):

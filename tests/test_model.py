@@ -7,7 +7,9 @@ import torch
 
 from nbvplan.errors import InputError
 from nbvplan.features import FeatureConfig
-from nbvplan.model import VINBundle, VINConfig, build_model, coral_loss, expected_rank, load_weights, save_weights, score_features
+from nbvplan.model import (
+    VINBundle, VINConfig, build_model, coral_loss, expected_rank, listwise_loss, load_weights, save_weights, score_features,
+)
 from nbvplan.training import LabelBinning
 
 SMALL = VINConfig(hidden=8, embed=16, mlp_hidden=16, classes=5)
@@ -41,6 +43,41 @@ def test_labels_are_equal_frequency_and_stage_normalised():
     assert np.all(np.diff(b.edges) > 0)
     back = LabelBinning.from_dict(json.loads(json.dumps(b.to_dict())))
     assert np.array_equal(back.labels(rri, stage), lab)
+
+
+def test_view_labels_rank_within_each_decision():
+    rng = np.random.default_rng(1)
+    x = rng.gamma(2.0, size=(40, 120))
+    # Decisions of one stage whose RRIs differ in scale by 100x: stage-wise z-scores would put the
+    # whole small decision in the low classes; per-decision ones give both the same classes.
+    scale = np.where(np.arange(40) % 2 == 0, 1.0, 0.01)[:, None]
+    rri, stage, group = (x * scale).ravel(), np.full(x.size, 3), np.repeat(np.arange(40), 120)
+    b = LabelBinning.fit(rri, stage, classes=15, by="view", group=group)
+    lab = b.labels(rri, stage, group).reshape(40, 120)
+    counts = np.bincount(lab.ravel(), minlength=15)
+    assert counts.min() > 0.85 * x.size / 15 and counts.max() < 1.15 * x.size / 15
+    assert np.array_equal(b.labels(x[0] * 0.01, np.full(120, 3)), lab[0])  # one decision alone, any scale
+    staged = LabelBinning.fit(rri, stage, classes=15).labels(rri, stage).reshape(40, 120)
+    assert staged[1::2].max() <= 7 and lab[1::2].max() == 14
+    back = LabelBinning.from_dict(json.loads(json.dumps(b.to_dict())))
+    assert back.by == "view" and np.array_equal(back.labels(rri, stage, group), lab.ravel())
+    with pytest.raises(InputError, match="unknown"):
+        LabelBinning.fit(rri, stage, by="mesh")
+
+
+def test_listwise_loss_rewards_the_oracle_order_at_the_top():
+    z = torch.tensor([2.0, 1.0, 0.0, -1.0, -2.0])
+    logits = lambda score: score[:, None] + torch.zeros(1, 4)  # CORAL: one score, shifted per class
+    same, reversed_ = listwise_loss(logits(z), z), listwise_loss(logits(-z), z)
+    assert float(same) < float(reversed_)
+    # Swapping the top two costs more than swapping the bottom two.
+    top = listwise_loss(logits(torch.tensor([1.0, 2.0, 0.0, -1.0, -2.0])), z)
+    bottom = listwise_loss(logits(torch.tensor([2.0, 1.0, 0.0, -2.0, -1.0])), z)
+    assert float(top) > float(bottom) > float(same)
+    # Its minimum is at score = z / temperature (the target distribution itself).
+    best = logits(z / 0.5).requires_grad_(True)
+    listwise_loss(best, z, 0.5).backward()
+    assert float(best.grad.abs().max()) < 1e-6
 
 
 def _bundle():

@@ -605,6 +605,9 @@ def train_fit(
     lr: Annotated[float, typer.Option("--lr", help="AdamW learning rate (cosine annealed).")] = 1e-3,
     hidden: Annotated[int, typer.Option("--hidden", help="Encoder channels (paper 256).")] = 32,
     device: Annotated[str, typer.Option("--device", help="auto, cpu or cuda.")] = "auto",
+    labels: Annotated[str, typer.Option("--labels", help="Label z-score over each decision's candidates ('view') or each capture stage ('stage', the paper).")] = "view",
+    listwise: Annotated[float, typer.Option("--listwise", help="Weight of the listwise term added to the CORAL loss (0: CORAL alone).")] = 0.0,
+    temperature: Annotated[float, typer.Option("--temperature", help="Temperature of the listwise target (on the RRI z-score).")] = 0.5,
     force: Annotated[bool, typer.Option("--force", help="Overwrite existing weights.")] = False,
 ) -> None:
     """Train VIN with the CORAL loss on a dataset and write the weights.
@@ -621,9 +624,14 @@ def train_fit(
         raise OutputExistsError(f"weights '{out}' exist; pass --force to overwrite them or give another --out")
     if epochs < 1 or hidden < 8:
         raise InputError("--epochs must be at least 1 and --hidden at least 8")
+    if labels not in ("stage", "view"):
+        raise InputError(f"--labels {labels!r} is unknown; use 'stage' or 'view'")
+    if listwise < 0 or temperature <= 0:
+        raise InputError("--listwise must be at least 0 and --temperature above 0")
     con = console()
     show = _epoch_printer(con) if os.environ.get("RANK", "0") == "0" else None
-    bundle = fit(dataset, VINConfig(hidden=hidden), FitConfig(epochs=epochs, lr=lr, device=device), show)
+    fit_cfg = FitConfig(epochs=epochs, lr=lr, device=device, labels=labels, listwise=listwise, temperature=temperature)
+    bundle = fit(dataset, VINConfig(hidden=hidden), fit_cfg, show)
     bundle.meta["command"] = "nbvplan train fit " + " ".join(sys.argv[3:])
     if os.environ.get("RANK", "0") == "0":  # under torchrun, rank 0 writes
         save_weights(bundle, out)
@@ -639,7 +647,8 @@ def _epoch_printer(con):
         con.print(
             f"epoch {e['epoch']}: loss {e['train_loss']:.3f} (first quarter {e['train_loss_first_quarter']:.3f}, "
             f"last {e['train_loss_last_quarter']:.3f}); val loss {v.get('loss', float('nan')):.3f}, "
-            f"Spearman {v.get('spearman', float('nan')):.3f}, top-1 in oracle top-5 {v.get('top1_in_oracle_top5', float('nan')):.2f} "
+            f"Spearman {v.get('spearman', float('nan')):.3f}, top-1 in oracle top-5 {v.get('top1_in_oracle_top5', float('nan')):.2f}, "
+            f"top-1 RRI / best {v.get('top1_rri_share', float('nan')):.2f} "
             f"[{e['seconds']:.0f} s]"
         )
 

@@ -95,6 +95,20 @@ def coral_loss(logits, labels):
     return -per.sum(dim=1).mean()
 
 
+def listwise_loss(logits, z, temperature: float = 0.5):
+    """ListNet cross-entropy of one decision's candidates: the softmax of the policy's score
+    against the softmax of ``z / temperature`` (the oracle RRI as a within-decision z-score), so the
+    loss puts its weight on the candidates near the top, where the greedy choice is made.
+
+    logits (B, K-1) float (CORAL logits of the B candidates of one (mesh, stage) group; they share
+    one score ``w . x``, so column 0 ranks as the expected rank does), z (B,) float.
+    """
+    import torch
+
+    target = torch.softmax(z / temperature, dim=0)
+    return -(target * torch.log_softmax(logits[:, 0], dim=0)).sum()
+
+
 def expected_rank(logits):
     """Expected ordinal rank, ``sum_k sigmoid(logit_k)``, in 0..K-1; the policy's score."""
     import torch

@@ -47,45 +47,67 @@ class DataConfig:
 
 @dataclass
 class LabelBinning:
-    """Stage-wise z-score, tanh soft clip, equal-frequency bins."""
+    """Z-score, tanh soft clip, equal-frequency bins.
+
+    ``by="stage"`` (the paper): the z-score is taken over all RRIs of a capture stage (views so far),
+    across meshes, with the mean and std saved. ``by="view"``: over the candidates of one (mesh,
+    stage) group, i.e. the RRI relative to the other candidates of the same decision, which is all
+    the greedy policy compares; nothing but the edges is saved, as each group brings its own stats.
+    """
 
     stats: dict[int, tuple[float, float]]
-    """Stage (views so far) -> (mean, std) of the RRI."""
+    """Stage (views so far) -> (mean, std) of the RRI (empty when ``by="view"``)."""
     edges: np.ndarray
     """(K-1,) increasing bin edges on tanh(z)."""
+    by: str = "stage"
+    """``"stage"`` or ``"view"``: what the z-score is taken over."""
 
     @classmethod
-    def fit(cls, rri: np.ndarray, stage: np.ndarray, classes: int = 15) -> "LabelBinning":
+    def fit(cls, rri: np.ndarray, stage: np.ndarray, classes: int = 15, by: str = "stage", group: np.ndarray | None = None) -> "LabelBinning":
+        """Fit on ``rri`` ``(N,)`` with the stage ``(N,)`` (and, for ``by="view"``, the group id
+        ``(N,)``) of each sample."""
+        if by not in ("stage", "view"):
+            raise InputError(f"label normalisation {by!r} is unknown; use 'stage' or 'view'")
         rri, stage = np.asarray(rri, dtype=np.float64), np.asarray(stage)
         if len(rri) < classes:
             raise InputError(f"only {len(rri)} training samples; need at least {classes}: add meshes to the dataset")
         stats = {}
-        for s in np.unique(stage):
-            v = rri[stage == s]
-            stats[int(s)] = (float(v.mean()), float(max(v.std(), 1e-12)))
-        b = cls(stats, np.zeros(classes - 1))
-        t = b.squash(rri, stage)
+        if by == "stage":
+            for s in np.unique(stage):
+                v = rri[stage == s]
+                stats[int(s)] = (float(v.mean()), float(max(v.std(), 1e-12)))
+        b = cls(stats, np.zeros(classes - 1), by)
+        t = b.squash(rri, stage, group)
         b.edges = np.quantile(t, np.arange(1, classes) / classes)
         return b
 
-    def squash(self, rri: np.ndarray, stage: np.ndarray) -> np.ndarray:
-        """tanh of the stage-wise z-score (stages not seen in fitting use the nearest stage)."""
+    def squash(self, rri: np.ndarray, stage: np.ndarray, group: np.ndarray | None = None) -> np.ndarray:
+        """tanh of the z-score (by stage: stages not seen in fitting use the nearest stage; by view:
+        within each value of ``group``, all one group when it is None)."""
+        rri = np.asarray(rri, dtype=np.float64)
+        if self.by == "view":
+            g = np.zeros(len(rri), dtype=np.int64) if group is None else np.unique(np.asarray(group), return_inverse=True)[1]
+            n = np.bincount(g)
+            mean = np.bincount(g, weights=rri) / n
+            var = np.maximum(np.bincount(g, weights=rri**2) / n - mean**2, 0.0)
+            return np.tanh((rri - mean[g]) / np.maximum(np.sqrt(var), 1e-12)[g])
         known = np.array(sorted(self.stats))
         near = known[np.abs(np.asarray(stage)[:, None] - known[None, :]).argmin(axis=1)]
         mean = np.array([self.stats[int(s)][0] for s in near])
         std = np.array([self.stats[int(s)][1] for s in near])
-        return np.tanh((np.asarray(rri, dtype=np.float64) - mean) / std)
+        return np.tanh((rri - mean) / std)
 
-    def labels(self, rri: np.ndarray, stage: np.ndarray) -> np.ndarray:
+    def labels(self, rri: np.ndarray, stage: np.ndarray, group: np.ndarray | None = None) -> np.ndarray:
         """``(N,) int64`` class 0..K-1 of each RRI."""
-        return np.searchsorted(self.edges, self.squash(rri, stage), side="right").astype(np.int64)
+        return np.searchsorted(self.edges, self.squash(rri, stage, group), side="right").astype(np.int64)
 
     def to_dict(self) -> dict:
-        return {"stats": {str(k): list(v) for k, v in self.stats.items()}, "edges": self.edges.tolist()}
+        return {"by": self.by, "stats": {str(k): list(v) for k, v in self.stats.items()}, "edges": self.edges.tolist()}
 
     @classmethod
     def from_dict(cls, d: dict) -> "LabelBinning":
-        return cls({int(k): (float(v[0]), float(v[1])) for k, v in d["stats"].items()}, np.asarray(d["edges"], dtype=np.float64))
+        stats = {int(k): (float(v[0]), float(v[1])) for k, v in d["stats"].items()}
+        return cls(stats, np.asarray(d["edges"], dtype=np.float64), d.get("by", "stage"))
 
 
 def assign_splits(meshes: list[tuple[Path, str]], val_every: int) -> list[tuple[Path, str, str]]:
@@ -287,6 +309,14 @@ class FitConfig:
     weight_decay: float = 1e-2
     seed: int = 0
     device: str = "auto"
+    labels: str = "view"
+    """Label z-score over each decision's candidates (``"view"``, the default) or over each capture
+    stage (``"stage"``, the paper), see :class:`LabelBinning`."""
+    listwise: float = 0.0
+    """Weight of the listwise term added to the CORAL loss (0: CORAL alone, as the paper), see
+    :func:`nbvplan.model.listwise_loss`."""
+    temperature: float = 0.5
+    """Temperature of the listwise target, on the within-decision z-score of the RRI."""
 
 
 def spearman(a: np.ndarray, b: np.ndarray) -> float:
@@ -315,7 +345,7 @@ def fit(
     import torch
 
     from .features import FeatureConfig
-    from .model import VINBundle, VINConfig, build_model, coral_loss, expected_rank
+    from .model import VINBundle, VINConfig, build_model, coral_loss, expected_rank, listwise_loss
 
     manifest = read_manifest(dataset)
     train = load_split(dataset, manifest, "train")
@@ -323,9 +353,14 @@ def fit(
     if not train:
         raise InputError(f"dataset '{dataset}' has no training samples; run 'nbvplan train data' on some meshes first")
     cfg = model_config or VINConfig()
-    binning = LabelBinning.fit(np.concatenate([g["rri"] for g in train]), np.concatenate([g["base"] for g in train]), cfg.classes)
+    binning = LabelBinning.fit(
+        np.concatenate([g["rri"] for g in train]), np.concatenate([g["base"] for g in train]), cfg.classes,
+        config.labels, np.concatenate([np.full(len(g["rri"]), i) for i, g in enumerate(train)]),
+    )
     for g in train + val:
         g["label"] = binning.labels(g["rri"], g["base"])
+        r = g["rri"].astype(np.float64)
+        g["z"] = ((r - r.mean()) / max(r.std(), 1e-12)).astype(np.float32)
     device = torch.device(("cuda" if torch.cuda.is_available() else "cpu") if config.device == "auto" else config.device)
     world = int(os.environ.get("WORLD_SIZE", "1"))
     rank = 0
@@ -362,27 +397,36 @@ def fit(
             torch.as_tensor(g["label"], device=device),
         )
 
+    def loss_of(logits, g, label):
+        loss = coral_loss(logits, label)
+        if config.listwise > 0:
+            loss = loss + config.listwise * listwise_loss(logits, torch.as_tensor(g["z"], device=device), config.temperature)
+        return loss
+
     def evaluate(groups):
         model.eval()
-        losses, rhos, hits = [], [], []
+        losses, rhos, hits, shares = [], [], [], []
         by_stage: dict[int, list[float]] = {}
         with torch.no_grad():
             for g in groups:
                 grid, empty, base, label = tensors(g)
                 logits = model(grid, empty, base)
-                losses.append(float(coral_loss(logits, label)))
+                losses.append(float(loss_of(logits, g, label)))
                 score = expected_rank(logits).cpu().numpy()
                 rho = spearman(score, g["rri"])
                 rhos.append(rho)
                 by_stage.setdefault(int(g["base"][0]), []).append(rho)
                 top5 = np.argsort(-g["rri"])[:5]
                 hits.append(float(int(np.argmax(score)) in set(top5.tolist())))
+                if g["rri"].max() > 0:
+                    shares.append(float(g["rri"][int(np.argmax(score))] / g["rri"].max()))
         model.train()
         return {
             "loss": float(np.mean(losses)) if losses else float("nan"),
             "spearman": float(np.nanmean(rhos)) if rhos else float("nan"),
             "spearman_by_stage": {str(k): float(np.nanmean(v)) for k, v in sorted(by_stage.items())},
             "top1_in_oracle_top5": float(np.mean(hits)) if hits else float("nan"),
+            "top1_rri_share": float(np.mean(shares)) if shares else float("nan"),
         }
 
     log = []
@@ -395,7 +439,7 @@ def fit(
         batch_losses = []
         for i in order:
             grid, empty, base, label = tensors(train[i])
-            loss = coral_loss(net(grid, empty, base), label)
+            loss = loss_of(net(grid, empty, base), train[i], label)
             opt.zero_grad()
             loss.backward()
             opt.step()
