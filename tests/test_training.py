@@ -25,17 +25,17 @@ def test_quick_recipe_trains_and_the_loss_falls(quick):
     assert (out / "vin.safetensors").is_file() and (out / "vin.json").is_file()
     meta = json.loads((out / "vin.json").read_text())
     assert meta["command"] == "test" and meta["data"]["train_meshes"] == 1 and meta["data"]["val_meshes"] == 1
-    assert len(meta["labels"]["edges"]) == 14 and meta["labels"]["by"] == "view"
+    assert len(meta["labels"]["edges"]) == 14 and meta["labels"]["by"] == "stage"
     assert -1.0 <= meta["validation"]["spearman"] <= 1.0
     assert 0.0 <= meta["validation"]["top1_rri_share"] <= 1.0
 
 
-def test_fit_with_stage_labels_and_the_listwise_term(quick):
+def test_fit_with_view_labels_and_the_listwise_term(quick):
     from nbvplan.training import FitConfig
 
     out, plain = quick
-    bundle = fit(out / "dataset", config=FitConfig(epochs=1, labels="stage", listwise=1.0))
-    assert bundle.meta["labels"]["by"] == "stage" and bundle.meta["labels"]["stats"]
+    bundle = fit(out / "dataset", config=FitConfig(epochs=1, labels="view", listwise=1.0))
+    assert bundle.meta["labels"]["by"] == "view" and not bundle.meta["labels"]["stats"]
     assert bundle.meta["fit"]["listwise"] == 1.0
     # The listwise term adds to the CORAL loss (it is a cross-entropy, never negative).
     assert bundle.meta["log"][0]["val"]["loss"] > 0

@@ -605,7 +605,7 @@ def train_fit(
     lr: Annotated[float, typer.Option("--lr", help="AdamW learning rate (cosine annealed).")] = 1e-3,
     hidden: Annotated[int, typer.Option("--hidden", help="Encoder channels (paper 256).")] = 32,
     device: Annotated[str, typer.Option("--device", help="auto, cpu or cuda.")] = "auto",
-    labels: Annotated[str, typer.Option("--labels", help="Label z-score over each decision's candidates ('view') or each capture stage ('stage', the paper).")] = "view",
+    labels: Annotated[str, typer.Option("--labels", help="Label z-score over each capture 'stage' (the paper, the shipped weights) or each decision's candidates ('view').")] = "stage",
     listwise: Annotated[float, typer.Option("--listwise", help="Weight of the listwise term added to the CORAL loss (0: CORAL alone).")] = 0.0,
     temperature: Annotated[float, typer.Option("--temperature", help="Temperature of the listwise target (on the RRI z-score).")] = 0.5,
     force: Annotated[bool, typer.Option("--force", help="Overwrite existing weights.")] = False,

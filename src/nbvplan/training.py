@@ -309,9 +309,9 @@ class FitConfig:
     weight_decay: float = 1e-2
     seed: int = 0
     device: str = "auto"
-    labels: str = "view"
-    """Label z-score over each decision's candidates (``"view"``, the default) or over each capture
-    stage (``"stage"``, the paper), see :class:`LabelBinning`."""
+    labels: str = "stage"
+    """Label z-score over each capture stage (``"stage"``, the paper and the shipped weights) or
+    over each decision's candidates (``"view"``), see :class:`LabelBinning`."""
     listwise: float = 0.0
     """Weight of the listwise term added to the CORAL loss (0: CORAL alone, as the paper), see
     :func:`nbvplan.model.listwise_loss`."""

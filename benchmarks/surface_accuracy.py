@@ -1,0 +1,94 @@
+"""Re-score the plans of an ``evaluate`` run with accuracy measured against the mesh surface.
+
+Usage: python benchmarks/surface_accuracy.py runs/validation [--views 3,4,5,6,10,20]
+
+``nbvplan``'s accuracy is the mean distance from each reconstruction point to the nearest of the
+sampled ground-truth points (at most ``gt_max_points``), so it also measures how far apart those
+samples are: on a large mesh it is several times the distance to the surface itself. This script
+replays every recorded plan (the same candidates in the same order, on a scene with the run's
+settings), takes the exact point-to-triangle distance of each reconstruction point to the mesh
+(Open3D's ``RaycastingScene.compute_distance``) as the accuracy, keeps the recorded completeness
+(ground-truth points to the reconstruction, unchanged), and prints the mean Chamfer distance (cm)
+per policy both ways and each policy over coverage, overall and per category. It does not re-plan:
+the oracle's choices are those it made under the sampled accuracy.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+from nbvplan.candidates import ShellConfig
+from nbvplan.mesh import load_mesh
+from nbvplan.reconstruction import Reconstruction
+from nbvplan.scene import Scene, SceneConfig
+
+
+def scene_config(settings: dict) -> SceneConfig:
+    s = dict(settings["scene"])
+    s["shells"] = ShellConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in s["shells"].items()})
+    return SceneConfig(**s)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("run", type=Path)
+    ap.add_argument("--views", default="3,4,5,6,10,20")
+    a = ap.parse_args()
+    doc = json.loads((a.run / "evaluate.json").read_text())
+    settings = doc["settings"]
+    cfg = scene_config(settings)
+    views = [int(v) for v in a.views.split(",")]
+    by_mesh = defaultdict(list)
+    for r in doc["runs"]:
+        by_mesh[r["mesh"]].append(r)
+    # (category, policy, views) -> [(sampled chamfer, surface chamfer, sampled accuracy, surface accuracy)] in metres
+    rows: dict[tuple[str, str, int], list[tuple[float, float, float, float]]] = defaultdict(list)
+    for path, runs in by_mesh.items():
+        mesh = load_mesh(path, settings["mesh"]["up"], settings["mesh"]["scale_to"])
+        scene = Scene(mesh, cfg)
+        for r in runs:
+            recon = Reconstruction(scene.grid)
+            for i, step in enumerate(r["steps"], start=1):
+                recon.fuse(scene.observation(step["candidate"]))
+                if i in views:
+                    acc = float(scene.sensor.distance(recon.points).mean())
+                    cd = 0.5 * (acc + step["completeness"])
+                    for cat in (r["category"], "overall"):
+                        rows[(cat, r["policy"], i)].append((step["chamfer"], cd, step["accuracy"], acc))
+        print(f"{Path(path).stem}: replayed {len(runs)} plans", flush=True)
+    policies = list(dict.fromkeys(r["policy"] for r in doc["runs"]))
+    cats = ["overall"] + sorted({r["category"] for r in doc["runs"]})
+    print(f"\n# {a.run}: mean Chamfer distance (cm), accuracy to the sampled ground truth / to the mesh surface\n")
+    print("| views | " + " | ".join(f"{p} sampled | {p} surface" for p in policies) + " |")
+    print("|---:|" + "---:|" * (2 * len(policies)))
+    for v in views:
+        cells = []
+        for p in policies:
+            x = np.array(rows[("overall", p, v)])
+            cells += [f"{100 * x[:, 0].mean():.2f}", f"{100 * x[:, 1].mean():.2f}"]
+        print(f"| {v} | " + " | ".join(cells) + " |")
+    acc = np.array(rows[("overall", policies[0], views[0])])
+    print(f"\nMean accuracy at {views[0]} views ({policies[0]}): {100 * acc[:, 2].mean():.2f} cm to the samples, {100 * acc[:, 3].mean():.2f} cm to the surface")
+    if "coverage" not in policies:
+        return
+    print("\nEach policy / coverage, sampled -> surface accuracy:\n")
+    others = [p for p in policies if p != "coverage"]
+    print("| category | views | " + " | ".join(others) + " |")
+    print("|---|---:|" + "---:|" * len(others))
+    for cat in cats:
+        for v in views:
+            cov = np.array(rows[(cat, "coverage", v)]).mean(axis=0)
+            cells = []
+            for p in others:
+                x = np.array(rows[(cat, p, v)]).mean(axis=0)
+                cells.append(f"{x[0] / cov[0]:.2f} -> {x[1] / cov[1]:.2f}")
+            print(f"| {cat} | {v} | " + " | ".join(cells) + " |")
+
+
+if __name__ == "__main__":
+    main()
