@@ -357,7 +357,7 @@ def fit(
         np.concatenate([g["rri"] for g in train]), np.concatenate([g["base"] for g in train]), cfg.classes,
         config.labels, np.concatenate([np.full(len(g["rri"]), i) for i, g in enumerate(train)]),
     )
-    for g in train + val:
+    for g in train + val:  # each g is one (mesh, stage) decision: one group for by="view"
         g["label"] = binning.labels(g["rri"], g["base"])
         r = g["rri"].astype(np.float64)
         g["z"] = ((r - r.mean()) / max(r.std(), 1e-12)).astype(np.float32)
