@@ -76,5 +76,13 @@ def two_grid_scene() -> Scene:
 
 
 @pytest.fixture(scope="session")
+def surface_accuracy_scene() -> Scene:
+    """The fenced block with accuracy measured against the mesh surface (``--accuracy surface``)."""
+    from dataclasses import replace
+
+    return Scene(fenced_block(), replace(SMALL, accuracy="surface"))
+
+
+@pytest.fixture(scope="session")
 def rock_scene() -> Scene:
     return Scene(rock(1), SMALL)

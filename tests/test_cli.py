@@ -135,6 +135,19 @@ def test_generate_houses_is_deterministic(tmp_path):
         assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes()
 
 
+def test_accuracy_to_the_mesh_surface(mesh_file, tmp_path):
+    acc = {}
+    for mode in ("samples", "surface"):
+        r = runner.invoke(app, ["plan", str(mesh_file), "--max-views", "4", "--accuracy", mode, "--out", str(tmp_path / mode), *PLAN, *SMALL_ARGS])
+        assert r.exit_code == 0, r.output
+        report = json.loads((tmp_path / mode / "report.json").read_text())
+        assert report["scene"]["accuracy"] == mode
+        acc[mode] = [s["accuracy"] for s in report["steps"]]
+    assert all(b < a for a, b in zip(acc["samples"], acc["surface"]))  # the same plan, closer to the surface
+    r = runner.invoke(app, ["plan", str(mesh_file), "--accuracy", "mesh", "--out", str(tmp_path / "x"), *PLAN, *SMALL_ARGS])
+    assert r.exit_code == 2 and not (tmp_path / "x").exists()
+
+
 def test_bad_weights_on_the_command_line(mesh_file, tmp_path):
     bad = tmp_path / "w.safetensors"
     r = runner.invoke(app, ["plan", str(mesh_file), "--policy", "vin", "--weights", str(bad), "--out", str(tmp_path / "o"), *SMALL_ARGS])

@@ -48,3 +48,23 @@ def test_nearest_distances_matches_brute_force():
     a, q = rng.normal(size=(300, 3)), rng.normal(size=(50, 3))
     brute = np.linalg.norm(q[:, None] - a[None], axis=2).min(axis=1)
     assert np.allclose(nearest_distances(a, q), brute)
+
+
+def test_surface_accuracy_is_the_distance_to_the_mesh_not_to_the_samples():
+    from nbvplan.capture import SimulatedSensor
+    from nbvplan.groundtruth import sample_ground_truth
+
+    from .conftest import box_mesh
+
+    sensor = SimulatedSensor(box_mesh((0, 0, 0), (4, 4, 1)))
+    kw = dict(sensor=sensor, count=400, seed=0, view_center=np.array([2.0, 2, 0.5]), view_radius=10.0, mode="surface")
+    samples, surface = sample_ground_truth(**kw), sample_ground_truth(**kw, accuracy="surface")
+    assert np.array_equal(samples.points, surface.points)  # the same samples; only accuracy differs
+    h = np.array([0.0, 0.01, 0.05, 0.2])
+    pts = np.stack([np.full(4, 1.3), np.full(4, 2.7), 1.0 + h], axis=1)  # above the top face
+    assert np.allclose(surface.accuracy_distances(pts), h, atol=1e-5)
+    # 400 samples on 48 m^2 lie about 0.35 m apart: the nearest one is far further than the face.
+    assert np.all(samples.accuracy_distances(pts) > h + 0.02)
+    m = cloud_metrics(pts, surface, tau=0.1)
+    assert m.accuracy == pytest.approx(h.mean(), abs=1e-5) and m.precision == 0.75
+    assert surface.accuracy_distances(np.empty((0, 3))).shape == (0,)

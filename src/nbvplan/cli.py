@@ -50,6 +50,11 @@ class GTChoice(str, Enum):
     surface = "surface"
 
 
+class AccuracyChoice(str, Enum):
+    samples = "samples"
+    surface = "surface"
+
+
 def handle_errors(fn):
     """Turn the library's errors into one red line and the error's exit code (2 for bad input)."""
 
@@ -107,6 +112,7 @@ VoxelOpt = Annotated[Optional[float], typer.Option("--voxel", help="Reconstructi
 ScoreVoxelOpt = Annotated[Optional[float], typer.Option("--score-voxel", help="Voxel edge of the planning cloud the scorers read, metres (default: bbox diagonal / 200; at least --voxel).")]
 TauOpt = Annotated[Optional[float], typer.Option("--tau", help="Metric threshold in metres (default: bbox diagonal / 100).")]
 GTOpt = Annotated[GTChoice, typer.Option("--gt", help="Ground truth: surface visible from above the ground, or all of it.")]
+AccuracyOpt = Annotated[AccuracyChoice, typer.Option("--accuracy", help="Accuracy of a reconstruction point: distance to the nearest ground-truth sample, or to the mesh surface.")]
 TimeOpt = Annotated[Optional[float], typer.Option("--time-budget", help="Flight time budget in seconds (plus capture times).")]
 DistOpt = Annotated[Optional[float], typer.Option("--distance-budget", help="Travel distance budget in metres.")]
 SpeedOpt = Annotated[str, typer.Option("--speed", help="Flight speed: 4mph, 1.8m/s, 6.5km/h.")]
@@ -141,7 +147,7 @@ def _check_voxels(voxel, score_voxel) -> None:
         raise InputError(f"--score-voxel {score_voxel} is not a positive length; give metres, e.g. 0.1")
 
 
-def _scene_config(candidates, shells, radii, elevation, width, height, fov, voxel, score_voxel, tau, gt, depth_noise="none", noise_seed=0):
+def _scene_config(candidates, shells, radii, elevation, width, height, fov, voxel, score_voxel, tau, gt, depth_noise="none", noise_seed=0, accuracy=AccuracyChoice.samples):
     from .errors import InputError
     from .scene import SceneConfig
 
@@ -154,7 +160,7 @@ def _scene_config(candidates, shells, radii, elevation, width, height, fov, voxe
     noise_model(depth_noise)  # an unknown name fails here
     return SceneConfig(
         width=width, height=height, fov_deg=fov, shells=shell_cfg, tau=tau, gt=gt.value, voxel=voxel, score_voxel=score_voxel,
-        depth_noise=depth_noise, noise_seed=noise_seed,
+        depth_noise=depth_noise, noise_seed=noise_seed, accuracy=accuracy.value,
     )
 
 
@@ -191,6 +197,7 @@ def plan(
     score_voxel: ScoreVoxelOpt = None,
     tau: TauOpt = None,
     gt: GTOpt = GTChoice.visible,
+    accuracy: AccuracyOpt = AccuracyChoice.samples,
     weights: WeightsOpt = None,
     time_budget: TimeOpt = None,
     distance_budget: DistOpt = None,
@@ -220,7 +227,7 @@ def plan(
     exports = parse_exports(export)
     _depth_format(depth_format)
     scorer = make_scorer(policy, weights=weights)  # an unknown policy or bad weights fail before any work
-    scene_cfg = _scene_config(candidates, shells, radii, elevation, width, height, fov, voxel, score_voxel, tau, gt, depth_noise, noise_seed)
+    scene_cfg = _scene_config(candidates, shells, radii, elevation, width, height, fov, voxel, score_voxel, tau, gt, depth_noise, noise_seed, accuracy)
     config = PlanConfig(
         policy=policy, max_views=max_views, seed=seed, mesh=MeshOptions(up.value, scale_to), scene=scene_cfg,
         weights=str(scorer.weights) if policy == "vin" else None, budget=budget,
@@ -293,6 +300,7 @@ def evaluate(
     score_voxel: ScoreVoxelOpt = None,
     tau: TauOpt = None,
     gt: GTOpt = GTChoice.visible,
+    accuracy: AccuracyOpt = AccuracyChoice.samples,
     weights: WeightsOpt = None,
     time_budgets: Annotated[Optional[str], typer.Option("--time-budgets", help="A time-budget sweep in seconds, e.g. 15,30,45,60 (no view cap).")] = None,
     clearances: Annotated[str, typer.Option("--clearances", help="Clearances compared in the sweep, metres (0: none), e.g. 0,1.")] = "0",
@@ -319,7 +327,7 @@ def evaluate(
     names = parse_policies(policies)
     seed_list = _ints(seeds, "--seeds")
     check_max_views(max_views, candidates)
-    scene_cfg = _scene_config(candidates, shells, radii, elevation, width, height, fov, voxel, score_voxel, tau, gt, depth_noise, noise_seed)
+    scene_cfg = _scene_config(candidates, shells, radii, elevation, width, height, fov, voxel, score_voxel, tau, gt, depth_noise, noise_seed, accuracy)
     if "vin" in names:
         from .scoring import make_scorer
 

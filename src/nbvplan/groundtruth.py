@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
+from typing import Callable, Literal
 
 import numpy as np
 
@@ -12,6 +12,7 @@ from .capture import SimulatedSensor
 from .neighbours import PointIndex
 
 GTMode = Literal["visible", "surface"]
+Accuracy = Literal["samples", "surface"]
 
 
 @dataclass
@@ -24,9 +25,20 @@ class GroundTruth:
     """``"visible"`` (only surface seen from above the ground) or ``"surface"`` (all of it)."""
     sampled: int
     """How many surface points were drawn before the visibility filter."""
+    surface_distance: Callable[[np.ndarray], np.ndarray] | None = None
+    """Exact distance ``(N,)`` from points ``(N, 3)`` to the mesh surface; when set, accuracy uses
+    it instead of the distance to the nearest of ``points``."""
 
     def __post_init__(self) -> None:
         self.index = PointIndex(self.points)
+
+    def accuracy_distances(self, points: np.ndarray) -> np.ndarray:
+        """``(N,) float64`` error of each reconstruction point ``(N, 3)``: its distance to the mesh
+        surface when :attr:`surface_distance` is set, else to the nearest ground-truth sample."""
+        if self.surface_distance is None:
+            return self.index.distances(points)
+        points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        return np.asarray(self.surface_distance(points), dtype=np.float64) if len(points) else np.empty(0)
 
     def __len__(self) -> int:
         return len(self.points)
@@ -41,6 +53,7 @@ def sample_ground_truth(
     mode: GTMode = "visible",
     views: int = 256,
     min_elevation_deg: float = 1.0,
+    accuracy: Accuracy = "samples",
 ) -> GroundTruth:
     """Sample ``count`` area-uniform surface points and keep those visible from above the ground.
 
@@ -64,6 +77,10 @@ def sample_ground_truth(
         Centre of the viewpoint hemisphere, metres.
     view_radius : float
         Its radius, metres (use the outermost candidate shell's).
+    accuracy : {"samples", "surface"}
+        What accuracy measures a reconstruction point against: the nearest sample, or the mesh
+        surface itself (exact point-to-triangle distance, :meth:`SimulatedSensor.distance`; not
+        inflated by the spacing of the samples).
     """
     mesh = sensor.mesh
     rng = np.random.default_rng(seed)
@@ -74,8 +91,9 @@ def sample_ground_truth(
     s = np.sqrt(r1)
     bary = np.stack([1.0 - s, s * (1.0 - r2), s * r2], axis=1)
     points = np.einsum("nk,nkd->nd", bary, tri[face])
+    surface = sensor.distance if accuracy == "surface" else None
     if mode == "surface":
-        return GroundTruth(points, "surface", count)
+        return GroundTruth(points, "surface", count, surface)
     viewpoints = np.asarray(view_center) + view_radius * fibonacci_band(views, min_elevation_deg, 90.0)
     eps = 1e-5 * mesh.diagonal
     pending = np.arange(count)
@@ -90,4 +108,4 @@ def sample_ground_truth(
         seen = ~sensor.occluded(origins, d, tfar=1.0)
         visible[pending[seen]] = True
         pending = pending[~seen]
-    return GroundTruth(points[visible], "visible", count)
+    return GroundTruth(points[visible], "visible", count, surface)

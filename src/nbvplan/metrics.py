@@ -3,7 +3,8 @@
 Definitions (all distances unsquared, metres; exact nearest neighbours from Open3D's
 nanoflann KD-tree, :class:`PointIndex`):
 
-- accuracy = mean over reconstruction points of the distance to the nearest ground-truth point;
+- accuracy = mean over reconstruction points of the distance to the nearest ground-truth point
+  (or, with ``--accuracy surface``, to the mesh surface itself, :meth:`GroundTruth.accuracy_distances`);
 - completeness = mean over ground-truth points of the distance to the nearest reconstruction point;
 - Chamfer distance = (accuracy + completeness) / 2;
 - coverage % = 100 x the share of ground-truth points within ``tau`` of the reconstruction
@@ -65,7 +66,7 @@ def cloud_metrics(points: np.ndarray, gt: GroundTruth, tau: float) -> Metrics:
     points = np.asarray(points, dtype=np.float64)
     if len(points) == 0:
         return _metrics(0, 0.0, 0, np.full(len(gt), np.inf), tau)
-    acc = gt.index.distances(points)
+    acc = gt.accuracy_distances(points)
     comp = nearest_distances(points, gt.points)
     return _metrics(len(points), float(acc.sum()), int((acc <= tau).sum()), comp, tau)
 

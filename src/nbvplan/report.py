@@ -95,6 +95,7 @@ def report_document(result: PlanResult, scene: Scene, settings: dict, timings: d
                 "candidates": len(scene.candidates),
                 "gt_points": len(scene.gt),
                 "gt_mode": scene.config.gt,
+                "accuracy": scene.config.accuracy,
             },
             "steps": [
                 {
@@ -127,7 +128,7 @@ def report_markdown(report: dict) -> str:
         "",
         f"- policy: `{report['policy']}`, seed {report['seed']}, views: {len(report['steps'])} ({report['stop_reason']})",
         f"- candidates: {sc['candidates']}, voxel {sc['voxel_m'] * 100:.1f} cm (planning cloud {sc['score_voxel_m'] * 100:.1f} cm), tau {sc['tau_m'] * 100:.1f} cm, "
-        f"ground truth: {sc['gt_mode']} ({sc['gt_points']} points)",
+        f"ground truth: {sc['gt_mode']} ({sc['gt_points']} points), accuracy to the {sc.get('accuracy', 'samples')}",
         f"- travel {report['totals']['travel_m']:.1f} m, flight {report['totals']['flight_s']:.1f} s; "
         f"legs closer than the clearance to the true mesh: {report['totals']['legs_closer_than_clearance_to_mesh']}",
         f"- nbvplan {report['nbvplan_version']}; total {report['timings'].get('total_s', 0):.1f} s",

@@ -15,7 +15,7 @@ from .camera import Intrinsics
 from .candidates import CandidateSet, ShellConfig, hemisphere_shells
 from .capture import Frame, SimulatedSensor
 from .errors import InputError
-from .groundtruth import GroundTruth, GTMode, sample_ground_truth
+from .groundtruth import Accuracy, GroundTruth, GTMode, sample_ground_truth
 from .mesh import Mesh
 from .metrics import nearest_distances
 from .reconstruction import Observation, grid_pair, observe_grids
@@ -50,6 +50,10 @@ class SceneConfig:
     """Metric threshold in metres, overriding ``tau_rel``."""
     gt: GTMode = "visible"
     """Ground truth: surface seen from above the ground, or the whole surface."""
+    accuracy: Accuracy = "samples"
+    """Accuracy of a reconstruction point: its distance to the nearest ground-truth sample
+    (``samples``) or to the mesh surface (``surface``, exact, not inflated by the samples'
+    spacing). The oracle and its training labels use the same."""
     gt_density: float = 3.0
     """Surface samples drawn per voxel-face area (``gt_density * area / voxel**2``; spacing about
     ``voxel / sqrt(gt_density)``), clamped to the two bounds below, before the visibility filter."""
@@ -129,7 +133,9 @@ class Scene:
             cfg = self.config
             n = int(np.clip(cfg.gt_density * self.mesh.area() / self.voxel_size**2, cfg.gt_min_points, cfg.gt_max_points))
             outer = float(np.max(np.linalg.norm(self.candidates.positions - self.center, axis=1)))
-            self._gt = sample_ground_truth(self.sensor, n, cfg.gt_seed, self.center, max(outer, 2.0 * self.radius), cfg.gt)
+            self._gt = sample_ground_truth(
+                self.sensor, n, cfg.gt_seed, self.center, max(outer, 2.0 * self.radius), cfg.gt, accuracy=cfg.accuracy
+            )
             if len(self._gt) == 0:
                 raise InputError(
                     f"no surface of '{self.mesh.name}' is visible from above the ground; "
@@ -162,11 +168,12 @@ class Scene:
         return [self.observation(i) for i in range(len(self.candidates))]
 
     def acc_distances(self, index: int) -> np.ndarray:
-        """``(K,) float64`` distance from each voxel centre of view ``index`` to the GT."""
+        """``(K,) float64`` accuracy distance of each voxel centre of view ``index`` (to the GT
+        samples or the mesh surface, ``config.accuracy``)."""
         d = self._acc.get(index)
         if d is None:
             obs = self.observation(index)
-            d = self.gt.index.distances(obs.centers)
+            d = self.gt.accuracy_distances(obs.centers)
             self._acc[index] = d
         return d
 
