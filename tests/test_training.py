@@ -132,3 +132,16 @@ def test_a_resumed_dataset_takes_the_splits_of_the_new_mesh_list(quick, tmp_path
     assert {k: (v["category"], v["split"]) for k, v in again["meshes"].items()} == {k: (c, s) for k, c, s in flipped}
     assert {k: v["seconds"] for k, v in again["meshes"].items()} == {k: v["seconds"] for k, v in m["meshes"].items()}
     assert read_manifest(ds)["meshes"] == again["meshes"]
+
+
+def test_quick_recipe_with_surface_accuracy_labels(tmp_path):
+    import numpy as np
+
+    cfg = dataclasses.replace(QUICK, accuracy="surface")
+    assert cfg.scene_config().accuracy == "surface"
+    bundle = train_all(cfg, tmp_path, tmp_path / "vin.safetensors", command="test")
+    manifest = read_manifest(tmp_path / "dataset")
+    assert manifest["settings"]["scene"]["accuracy"] == "surface"
+    assert stored_configs(manifest)[1].accuracy == "surface"
+    assert bundle.meta["train_all"]["accuracy"] == "surface"
+    assert np.isfinite(bundle.meta["log"][0]["train_loss"])

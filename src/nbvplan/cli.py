@@ -581,6 +581,7 @@ def train_data(
     val_every: Annotated[int, typer.Option("--val-every", help="Every n-th mesh goes to the validation split.")] = 5,
     seed: Annotated[int, typer.Option("--seed", help="Seeds the trajectories.")] = 0,
     gt_max_points: Annotated[int, typer.Option("--gt-max-points", help="Ground-truth points per mesh for the labels.")] = 150_000,
+    accuracy: AccuracyOpt = AccuracyChoice.samples,
     ray: RayOpt = None,
 ) -> None:
     """Roll out oracle trajectories and store VIN features with exact oracle RRI labels."""
@@ -599,7 +600,7 @@ def train_data(
     manifest = build_dataset(
         listed, out, DataConfig(stages=stages, seed=seed), workers,
         lambda e: con.print(f"{e['mesh']} ({e['split']}): {e['samples']} samples, {e['seconds']:.0f} s"),
-        SceneConfig(gt_max_points=gt_max_points), ray_address=ray,
+        SceneConfig(gt_max_points=gt_max_points, accuracy=accuracy.value), ray_address=ray,
     )
     con.print(f"{len(manifest['meshes'])} meshes -> {out}")
 
@@ -675,6 +676,7 @@ def train_all_cmd(
     workers: Annotated[int, typer.Option("--workers", help="Parallel processes for the data step.")] = 2,
     epochs: Annotated[int, typer.Option("--epochs", help="Training epochs.")] = 14,
     hidden: Annotated[int, typer.Option("--hidden", help="Encoder channels (paper 256).")] = 32,
+    accuracy: AccuracyOpt = AccuracyChoice.samples,
     quick: Annotated[bool, typer.Option("--quick", help="2 meshes, 1 epoch: a smoke test of the recipe.")] = False,
     force: Annotated[bool, typer.Option("--force", help="Overwrite existing weights.")] = False,
 ) -> None:
@@ -687,7 +689,7 @@ def train_all_cmd(
         raise OutputExistsError(f"weights '{weights}' exist; pass --force to overwrite them or give another --weights")
     cfg = TrainAllConfig(
         houses=houses, real_root=str(real) if real else None, real_count=real_count, workers=workers,
-        data=DataConfig(), fit=FitConfig(epochs=epochs), quick=quick,
+        accuracy=accuracy.value, data=DataConfig(), fit=FitConfig(epochs=epochs), quick=quick,
     )
     con = console()
     bundle = train_all(cfg, out, weights, VINConfig(hidden=hidden), "nbvplan train " + " ".join(sys.argv[2:]), _epoch_printer(con))

@@ -507,6 +507,9 @@ class TrainAllConfig:
     """Ground-truth points per mesh for the oracle labels: as many as evaluation uses, so the labels
     are the RRI of the metric VIN is judged by (with the reconstruction voxel at 1/500 of the
     diagonal, 40k points would space the ground truth wider than the voxels)."""
+    accuracy: str = "samples"
+    """Accuracy of the labels' metric (:attr:`nbvplan.scene.SceneConfig.accuracy`): ``samples`` (the
+    shipped weights) or ``surface``; plan and evaluate with the same ``--accuracy``."""
     data: DataConfig = field(default_factory=DataConfig)
     fit: FitConfig = field(default_factory=FitConfig)
     quick: bool = False
@@ -521,7 +524,7 @@ class TrainAllConfig:
         from .candidates import ShellConfig
         from .scene import SceneConfig
 
-        scene = SceneConfig(gt_max_points=self.gt_max_points)
+        scene = SceneConfig(gt_max_points=self.gt_max_points, accuracy=self.accuracy)
         return dataclasses.replace(scene, width=128, height=128, shells=ShellConfig(count=40)) if self.quick else scene
 
 
