@@ -22,16 +22,9 @@ from pathlib import Path
 
 import numpy as np
 
-from nbvplan.candidates import ShellConfig
 from nbvplan.mesh import load_mesh
 from nbvplan.reconstruction import Reconstruction
 from nbvplan.scene import Scene, SceneConfig
-
-
-def scene_config(settings: dict) -> SceneConfig:
-    s = dict(settings["scene"])
-    s["shells"] = ShellConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in s["shells"].items()})
-    return SceneConfig(**s)
 
 
 def main() -> None:
@@ -41,7 +34,7 @@ def main() -> None:
     a = ap.parse_args()
     doc = json.loads((a.run / "evaluate.json").read_text())
     settings = doc["settings"]
-    cfg = scene_config(settings)
+    cfg = SceneConfig.from_dict(settings["scene"])
     views = [int(v) for v in a.views.split(",")]
     by_mesh = defaultdict(list)
     for r in doc["runs"]:

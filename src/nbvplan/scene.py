@@ -66,6 +66,13 @@ class SceneConfig:
     noise_seed: int = 0
     """Seeds the depth noise (each view's noise is fixed by it and the view's pose)."""
 
+    @classmethod
+    def from_dict(cls, d: dict) -> "SceneConfig":
+        """The config written as ``dataclasses.asdict`` (e.g. read back from JSON, lists for
+        tuples); fields it lacks take their defaults."""
+        shells = {k: tuple(v) if isinstance(v, list) else v for k, v in d["shells"].items()}
+        return cls(**{**d, "shells": ShellConfig(**shells)})
+
 
 class Scene:
     """One mesh prepared for planning.

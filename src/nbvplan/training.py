@@ -86,11 +86,7 @@ class LabelBinning:
         within each value of ``group``, all one group when it is None)."""
         rri = np.asarray(rri, dtype=np.float64)
         if self.by == "view":
-            g = np.zeros(len(rri), dtype=np.int64) if group is None else np.unique(np.asarray(group), return_inverse=True)[1]
-            n = np.bincount(g)
-            mean = np.bincount(g, weights=rri) / n
-            var = np.maximum(np.bincount(g, weights=rri**2) / n - mean**2, 0.0)
-            return np.tanh((rri - mean[g]) / np.maximum(np.sqrt(var), 1e-12)[g])
+            return np.tanh(decision_zscore(rri, group))
         known = np.array(sorted(self.stats))
         near = known[np.abs(np.asarray(stage)[:, None] - known[None, :]).argmin(axis=1)]
         mean = np.array([self.stats[int(s)][0] for s in near])
@@ -108,6 +104,17 @@ class LabelBinning:
     def from_dict(cls, d: dict) -> "LabelBinning":
         stats = {int(k): (float(v[0]), float(v[1])) for k, v in d["stats"].items()}
         return cls(stats, np.asarray(d["edges"], dtype=np.float64), d.get("by", "stage"))
+
+
+def decision_zscore(rri: np.ndarray, group: np.ndarray | None = None) -> np.ndarray:
+    """``(N,) float64`` z-score of each RRI ``(N,)`` within its value of ``group`` ``(N,)`` (one
+    decision's candidates; all one decision when None), the std floored at 1e-12."""
+    rri = np.asarray(rri, dtype=np.float64)
+    g = np.zeros(len(rri), dtype=np.int64) if group is None else np.unique(np.asarray(group), return_inverse=True)[1]
+    n = np.bincount(g)
+    mean = np.bincount(g, weights=rri) / n
+    var = np.maximum(np.bincount(g, weights=rri**2) / n - mean**2, 0.0)
+    return (rri - mean[g]) / np.maximum(np.sqrt(var), 1e-12)[g]
 
 
 def assign_splits(meshes: list[tuple[Path, str]], val_every: int) -> list[tuple[Path, str, str]]:
@@ -200,13 +207,11 @@ def _with_defaults(stored: dict) -> dict:
 def stored_configs(manifest: dict):
     """``(DataConfig, SceneConfig)`` a dataset was made with, from its manifest's settings (fields
     added since at their defaults): rolling its meshes out again with them gives the same shards."""
-    from .candidates import ShellConfig
     from .scene import SceneConfig
 
     settings = _with_defaults(manifest["settings"])
-    data, scene = dict(settings["data"]), dict(settings["scene"])
-    shells = {k: tuple(v) if isinstance(v, list) else v for k, v in scene["shells"].items()}
-    return DataConfig(**{**data, "features": FeatureConfig(**data["features"])}), SceneConfig(**{**scene, "shells": ShellConfig(**shells)})
+    data = dict(settings["data"])
+    return DataConfig(**{**data, "features": FeatureConfig(**data["features"])}), SceneConfig.from_dict(settings["scene"])
 
 
 def build_dataset(
@@ -359,8 +364,8 @@ def fit(
     )
     for g in train + val:  # each g is one (mesh, stage) decision: one group for by="view"
         g["label"] = binning.labels(g["rri"], g["base"])
-        r = g["rri"].astype(np.float64)
-        g["z"] = ((r - r.mean()) / max(r.std(), 1e-12)).astype(np.float32)
+        if config.listwise > 0:
+            g["z"] = decision_zscore(g["rri"]).astype(np.float32)
     device = torch.device(("cuda" if torch.cuda.is_available() else "cpu") if config.device == "auto" else config.device)
     world = int(os.environ.get("WORLD_SIZE", "1"))
     rank = 0
@@ -416,10 +421,10 @@ def fit(
                 rho = spearman(score, g["rri"])
                 rhos.append(rho)
                 by_stage.setdefault(int(g["base"][0]), []).append(rho)
-                top5 = np.argsort(-g["rri"])[:5]
-                hits.append(float(int(np.argmax(score)) in set(top5.tolist())))
+                top = int(np.argmax(score))
+                hits.append(float(top in set(np.argsort(-g["rri"])[:5].tolist())))
                 if g["rri"].max() > 0:
-                    shares.append(float(g["rri"][int(np.argmax(score))] / g["rri"].max()))
+                    shares.append(float(g["rri"][top] / g["rri"].max()))
         model.train()
         return {
             "loss": float(np.mean(losses)) if losses else float("nan"),
