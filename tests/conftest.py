@@ -76,11 +76,11 @@ def two_grid_scene() -> Scene:
 
 
 @pytest.fixture(scope="session")
-def surface_accuracy_scene() -> Scene:
-    """The fenced block with accuracy measured against the mesh surface (``--accuracy surface``)."""
+def samples_accuracy_scene() -> Scene:
+    """The fenced block with accuracy measured against the nearest GT sample (``--accuracy samples``)."""
     from dataclasses import replace
 
-    return Scene(fenced_block(), replace(SMALL, accuracy="surface"))
+    return Scene(fenced_block(), replace(SMALL, accuracy="samples"))
 
 
 @pytest.fixture(scope="session")

@@ -58,7 +58,7 @@ def test_surface_accuracy_is_the_distance_to_the_mesh_not_to_the_samples():
 
     sensor = SimulatedSensor(box_mesh((0, 0, 0), (4, 4, 1)))
     kw = dict(sensor=sensor, count=400, seed=0, view_center=np.array([2.0, 2, 0.5]), view_radius=10.0, mode="surface")
-    samples, surface = sample_ground_truth(**kw), sample_ground_truth(**kw, accuracy="surface")
+    samples, surface = sample_ground_truth(**kw, accuracy="samples"), sample_ground_truth(**kw)
     assert np.array_equal(samples.points, surface.points)  # the same samples; only accuracy differs
     h = np.array([0.0, 0.01, 0.05, 0.2])
     pts = np.stack([np.full(4, 1.3), np.full(4, 2.7), 1.0 + h], axis=1)  # above the top face

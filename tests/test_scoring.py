@@ -74,7 +74,7 @@ def test_zbuffer_keeps_the_nearest_point(block_scene):
         assert (flat >= 0).sum().item() == len(best)
 
 
-@pytest.mark.parametrize("scene_name", ["house_scene", "block_scene", "rock_scene", "two_grid_scene", "surface_accuracy_scene"])
+@pytest.mark.parametrize("scene_name", ["house_scene", "block_scene", "rock_scene", "two_grid_scene", "samples_accuracy_scene"])
 def test_fast_oracle_equals_naive_recomputation(scene_name, request):
     scene = request.getfixturevalue(scene_name)
     oracle = make_scorer("oracle")

@@ -119,6 +119,23 @@ def test_a_dataset_from_before_a_new_setting_still_resumes(quick, tmp_path):
         build_dataset(listed, ds, QUICK.data_config(), 1, scene_config=dataclasses.replace(QUICK.scene_config(), depth_noise="kinect"))
 
 
+def test_a_dataset_from_before_the_accuracy_setting_reads_as_samples(quick, tmp_path):
+    """``accuracy`` was added with ``samples`` and its default is now ``surface``: a manifest without
+    it was made with the samples, so it resumes only under ``samples``."""
+    import shutil
+
+    out, _ = quick
+    ds = tmp_path / "ds"
+    shutil.copytree(out / "dataset", ds)
+    m = json.loads((ds / "manifest.json").read_text())
+    assert m["settings"]["scene"].pop("accuracy") == "surface"
+    (ds / "manifest.json").write_text(json.dumps(m))
+    assert stored_configs(read_manifest(ds))[1].accuracy == "samples"
+    listed = [(k, v["category"], v["split"]) for k, v in m["meshes"].items()]
+    with pytest.raises(InputError, match="other settings"):
+        build_dataset(listed, ds, QUICK.data_config(), 1, scene_config=QUICK.scene_config())
+
+
 def test_a_resumed_dataset_takes_the_splits_of_the_new_mesh_list(quick, tmp_path):
     """Growing the mesh list re-deals every n-th split; finished shards are reused with new splits."""
     import shutil
@@ -134,14 +151,15 @@ def test_a_resumed_dataset_takes_the_splits_of_the_new_mesh_list(quick, tmp_path
     assert read_manifest(ds)["meshes"] == again["meshes"]
 
 
-def test_quick_recipe_with_surface_accuracy_labels(tmp_path):
+def test_quick_recipe_with_accuracy_to_the_samples(tmp_path):
     import numpy as np
 
-    cfg = dataclasses.replace(QUICK, accuracy="surface")
-    assert cfg.scene_config().accuracy == "surface"
+    assert QUICK.scene_config().accuracy == "surface"  # the default labels
+    cfg = dataclasses.replace(QUICK, accuracy="samples")
+    assert cfg.scene_config().accuracy == "samples"
     bundle = train_all(cfg, tmp_path, tmp_path / "vin.safetensors", command="test")
     manifest = read_manifest(tmp_path / "dataset")
-    assert manifest["settings"]["scene"]["accuracy"] == "surface"
-    assert stored_configs(manifest)[1].accuracy == "surface"
-    assert bundle.meta["train_all"]["accuracy"] == "surface"
+    assert manifest["settings"]["scene"]["accuracy"] == "samples"
+    assert stored_configs(manifest)[1].accuracy == "samples"
+    assert bundle.meta["train_all"]["accuracy"] == "samples"
     assert np.isfinite(bundle.meta["log"][0]["train_loss"])

@@ -112,7 +112,7 @@ VoxelOpt = Annotated[Optional[float], typer.Option("--voxel", help="Reconstructi
 ScoreVoxelOpt = Annotated[Optional[float], typer.Option("--score-voxel", help="Voxel edge of the planning cloud the scorers read, metres (default: bbox diagonal / 200; at least --voxel).")]
 TauOpt = Annotated[Optional[float], typer.Option("--tau", help="Metric threshold in metres (default: bbox diagonal / 100).")]
 GTOpt = Annotated[GTChoice, typer.Option("--gt", help="Ground truth: surface visible from above the ground, or all of it.")]
-AccuracyOpt = Annotated[AccuracyChoice, typer.Option("--accuracy", help="Accuracy of a reconstruction point: distance to the nearest ground-truth sample, or to the mesh surface.")]
+AccuracyOpt = Annotated[AccuracyChoice, typer.Option("--accuracy", help="Accuracy of a reconstruction point: distance to the mesh surface (exact), or to the nearest ground-truth sample (the paper's point-cloud Chamfer).")]
 TimeOpt = Annotated[Optional[float], typer.Option("--time-budget", help="Flight time budget in seconds (plus capture times).")]
 DistOpt = Annotated[Optional[float], typer.Option("--distance-budget", help="Travel distance budget in metres.")]
 SpeedOpt = Annotated[str, typer.Option("--speed", help="Flight speed: 4mph, 1.8m/s, 6.5km/h.")]
@@ -147,7 +147,7 @@ def _check_voxels(voxel, score_voxel) -> None:
         raise InputError(f"--score-voxel {score_voxel} is not a positive length; give metres, e.g. 0.1")
 
 
-def _scene_config(candidates, shells, radii, elevation, width, height, fov, voxel, score_voxel, tau, gt, depth_noise="none", noise_seed=0, accuracy=AccuracyChoice.samples):
+def _scene_config(candidates, shells, radii, elevation, width, height, fov, voxel, score_voxel, tau, gt, depth_noise="none", noise_seed=0, accuracy=AccuracyChoice.surface):
     from .errors import InputError
     from .scene import SceneConfig
 
@@ -197,7 +197,7 @@ def plan(
     score_voxel: ScoreVoxelOpt = None,
     tau: TauOpt = None,
     gt: GTOpt = GTChoice.visible,
-    accuracy: AccuracyOpt = AccuracyChoice.samples,
+    accuracy: AccuracyOpt = AccuracyChoice.surface,
     weights: WeightsOpt = None,
     time_budget: TimeOpt = None,
     distance_budget: DistOpt = None,
@@ -300,7 +300,7 @@ def evaluate(
     score_voxel: ScoreVoxelOpt = None,
     tau: TauOpt = None,
     gt: GTOpt = GTChoice.visible,
-    accuracy: AccuracyOpt = AccuracyChoice.samples,
+    accuracy: AccuracyOpt = AccuracyChoice.surface,
     weights: WeightsOpt = None,
     time_budgets: Annotated[Optional[str], typer.Option("--time-budgets", help="A time-budget sweep in seconds, e.g. 15,30,45,60 (no view cap).")] = None,
     clearances: Annotated[str, typer.Option("--clearances", help="Clearances compared in the sweep, metres (0: none), e.g. 0,1.")] = "0",
@@ -581,7 +581,7 @@ def train_data(
     val_every: Annotated[int, typer.Option("--val-every", help="Every n-th mesh goes to the validation split.")] = 5,
     seed: Annotated[int, typer.Option("--seed", help="Seeds the trajectories.")] = 0,
     gt_max_points: Annotated[int, typer.Option("--gt-max-points", help="Ground-truth points per mesh for the labels.")] = 150_000,
-    accuracy: AccuracyOpt = AccuracyChoice.samples,
+    accuracy: AccuracyOpt = AccuracyChoice.surface,
     ray: RayOpt = None,
 ) -> None:
     """Roll out oracle trajectories and store VIN features with exact oracle RRI labels."""
@@ -676,7 +676,7 @@ def train_all_cmd(
     workers: Annotated[int, typer.Option("--workers", help="Parallel processes for the data step.")] = 2,
     epochs: Annotated[int, typer.Option("--epochs", help="Training epochs.")] = 14,
     hidden: Annotated[int, typer.Option("--hidden", help="Encoder channels (paper 256).")] = 32,
-    accuracy: AccuracyOpt = AccuracyChoice.samples,
+    accuracy: AccuracyOpt = AccuracyChoice.surface,
     quick: Annotated[bool, typer.Option("--quick", help="2 meshes, 1 epoch: a smoke test of the recipe.")] = False,
     force: Annotated[bool, typer.Option("--force", help="Overwrite existing weights.")] = False,
 ) -> None:

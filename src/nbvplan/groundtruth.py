@@ -53,7 +53,7 @@ def sample_ground_truth(
     mode: GTMode = "visible",
     views: int = 256,
     min_elevation_deg: float = 1.0,
-    accuracy: Accuracy = "samples",
+    accuracy: Accuracy = "surface",
 ) -> GroundTruth:
     """Sample ``count`` area-uniform surface points and keep those visible from above the ground.
 

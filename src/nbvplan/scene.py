@@ -50,10 +50,10 @@ class SceneConfig:
     """Metric threshold in metres, overriding ``tau_rel``."""
     gt: GTMode = "visible"
     """Ground truth: surface seen from above the ground, or the whole surface."""
-    accuracy: Accuracy = "samples"
-    """Accuracy of a reconstruction point: its distance to the nearest ground-truth sample
-    (``samples``) or to the mesh surface (``surface``, exact, not inflated by the samples'
-    spacing). The oracle and its training labels use the same."""
+    accuracy: Accuracy = "surface"
+    """Accuracy of a reconstruction point: its distance to the mesh surface (``surface``, exact,
+    not inflated by the samples' spacing) or to the nearest ground-truth sample (``samples``, the
+    paper's point-cloud Chamfer distance). The oracle and its training labels use the same."""
     gt_density: float = 3.0
     """Surface samples drawn per voxel-face area (``gt_density * area / voxel**2``; spacing about
     ``voxel / sqrt(gt_density)``), clamped to the two bounds below, before the visibility filter."""

@@ -191,12 +191,19 @@ def _dataset_worker(args) -> dict:
     return {"samples": int(len(data["rri"])), "seconds": time.perf_counter() - t}
 
 
+_ADDED_AS = {"scene": {"accuracy": "samples"}}
+"""Settings whose default changed after they were added: a dataset that lacks one was made with the
+value given here (datasets before ``accuracy`` existed used the samples), not with today's default."""
+
+
 def _with_defaults(stored: dict) -> dict:
-    """Stored dataset settings with the fields added since (absent there) at their defaults: a
-    dataset made before a setting existed was made as with its default."""
+    """Stored dataset settings with the fields added since (absent there) at the value they were
+    added with: a dataset made before a setting existed was made as with that value."""
     from .scene import SceneConfig
 
     defaults = {"data": json.loads(json.dumps(dataclasses.asdict(DataConfig()))), "scene": json.loads(json.dumps(dataclasses.asdict(SceneConfig())))}
+    for part, fields in _ADDED_AS.items():
+        defaults[part].update(fields)
     out = json.loads(json.dumps(stored))
     for part, d in defaults.items():
         if isinstance(out.get(part), dict):
@@ -512,9 +519,9 @@ class TrainAllConfig:
     """Ground-truth points per mesh for the oracle labels: as many as evaluation uses, so the labels
     are the RRI of the metric VIN is judged by (with the reconstruction voxel at 1/500 of the
     diagonal, 40k points would space the ground truth wider than the voxels)."""
-    accuracy: str = "samples"
-    """Accuracy of the labels' metric (:attr:`nbvplan.scene.SceneConfig.accuracy`): ``samples`` (the
-    shipped weights) or ``surface``; plan and evaluate with the same ``--accuracy``."""
+    accuracy: str = "surface"
+    """Accuracy of the labels' metric (:attr:`nbvplan.scene.SceneConfig.accuracy`): ``surface`` (the
+    shipped weights) or ``samples``; plan and evaluate with the same ``--accuracy``."""
     data: DataConfig = field(default_factory=DataConfig)
     fit: FitConfig = field(default_factory=FitConfig)
     quick: bool = False

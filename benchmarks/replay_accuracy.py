@@ -1,21 +1,24 @@
-"""Re-score the plans of an ``evaluate`` run with accuracy measured against the mesh surface.
+"""Re-score the plans of an ``evaluate`` run with the other accuracy: to the mesh surface or to the
+ground-truth samples.
 
-Usage: python benchmarks/surface_accuracy.py runs/validation [--views 3,4,5,6,10,20]
+Usage: python benchmarks/replay_accuracy.py runs/validation [--views 3,4,5,6,10,20]
 
-``nbvplan``'s accuracy is the mean distance from each reconstruction point to the nearest of the
-sampled ground-truth points (at most ``gt_max_points``), so it also measures how far apart those
-samples are: on a large mesh it is several times the distance to the surface itself. This script
-replays every recorded plan (the same candidates in the same order, on a scene with the run's
-settings), takes the exact point-to-triangle distance of each reconstruction point to the mesh
-(Open3D's ``RaycastingScene.compute_distance``) as the accuracy, keeps the recorded completeness
-(ground-truth points to the reconstruction, unchanged), and prints the mean Chamfer distance (cm)
-per policy both ways and each policy over coverage, overall and per category. It does not re-plan:
-the oracle's choices are those it made under the sampled accuracy.
+A run made with ``--accuracy surface`` (the default) is replayed with accuracy to the nearest of the
+sampled ground-truth points (at most ``gt_max_points``; the paper's point-cloud Chamfer distance),
+and a run made with ``--accuracy samples`` with the exact point-to-triangle distance to the mesh
+(Open3D's ``RaycastingScene.compute_distance``). On a large mesh the samples lie further apart
+than the voxels, so accuracy to them is several times the distance to the surface itself. The
+script replays every recorded plan (the same candidates in the same order, on a scene with the
+run's settings and the same ground-truth samples), keeps the recorded completeness (ground-truth
+points to the reconstruction, which does not depend on the accuracy), and prints the mean Chamfer
+distance (cm) per policy both ways and each policy over coverage, overall and per category. It
+does not re-plan: the oracle's choices are those it made under the run's accuracy.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 from collections import defaultdict
 from pathlib import Path
@@ -35,11 +38,13 @@ def main() -> None:
     doc = json.loads((a.run / "evaluate.json").read_text())
     settings = doc["settings"]
     cfg = SceneConfig.from_dict(settings["scene"])
+    other = "samples" if cfg.accuracy == "surface" else "surface"
+    cfg = dataclasses.replace(cfg, accuracy=other)
     views = [int(v) for v in a.views.split(",")]
     by_mesh = defaultdict(list)
     for r in doc["runs"]:
         by_mesh[r["mesh"]].append(r)
-    # (category, policy, views) -> [(sampled chamfer, surface chamfer, sampled accuracy, surface accuracy)] in metres
+    # (category, policy, views) -> [(recorded chamfer, replayed chamfer, recorded accuracy, replayed accuracy)] in metres
     rows: dict[tuple[str, str, int], list[tuple[float, float, float, float]]] = defaultdict(list)
     for path, runs in by_mesh.items():
         mesh = load_mesh(path, settings["mesh"]["up"], settings["mesh"]["scale_to"])
@@ -49,15 +54,16 @@ def main() -> None:
             for i, step in enumerate(r["steps"], start=1):
                 recon.fuse(scene.observation(step["candidate"]))
                 if i in views:
-                    acc = float(scene.sensor.distance(recon.points).mean())
+                    acc = float(scene.gt.accuracy_distances(recon.points).mean())
                     cd = 0.5 * (acc + step["completeness"])
                     for cat in (r["category"], "overall"):
                         rows[(cat, r["policy"], i)].append((step["chamfer"], cd, step["accuracy"], acc))
         print(f"{Path(path).stem}: replayed {len(runs)} plans", flush=True)
     policies = list(dict.fromkeys(r["policy"] for r in doc["runs"]))
     cats = ["overall"] + sorted({r["category"] for r in doc["runs"]})
-    print(f"\n# {a.run}: mean Chamfer distance (cm), accuracy to the sampled ground truth / to the mesh surface\n")
-    print("| views | " + " | ".join(f"{p} sampled | {p} surface" for p in policies) + " |")
+    was = "surface" if other == "samples" else "samples"
+    print(f"\n# {a.run}: mean Chamfer distance (cm), accuracy to the {was} (recorded) / to the {other} (replayed)\n")
+    print("| views | " + " | ".join(f"{p} {was} | {p} {other}" for p in policies) + " |")
     print("|---:|" + "---:|" * (2 * len(policies)))
     for v in views:
         cells = []
@@ -66,10 +72,10 @@ def main() -> None:
             cells += [f"{100 * x[:, 0].mean():.2f}", f"{100 * x[:, 1].mean():.2f}"]
         print(f"| {v} | " + " | ".join(cells) + " |")
     acc = np.array(rows[("overall", policies[0], views[0])])
-    print(f"\nMean accuracy at {views[0]} views ({policies[0]}): {100 * acc[:, 2].mean():.2f} cm to the samples, {100 * acc[:, 3].mean():.2f} cm to the surface")
+    print(f"\nMean accuracy at {views[0]} views ({policies[0]}): {100 * acc[:, 2].mean():.2f} cm to the {was}, {100 * acc[:, 3].mean():.2f} cm to the {other}")
     if "coverage" not in policies:
         return
-    print("\nEach policy / coverage, sampled -> surface accuracy:\n")
+    print(f"\nEach policy / coverage, accuracy to the {was} -> to the {other}:\n")
     others = [p for p in policies if p != "coverage"]
     print("| category | views | " + " | ".join(others) + " |")
     print("|---|---:|" + "---:|" * len(others))
