@@ -1,15 +1,17 @@
 """Reconstruction metrics: accuracy, completeness, Chamfer distance, coverage, precision, recall, F1.
 
 Definitions (all distances unsquared, metres; exact nearest neighbours from Open3D's
-nanoflann KD-tree, :class:`PointIndex`):
+nanoflann KD-tree, :class:`PointIndex`, and exact point-to-triangle distances from its
+``RaycastingScene``):
 
-- accuracy = mean over reconstruction points of the distance to the nearest ground-truth point
-  (or, with ``--accuracy surface``, to the mesh surface itself, :meth:`GroundTruth.accuracy_distances`);
+- accuracy = mean over reconstruction points of the distance to the mesh surface (the default,
+  ``--accuracy surface``) or to the nearest ground-truth point (``--accuracy samples``), see
+  :meth:`GroundTruth.accuracy_distances`;
 - completeness = mean over ground-truth points of the distance to the nearest reconstruction point;
 - Chamfer distance = (accuracy + completeness) / 2;
 - coverage % = 100 x the share of ground-truth points within ``tau`` of the reconstruction
   (this is also the recall);
-- precision = the share of reconstruction points within ``tau`` of the ground truth;
+- precision = the share of reconstruction points whose accuracy distance is within ``tau``;
 - F1 = 2 P R / (P + R).
 """
 
