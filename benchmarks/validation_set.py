@@ -5,18 +5,36 @@ Usage: python benchmarks/validation_set.py --houses-out runs/val_houses [--house
 
 Writes ``--houses`` procedural houses with seeds 1000, 1001, ... (training uses seeds from 0) into
 ``--houses-out`` (kept if already there), and picks ``--real-count`` category-balanced real meshes
-that are not among the meshes listed in the weights' JSON (training and its validation split), then
-prints all paths on one line for ``nbvplan evaluate``.
+that are not among the meshes listed in the weights' JSON (training and its validation split; a
+seen mesh is replaced by another of the same folder), then prints all paths on one line for
+``nbvplan evaluate``.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+from collections import Counter
 from pathlib import Path
 
 from nbvplan.evaluation import sample_meshes
 from nbvplan.houses import generate_house, write_mesh
+
+
+def unseen_real(root: Path, count: int, seen: set[str]) -> list[Path]:
+    """``count`` category-balanced meshes of ``root`` (``sample_meshes`` at offset 1) whose resolved
+    paths are not in ``seen``; a seen mesh is replaced by one of the same sub-folder (from offsets
+    8, 15, ...), so every folder keeps its share. Sorted by folder, then path."""
+    quota = Counter(p.parent for p in sample_meshes(root, count, offset=1))
+    real: list[Path] = []
+    offset = 1
+    while len(real) < count and offset < 50:
+        for p in sample_meshes(root, count, offset=offset):
+            if str(p.resolve()) not in seen and p not in real and quota[p.parent] > 0:
+                real.append(p)
+                quota[p.parent] -= 1
+        offset += 7
+    return sorted(real, key=lambda p: (p.parent.name, str(p)))
 
 
 def main() -> None:
@@ -39,14 +57,7 @@ def main() -> None:
             write_mesh(generate_house(1000 + i), p)
         paths.append(p)
     if a.real is not None:
-        real: list[Path] = []
-        offset = 1
-        while len(real) < a.real_count and offset < 50:
-            for p in sample_meshes(a.real, a.real_count, offset=offset):
-                if str(p.resolve()) not in seen and p not in real and len(real) < a.real_count:
-                    real.append(p)
-            offset += 7
-        paths += real
+        paths += unseen_real(a.real, a.real_count, seen)
     print(" ".join(str(p) for p in paths))
 
 

@@ -31,3 +31,4 @@ def test_bounds_match_brute_force_and_the_oracle_plan(block_scene):
     everything = PlanState.start(scene, range(len(scene.candidates)))
     m = cloud_metrics(everything.recon.points, scene.gt, scene.tau)
     assert np.isclose(b["all"], m.chamfer) and np.isclose(b["all_accuracy"], m.accuracy) and np.isclose(b["all_completeness"], m.completeness)
+
