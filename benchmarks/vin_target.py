@@ -4,7 +4,8 @@ and no worse than the better of Cov-NBV and random at 10 and 20 views, overall a
 Usage: python benchmarks/vin_target.py runs/validation [--bounds runs/bounds.json]
 
 Prints the mean Chamfer distance (cm) per policy, VIN / coverage per category, one line per target
-point (met or missed, by how much), and, with ``--bounds`` (the JSON of
+point (met or missed, by how much), VIN / coverage for each seed alone where the run has several
+(the spread a single-seed figure carries), and, with ``--bounds`` (the JSON of
 ``benchmarks/chamfer_bounds.py --out`` on the same meshes), what the target asks: at 4 views
 against the best 4-view plan of all, at 5 and 6 views against what completeness can still give
 when every candidate is captured. The README's VIN tables are this script's output.
@@ -22,6 +23,30 @@ NEAR, FAR = (4, 5, 6), (10, 20)
 def at(summary: dict, policy: str, views: int, key: str = "chamfer_cm") -> float:
     s = summary[policy]
     return s[key][s["views"].index(views)]
+
+
+def per_seed(doc: dict, seed: int) -> dict[str, dict]:
+    """``{"overall": summary, category: summary, ...}`` of one seed's runs alone (as ``evaluate``'s)."""
+    from nbvplan.evaluation import summarize
+
+    runs = [r for r in doc["runs"] if r["seed"] == seed]
+    policies, max_views = tuple(doc["summary"]), doc["settings"]["max_views"]
+    out = {"overall": summarize(runs, policies, max_views)}
+    for c in doc["by_category"]:
+        out[c] = summarize([r for r in runs if r["category"] == c], policies, max_views)
+    return out
+
+
+def print_per_seed(doc: dict, seeds: list[int], shown: tuple[int, ...]) -> None:
+    print("\nVIN / coverage for each seed alone (the means above are over all seeds):\n")
+    print("| group | seed | " + " | ".join(map(str, shown)) + " |")
+    print("|---|---:|" + "---:|" * len(shown))
+    by_seed = {sd: per_seed(doc, sd) for sd in seeds}
+    for name in ("overall", *doc["by_category"]):
+        for sd in seeds:
+            s = by_seed[sd][name]
+            cells = [f"{at(s, 'vin', v) / at(s, 'coverage', v):.2f}" for v in shown]
+            print(f"| {name} | {sd} | " + " | ".join(cells) + " |")
 
 
 def main() -> None:
@@ -54,6 +79,9 @@ def main() -> None:
     for r in doc["runs"]:
         by_mesh.setdefault((r["mesh"], r["seed"]), {})[r["policy"]] = [x["chamfer_cm"] for x in r["steps"]]
     wins = [sum(m["vin"][v - 1] < m["coverage"][v - 1] for m in by_mesh.values()) for v in NEAR]
+    seeds = sorted({r["seed"] for r in doc["runs"]})
+    if len(seeds) > 1:
+        print_per_seed(doc, seeds, shown)
     print(f"\nVIN below coverage on {', '.join(map(str, wins))} of {len(by_mesh)} (mesh, seed) runs at {', '.join(map(str, NEAR))} views")
     behind = [f"{name} @{v} ({at(s, 'vin', v) / at(s, 'coverage', v):.4f})" for name, s in {"overall": summary, **cats}.items()
               for v in s["vin"]["views"] if v > 2 and at(s, "vin", v) > at(s, "coverage", v)]

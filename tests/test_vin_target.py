@@ -1,0 +1,57 @@
+"""benchmarks/vin_target.py: the per-seed figures are the evaluation's own summaries of each seed's runs."""
+
+import importlib.util
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from nbvplan.evaluation import EvaluateConfig, evaluate
+
+from .conftest import SMALL, box_mesh, rock
+
+SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "vin_target.py"
+
+
+def _module():
+    spec = importlib.util.spec_from_file_location("vin_target", SCRIPT)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory):
+    root = tmp_path_factory.mktemp("vt")
+    (root / "m" / "rocks").mkdir(parents=True)
+    (root / "m" / "blocks").mkdir()
+    rock(0).to_trimesh().export(str(root / "m" / "rocks" / "rock0.ply"))
+    box_mesh((0, 0, 0), (2, 1, 1)).to_trimesh().export(str(root / "m" / "blocks" / "box.ply"))
+    cfg = EvaluateConfig(policies=("vin", "coverage", "random"), seeds=(0, 1), max_views=20, scene=SMALL)
+    doc = evaluate([root / "m"], cfg, workers=1)
+    out = root / "run"
+    out.mkdir()
+    (out / "evaluate.json").write_text(json.dumps(doc))
+    return out
+
+
+def test_seed_means_average_to_the_overall_mean(run_dir):
+    doc = json.loads((run_dir / "evaluate.json").read_text())
+    mod = _module()
+    seeds = [mod.per_seed(doc, s) for s in (0, 1)]
+    for group in ("overall", *doc["by_category"]):
+        whole = doc["summary"] if group == "overall" else doc["by_category"][group]
+        for p in ("vin", "coverage", "random"):
+            mean = np.mean([np.asarray(s[group][p]["chamfer_cm"]) for s in seeds], axis=0)
+            assert np.allclose(mean, whole[p]["chamfer_cm"], rtol=1e-12, atol=0)
+            assert all(s[group][p]["runs"] * 2 == whole[p]["runs"] for s in seeds)
+
+
+def test_script_prints_a_row_per_seed_and_group(run_dir):
+    r = subprocess.run([sys.executable, str(SCRIPT), str(run_dir)], capture_output=True, text=True, check=True)
+    rows = [line for line in r.stdout.splitlines() if line.startswith(("| overall |", "| blocks |", "| rocks |"))]
+    assert len(rows) == 6 and "for each seed alone" in r.stdout
+    assert "Target:" in r.stdout
