@@ -3,9 +3,10 @@ and no worse than the better of Cov-NBV and random at 10 and 20 views, overall a
 
 Usage: python benchmarks/vin_target.py runs/validation [--bounds runs/bounds.json]
 
-Prints the mean Chamfer distance (cm) per policy, VIN / coverage per category, one line per target
-point (met or missed, by how much), VIN / coverage for each seed alone where the run has several
-(the spread a single-seed figure carries), and, with ``--bounds`` (the JSON of
+Prints the mean Chamfer distance (cm) per policy, VIN / coverage per category, the greedy oracle /
+coverage where the run has the oracle, VIN / coverage for each seed alone where the run has
+several (the spread a single-seed figure carries), one line per target point (met or missed, by
+how much), and, with ``--bounds`` (the JSON of
 ``benchmarks/chamfer_bounds.py --out`` on the same meshes), what the target asks: at 4 views
 against the best 4-view plan of all, at 5 and 6 views against what completeness can still give
 when every candidate is captured. The README's VIN tables are this script's output.
@@ -74,11 +75,21 @@ def main() -> None:
     print("|---|" + "---:|" * len(shown))
     for name, s in cats.items():
         cells = [f"{at(s, 'vin', v) / at(s, 'coverage', v):.2f}" for v in shown]
-        print(f"| {name} ({s['vin']['runs']}) | " + " | ".join(cells) + " |")
+        meshes = len({r["mesh"] for r in doc["runs"] if r["category"] == name})
+        print(f"| {name} ({meshes}) | " + " | ".join(cells) + " |")
     by_mesh: dict[tuple[str, int], dict[str, list[float]]] = {}
     for r in doc["runs"]:
         by_mesh.setdefault((r["mesh"], r["seed"]), {})[r["policy"]] = [x["chamfer_cm"] for x in r["steps"]]
     wins = [sum(m["vin"][v - 1] < m["coverage"][v - 1] for m in by_mesh.values()) for v in NEAR]
+    if "oracle" in summary:
+        print("\nThe greedy oracle, which VIN imitates, over coverage (a perfect imitation of it would score this):\n")
+        print("| group | " + " | ".join(map(str, shown)) + " |")
+        print("|---|" + "---:|" * len(shown))
+        for name, s in {"overall": summary, **cats}.items():
+            print(f"| {name} | " + " | ".join(f"{at(s, 'oracle', v) / at(s, 'coverage', v):.2f}" for v in shown) + " |")
+    rel = ", ".join(f"{p} " + "/".join(f"{at(summary, p, v, 'chamfer_rel') / at(summary, 'coverage', v, 'chamfer_rel'):.2f}" for v in NEAR)
+                    for p in policies if p != "coverage")
+    print(f"\nEvery mesh alike (Chamfer / bbox diagonal), over coverage at {', '.join(map(str, NEAR))} views: {rel}")
     seeds = sorted({r["seed"] for r in doc["runs"]})
     if len(seeds) > 1:
         print_per_seed(doc, seeds, shown)
