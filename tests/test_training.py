@@ -1,10 +1,11 @@
 import dataclasses
 import json
 
+import numpy as np
 import pytest
 
 from nbvplan.errors import InputError
-from nbvplan.training import TrainAllConfig, build_dataset, fit, read_manifest, stored_configs, train_all
+from nbvplan.training import TrainAllConfig, build_dataset, channel_stats, fit, read_manifest, stored_configs, train_all
 
 
 QUICK = TrainAllConfig(quick=True, workers=1)
@@ -163,3 +164,13 @@ def test_quick_recipe_with_accuracy_to_the_samples(tmp_path):
     assert stored_configs(manifest)[1].accuracy == "samples"
     assert bundle.meta["train_all"]["accuracy"] == "samples"
     assert np.isfinite(bundle.meta["log"][0]["train_loss"])
+
+
+def test_channel_stats_are_those_of_the_concatenated_set_bit_for_bit():
+    rng = np.random.default_rng(4)
+    groups = [(rng.normal(0.3, 2.0, (int(rng.integers(1, 120)), 11, 8, 8))).astype(np.float16) for _ in range(40)]
+    whole = np.concatenate(groups).astype(np.float32)
+    mean, std = channel_stats(groups)
+    assert mean.dtype == std.dtype == np.float32 and mean.shape == std.shape == (11,)
+    assert np.array_equal(mean, whole.mean(axis=(0, 2, 3))) and np.array_equal(std, whole.std(axis=(0, 2, 3)))
+

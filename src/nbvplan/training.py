@@ -331,6 +331,34 @@ class FitConfig:
     """Temperature of the listwise target, on the within-decision z-score of the RRI."""
 
 
+def _sequential_sum(parts, channels: int) -> np.ndarray:
+    """Float32 sum over the rows of every ``(n, channels)`` part, added one row after another in order."""
+    acc = np.zeros((1, channels), np.float32)
+    for p in parts:
+        acc = np.cumsum(np.concatenate([acc, p]), axis=0, dtype=np.float32)[-1:]
+    return acc[0]
+
+
+def channel_stats(grids: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """Per-channel mean and standard deviation over every sample and cell of ``grids``.
+
+    ``grids``: a list of ``(n_i, C, H, W)`` arrays (float16 as stored in the shards). Returns two
+    ``(C,)`` float32 arrays, bit for bit those of ``np.concatenate(grids).astype(np.float32)``'s
+    ``mean`` and ``std`` over axes (0, 2, 3) (NumPy sums each sample's ``H * W`` cells pairwise and
+    adds the samples in order; so does this), without building that concatenation: the fit's
+    memory peak was the float32 copy of the whole training set and ``std``'s temporary of the same
+    size (about 12 GB on the shipped weights' dataset), here one group at a time.
+    """
+    c, hw = grids[0].shape[1], grids[0].shape[2] * grids[0].shape[3]
+    count = np.intp(sum(len(g) for g in grids) * hw)
+    total = _sequential_sum((g.astype(np.float32).reshape(len(g), c, hw).sum(axis=2) for g in grids), c)
+    mean = np.true_divide(total, count, out=total, casting="unsafe")
+    squares = _sequential_sum(
+        (np.square(g.astype(np.float32) - mean[None, :, None, None]).reshape(len(g), c, hw).sum(axis=2) for g in grids), c
+    )
+    return mean, np.sqrt(np.true_divide(squares, count, out=squares, casting="unsafe"))
+
+
 def spearman(a: np.ndarray, b: np.ndarray) -> float:
     from scipy.stats import spearmanr
 
@@ -387,10 +415,9 @@ def fit(
             torch.cuda.set_device(device)
     torch.manual_seed(config.seed)
     model = build_model(cfg).to(device)
-    allg = np.concatenate([g["grid"] for g in train]).astype(np.float32)
-    model.grid_mean.copy_(torch.as_tensor(allg.mean(axis=(0, 2, 3))))
-    model.grid_std.copy_(torch.as_tensor(allg.std(axis=(0, 2, 3)) + 1e-3))
-    del allg
+    mean, std = channel_stats([g["grid"] for g in train])
+    model.grid_mean.copy_(torch.as_tensor(mean))
+    model.grid_std.copy_(torch.as_tensor(std + np.float32(1e-3)))
     net = model
     if world > 1:
         from torch.nn.parallel import DistributedDataParallel
