@@ -54,7 +54,7 @@ def main() -> None:
     base, new = run(a.dataset, "concatenate"), run(a.dataset, "channel_stats")
     gb = 1024 * 1024
     print(f"# fit normalisation memory: {a.dataset}, {base['samples']} training samples ({time.perf_counter() - t:.0f} s)\n")
-    print("| way | split loaded (GB) | peak (GB) | added by the statistics (GB) | seconds |")
+    print("| way | split loaded (GiB) | peak (GiB) | added by the statistics (GiB) | seconds |")
     print("|---|---:|---:|---:|---:|")
     for name, r in (("concatenate (before)", base), ("channel_stats (now)", new)):
         print(f"| {name} | {r['loaded_kb'] / gb:.2f} | {r['peak_kb'] / gb:.2f} | {(r['peak_kb'] - r['loaded_kb']) / gb:.2f} | {r['seconds']:.1f} |")
