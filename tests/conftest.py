@@ -2,12 +2,24 @@
 
 from __future__ import annotations
 
+import importlib.util
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 from nbvplan.candidates import ShellConfig
 from nbvplan.mesh import Mesh, from_arrays
 from nbvplan.scene import Scene, SceneConfig
+
+def benchmark_module(name: str):
+    """The script ``benchmarks/<name>.py`` imported as a module (the benchmarks are not a package)."""
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(name, path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
 
 SMALL = SceneConfig(
     width=96,

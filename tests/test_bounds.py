@@ -1,8 +1,6 @@
 """benchmarks/chamfer_bounds.py: its best 4-view plan is the best of every pair, checked by brute force."""
 
-import importlib.util
 import itertools
-from pathlib import Path
 
 import numpy as np
 
@@ -10,18 +8,12 @@ from nbvplan.metrics import cloud_metrics
 from nbvplan.policy import PlanState, base_views, plan
 from nbvplan.scoring.oracle import OracleScorer
 
-
-def _bounds_module():
-    path = Path(__file__).resolve().parents[1] / "benchmarks" / "chamfer_bounds.py"
-    spec = importlib.util.spec_from_file_location("chamfer_bounds", path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+from .conftest import benchmark_module
 
 
 def test_bounds_match_brute_force_and_the_oracle_plan(block_scene):
     scene, seed = block_scene, 3
-    b = _bounds_module().scene_bounds(scene, seed)
+    b = benchmark_module("chamfer_bounds").scene_bounds(scene, seed)
     base = base_views(scene, seed)
     rest = [i for i in range(len(scene.candidates)) if i not in base]
     pairs = [PlanState.start(scene, (*base, i, j)).tracker.metrics().chamfer for i, j in itertools.combinations(rest, 2)]

@@ -1,6 +1,5 @@
 """benchmarks/vin_target.py: the per-seed figures are the evaluation's own summaries of each seed's runs."""
 
-import importlib.util
 import json
 import subprocess
 import sys
@@ -11,16 +10,9 @@ import pytest
 
 from nbvplan.evaluation import EvaluateConfig, evaluate
 
-from .conftest import SMALL, box_mesh, rock
+from .conftest import SMALL, benchmark_module, box_mesh, rock
 
 SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "vin_target.py"
-
-
-def _module():
-    spec = importlib.util.spec_from_file_location("vin_target", SCRIPT)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
 
 
 @pytest.fixture(scope="module")
@@ -40,7 +32,7 @@ def run_dir(tmp_path_factory):
 
 def test_seed_means_average_to_the_overall_mean(run_dir):
     doc = json.loads((run_dir / "evaluate.json").read_text())
-    mod = _module()
+    mod = benchmark_module("vin_target")
     seeds = [mod.per_seed(doc, s) for s in (0, 1)]
     for group in ("overall", *doc["by_category"]):
         whole = doc["summary"] if group == "overall" else doc["by_category"][group]
