@@ -347,7 +347,8 @@ def channel_stats(grids: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
     ``mean`` and ``std`` over axes (0, 2, 3) (NumPy sums each sample's ``H * W`` cells pairwise and
     adds the samples in order; so does this), without building that concatenation: the fit's
     memory peak was the float32 copy of the whole training set and ``std``'s temporary of the same
-    size (about 12 GB on the shipped weights' dataset), here one group at a time.
+    size (10.8 GiB added on the shipped weights' dataset, `benchmarks/fit_memory.py`), here one group
+    at a time.
     """
     c, hw = grids[0].shape[1], grids[0].shape[2] * grids[0].shape[3]
     count = np.intp(sum(len(g) for g in grids) * hw)
