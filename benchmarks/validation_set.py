@@ -25,11 +25,12 @@ def unseen_real(root: Path, count: int, seen: set[str]) -> list[Path]:
     """``count`` category-balanced meshes of ``root`` (``sample_meshes`` at offset 1) whose resolved
     paths are not in ``seen``; a seen mesh is replaced by one of the same sub-folder (from offsets
     8, 15, ...), so every folder keeps its share. Sorted by folder, then path."""
-    quota = Counter(p.parent for p in sample_meshes(root, count, offset=1))
+    first = sample_meshes(root, count, offset=1)
+    quota = Counter(p.parent for p in first)
     real: list[Path] = []
     offset = 1
     while len(real) < count and offset < 50:
-        for p in sample_meshes(root, count, offset=offset):
+        for p in first if offset == 1 else sample_meshes(root, count, offset=offset):
             if str(p.resolve()) not in seen and p not in real and quota[p.parent] > 0:
                 real.append(p)
                 quota[p.parent] -= 1

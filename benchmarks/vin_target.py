@@ -58,6 +58,7 @@ def main() -> None:
     a = ap.parse_args()
     doc = json.loads((a.run / "evaluate.json").read_text())
     summary, cats = doc["summary"], doc["by_category"]
+    groups = {"overall": summary, **cats}
     for p in ("vin", "coverage", "random"):
         if p not in summary:
             raise SystemExit(f"error: '{a.run}' has no '{p}' runs; evaluate with --policies vin,coverage,random[,oracle]")
@@ -85,7 +86,7 @@ def main() -> None:
         print("\nThe greedy oracle, which VIN imitates, over coverage (a perfect imitation of it would score this):\n")
         print("| group | " + " | ".join(map(str, shown)) + " |")
         print("|---|" + "---:|" * len(shown))
-        for name, s in {"overall": summary, **cats}.items():
+        for name, s in groups.items():
             print(f"| {name} | " + " | ".join(f"{at(s, 'oracle', v) / at(s, 'coverage', v):.2f}" for v in shown) + " |")
     rel = ", ".join(f"{p} " + "/".join(f"{at(summary, p, v, 'chamfer_rel') / at(summary, 'coverage', v, 'chamfer_rel'):.2f}" for v in NEAR)
                     for p in policies if p != "coverage")
@@ -94,11 +95,10 @@ def main() -> None:
     if len(seeds) > 1:
         print_per_seed(doc, seeds, shown)
     print(f"\nVIN below coverage on {', '.join(map(str, wins))} of {len(by_mesh)} (mesh, seed) runs at {', '.join(map(str, NEAR))} views")
-    behind = [f"{name} @{v} ({at(s, 'vin', v) / at(s, 'coverage', v):.4f})" for name, s in {"overall": summary, **cats}.items()
+    behind = [f"{name} @{v} ({at(s, 'vin', v) / at(s, 'coverage', v):.4f})" for name, s in groups.items()
               for v in s["vin"]["views"] if v > 2 and at(s, "vin", v) > at(s, "coverage", v)]
     print("VIN behind coverage (vin / coverage): " + (", ".join(behind) or "nowhere"))
     print("\nTarget:")
-    groups = {"overall": summary, **cats}
     for v in NEAR:
         for name, s in groups.items():
             r = at(s, "vin", v) / at(s, "coverage", v)

@@ -12,6 +12,7 @@ from nbvplan.candidates import ShellConfig
 from nbvplan.mesh import Mesh, from_arrays
 from nbvplan.scene import Scene, SceneConfig
 
+
 def benchmark_module(name: str):
     """The script ``benchmarks/<name>.py`` imported as a module (the benchmarks are not a package)."""
     path = Path(__file__).resolve().parents[1] / "benchmarks" / f"{name}.py"

@@ -173,4 +173,3 @@ def test_channel_stats_are_those_of_the_concatenated_set_bit_for_bit():
     mean, std = channel_stats(groups)
     assert mean.dtype == std.dtype == np.float32 and mean.shape == std.shape == (11,)
     assert np.array_equal(mean, whole.mean(axis=(0, 2, 3))) and np.array_equal(std, whole.std(axis=(0, 2, 3)))
-
