@@ -1,6 +1,7 @@
 """How low a plan's Chamfer distance can go on a candidate set: the best 4-view plan and all views.
 
 Usage: python benchmarks/chamfer_bounds.py MESH... [--workers 2] [--seed 0] [--out runs/bounds.json]
+       [--lookahead K [--views 6] [--no-best4]]
 
 With the settings ``nbvplan evaluate`` uses by default (120 candidates on 3 shells, 512 x 512,
 reconstruction voxel = diagonal / 500, the same ground truth and the same two seeded base views), per mesh:
@@ -14,6 +15,13 @@ reconstruction voxel = diagonal / 500, the same ground truth and the same two se
   is a mean over the fused voxels and can move either way, so this is the floor in practice for
   any number of views, not a bound.
 
+With ``--lookahead K``, also the greedy oracle's plan and a two-step lookahead oracle's to
+``--views`` views (``greedy`` and ``lookahead``, Chamfer after 3, 4, ... views): at each step but
+the last the lookahead takes, of the K candidates with the best one-step RRI, the one whose best
+follow-up leaves the lowest Chamfer distance. It answers whether a less myopic teacher than the
+greedy oracle would leave VIN more to learn (labels of that kind would cost K more fast-oracle steps
+per decision).
+
 Prints per-category and overall means in cm; ``--out`` writes them and the per-mesh figures as
 JSON, which ``benchmarks/vin_target.py --bounds`` sets against the VIN quality target.
 """
@@ -26,6 +34,16 @@ from pathlib import Path
 import numpy as np
 
 
+def _after_best_next(scene, oracle, views) -> float:
+    """Chamfer distance (metres) once ``views`` and then the best next candidate are captured."""
+    from nbvplan.policy import PlanState
+
+    state = PlanState.start(scene, views)
+    rri = oracle.rri(state)
+    rri[state.visited] = -np.inf
+    return state.tracker.metrics().chamfer * (1.0 - float(rri.max()))
+
+
 def scene_bounds(scene, seed: int) -> dict:
     """``greedy4``, ``best4`` and ``all`` Chamfer distances (metres) and the accuracy and
     completeness with every candidate captured, for one :class:`nbvplan.scene.Scene`."""
@@ -35,34 +53,62 @@ def scene_bounds(scene, seed: int) -> dict:
     base = base_views(scene, seed)
     oracle = OracleScorer()
     oracle.reset(scene, seed)
-
-    def best_fourth(third: int) -> float:
-        state = PlanState.start(scene, (*base, third))
-        rri = oracle.rri(state)
-        rri[state.visited] = -np.inf
-        return state.tracker.metrics().chamfer * (1.0 - float(rri.max()))
-
     start = PlanState.start(scene, base)
     rri3 = oracle.rri(start)
     rri3[start.visited] = -np.inf
     accuracy = float(oracle.acc_u.mean())
     completeness = float(oracle.comp.min(axis=0).mean())
     return {
-        "greedy4": best_fourth(int(np.argmax(rri3))),
-        "best4": min(best_fourth(i) for i in np.flatnonzero(~start.visited)),
+        "greedy4": _after_best_next(scene, oracle, (*base, int(np.argmax(rri3)))),
+        "best4": min(_after_best_next(scene, oracle, (*base, int(i))) for i in np.flatnonzero(~start.visited)),
         "all": 0.5 * (accuracy + completeness), "all_accuracy": accuracy, "all_completeness": completeness,
     }
 
 
-def bounds_of(task: tuple[str, int]) -> dict:
+def lookahead_curves(scene, seed: int, views: int, k: int) -> dict:
+    """The greedy oracle's plan and a two-step lookahead oracle's, from the same base views.
+
+    Lookahead: at each step but the last, of the ``k`` candidates with the best one-step RRI it
+    takes the one after which the best next view leaves the lowest Chamfer distance; the last step
+    is greedy (nothing follows it). So with ``k`` = every candidate and ``views`` = 4 its 4-view
+    plan is ``best4``. Returns ``{"greedy": [...], "lookahead": [...]}``: Chamfer distances
+    (metres) after 3, 4, ..., ``views`` views, each a list of ``views - 2`` floats.
+    """
+    from nbvplan.policy import PlanState, base_views
+    from nbvplan.scoring.oracle import OracleScorer
+
+    base = base_views(scene, seed)
+    oracle = OracleScorer()
+    oracle.reset(scene, seed)
+    out = {}
+    for name in ("greedy", "lookahead"):
+        state = PlanState.start(scene, base)
+        curve = []
+        while len(state.order) < views:
+            rri = oracle.rri(state)
+            rri[state.visited] = -np.inf
+            pick = int(np.argmax(rri))
+            if name == "lookahead" and len(state.order) < views - 1:
+                top = np.argsort(-rri, kind="stable")[: min(k, int((~state.visited).sum()))]
+                pick = int(min(top, key=lambda c: _after_best_next(scene, oracle, (*state.order, int(c)))))
+            state.add_view(pick)
+            curve.append(state.tracker.metrics().chamfer)
+        out[name] = curve
+    return out
+
+
+def bounds_of(task: tuple[str, int, bool, int, int]) -> dict:
     from nbvplan.mesh import load_mesh
     from nbvplan.scene import Scene, SceneConfig
 
-    path, seed = task
+    path, seed, best4, lookahead, views = task
     scene = Scene(load_mesh(path), SceneConfig())
-    b = scene_bounds(scene, seed)
-    return {"mesh": path, "category": Path(path).parent.name, "candidates": len(scene.candidates),
-            **{f"{k}_cm": 100 * v for k, v in b.items()}}
+    row = {"mesh": path, "category": Path(path).parent.name, "candidates": len(scene.candidates)}
+    if best4:
+        row |= {f"{k}_cm": 100 * v for k, v in scene_bounds(scene, seed).items()}
+    if lookahead:
+        row |= {f"{k}_cm": [100 * x for x in v] for k, v in lookahead_curves(scene, seed, views, lookahead).items()}
+    return row
 
 
 def main() -> None:
@@ -72,26 +118,51 @@ def main() -> None:
     ap.add_argument("meshes", nargs="+")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--lookahead", type=int, default=0, metavar="K", help="also plan with the two-step lookahead oracle over its top K")
+    ap.add_argument("--views", type=int, default=6, help="views of the greedy and lookahead plans (with --lookahead)")
+    ap.add_argument("--no-best4", action="store_true", help="skip the exhaustive best 4-view plan and the all-views floor")
     ap.add_argument("--out", type=Path, default=None)
     a = ap.parse_args()
+    if a.no_best4 and not a.lookahead:
+        ap.error("--no-best4 leaves nothing to compute; add --lookahead K")
     rows: list[dict] = [{}] * len(a.meshes)
-    for i, r in run_tasks(bounds_of, [(m, a.seed) for m in a.meshes], a.workers):
+    tasks = [(m, a.seed, not a.no_best4, a.lookahead, a.views) for m in a.meshes]
+    for i, r in run_tasks(bounds_of, tasks, a.workers):
         rows[i] = r
-        print(f"{Path(r['mesh']).stem} ({r['category']}): 4 views greedy oracle {r['greedy4_cm']:.2f} cm, best {r['best4_cm']:.2f}; "
-              f"all {r['candidates']} views {r['all_cm']:.2f}", flush=True)
+        line = f"{Path(r['mesh']).stem} ({r['category']}):"
+        if "best4_cm" in r:
+            line += (f" 4 views greedy oracle {r['greedy4_cm']:.2f} cm, best {r['best4_cm']:.2f};"
+                     f" all {r['candidates']} views {r['all_cm']:.2f};")
+        if "lookahead_cm" in r:
+            line += " lookahead / greedy oracle at 3.." + f"{a.views} views " + " ".join(
+                f"{x / y:.2f}" for x, y in zip(r["lookahead_cm"], r["greedy_cm"]))
+        print(line, flush=True)
     groups: dict[str, list[dict]] = {"overall": rows}
     for r in rows:
         groups.setdefault(r["category"], []).append(r)
-    keys = ("greedy4_cm", "best4_cm", "all_cm", "all_accuracy_cm", "all_completeness_cm")
-    summary = {name: {"meshes": len(rs), **{k: sum(r[k] for r in rs) / len(rs) for k in keys}} for name, rs in groups.items()}
-    print("\n| group (meshes) | oracle, 4 views | best 4-view plan | all views | accuracy, all | completeness, all |")
-    print("|---|---:|---:|---:|---:|---:|")
-    for name, s in summary.items():
-        print(f"| {name} ({s['meshes']}) | " + " | ".join(f"{s[k]:.2f}" for k in keys) + " |")
+    keys = [k for k in ("greedy4_cm", "best4_cm", "all_cm", "all_accuracy_cm", "all_completeness_cm") if k in rows[0]]
+    curves = [k for k in ("greedy_cm", "lookahead_cm") if k in rows[0]]
+    summary = {
+        name: {"meshes": len(rs), **{k: sum(r[k] for r in rs) / len(rs) for k in keys},
+               **{k: np.mean([r[k] for r in rs], axis=0).tolist() for k in curves}}
+        for name, rs in groups.items()
+    }
+    if keys:
+        print("\n| group (meshes) | oracle, 4 views | best 4-view plan | all views | accuracy, all | completeness, all |")
+        print("|---|---:|---:|---:|---:|---:|")
+        for name, s in summary.items():
+            print(f"| {name} ({s['meshes']}) | " + " | ".join(f"{s[k]:.2f}" for k in keys) + " |")
+    if curves:
+        views = range(3, a.views + 1)
+        print(f"\nMean Chamfer distance (cm), greedy oracle / two-step lookahead oracle (top {a.lookahead}):\n")
+        print("| group (meshes) | " + " | ".join(f"{v} views" for v in views) + " |")
+        print("|---|" + "---:|" * len(views))
+        for name, s in summary.items():
+            print(f"| {name} ({s['meshes']}) | " + " | ".join(f"{g:.2f} / {h:.2f}" for g, h in zip(s["greedy_cm"], s["lookahead_cm"])) + " |")
     if a.out is not None:
         from nbvplan.io import write_json_atomic
 
-        write_json_atomic(a.out, {"seed": a.seed, "summary": summary, "meshes": rows})
+        write_json_atomic(a.out, {"seed": a.seed, "lookahead": a.lookahead, "views": a.views, "summary": summary, "meshes": rows})
 
 
 if __name__ == "__main__":

@@ -7,9 +7,11 @@ Prints the mean Chamfer distance (cm) per policy, VIN / coverage per category, t
 coverage where the run has the oracle, VIN / coverage for each seed alone where the run has
 several (the spread a single-seed figure carries), one line per target point (met or missed, by
 how much), and, with ``--bounds`` (the JSON of
-``benchmarks/chamfer_bounds.py --out`` on the same meshes), what the target asks: at 4 views
-against the best 4-view plan of all, at 5 and 6 views against what completeness can still give
-when every candidate is captured. The README's VIN tables are this script's output.
+``benchmarks/chamfer_bounds.py --out`` on the same meshes, one seed), what the target asks: at 4
+views against the best 4-view plan of all, at 5 and 6 views against what completeness can still
+give when every candidate is captured, and (bounds made with ``--lookahead``) the greedy and the
+two-step lookahead oracle over coverage; all against the run's figures for that seed alone where
+the run has several. The README's VIN tables are this script's output.
 """
 
 from __future__ import annotations
@@ -109,12 +111,23 @@ def main() -> None:
             r = at(s, "vin", v) / best
             print(f"- {v} views, {name}: vin / best(coverage, random) {r:.3f} ({'met' if r <= 1.0 else f'missed by {100 * (r - 1):.1f} %'})")
     if a.bounds is not None:
-        bounds = json.loads(a.bounds.read_text())["summary"]
-        print(f"\nWhat the target asks ({a.bounds}, benchmarks/chamfer_bounds.py):")
-        for name, s in groups.items():
-            b = bounds.get(name)
-            if b is None:
-                continue
+        print_bounds(doc, groups, json.loads(a.bounds.read_text()), a.bounds, seeds)
+
+
+def print_bounds(doc: dict, groups: dict, bounds_doc: dict, source: Path, seeds: list[int]) -> None:
+    """What the target asks, against ``benchmarks/chamfer_bounds.py``'s figures for one seed: the
+    run's figures of that seed alone where it has several."""
+    seed, bounds = bounds_doc["seed"], bounds_doc["summary"]
+    if seed not in seeds or bounds["overall"]["meshes"] != doc["meshes"]:
+        raise SystemExit(f"error: '{source}' is for seed {seed} on {bounds['overall']['meshes']} meshes, the run has seeds "
+                         f"{seeds} on {doc['meshes']}; run chamfer_bounds.py on the run's meshes with one of its seeds")
+    ref = per_seed(doc, seed) if len(seeds) > 1 else groups
+    print(f"\nWhat the target asks ({source}, benchmarks/chamfer_bounds.py; seed {seed}" + (" alone" if len(seeds) > 1 else "") + "):")
+    for name, s in ref.items():
+        b = bounds.get(name)
+        if b is None:
+            continue
+        if "best4_cm" in b:
             need4 = 0.8 * at(s, "coverage", 4)
             print(f"- {name} ({b['meshes']} meshes), 4 views: the target needs {need4:.2f} cm; the best 4-view plan of all "
                   f"gives {b['best4_cm']:.2f} ({'reachable' if b['best4_cm'] <= need4 else 'out of reach'}), the greedy oracle "
@@ -129,7 +142,12 @@ def main() -> None:
                       f"{b['all_cm']:.2f} (accuracy {b['all_accuracy_cm']:.2f}, completeness {b['all_completeness_cm']:.2f}); "
                       f"reaching it needs a mean accuracy <= {acc_need:.2f} cm, the lowest of any policy at any step here "
                       f"is {lowest:.2f}; vin {at(s, 'vin', v):.2f}")
-
+        if "lookahead_cm" in b:
+            views = range(3, 3 + len(b["lookahead_cm"]))
+            cells = ", ".join(f"{v}: {g / at(s, 'coverage', v):.2f} / {h / at(s, 'coverage', v):.2f}"
+                              for v, g, h in zip(views, b["greedy_cm"], b["lookahead_cm"]))
+            print(f"- {name}, over coverage, greedy oracle / two-step lookahead oracle (top {bounds_doc['lookahead']}): {cells}; "
+                  "vin " + ", ".join(f"{at(s, 'vin', v) / at(s, 'coverage', v):.2f}" for v in views))
 
 if __name__ == "__main__":
     main()

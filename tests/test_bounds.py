@@ -1,4 +1,5 @@
-"""benchmarks/chamfer_bounds.py: its best 4-view plan is the best of every pair, checked by brute force."""
+"""benchmarks/chamfer_bounds.py: its best 4-view plan is the best of every pair, checked by brute force;
+its lookahead oracle over every candidate finds that plan."""
 
 import itertools
 
@@ -24,3 +25,16 @@ def test_bounds_match_brute_force_and_the_oracle_plan(block_scene):
     m = cloud_metrics(everything.recon.points, scene.gt, scene.tau)
     assert np.isclose(b["all"], m.chamfer) and np.isclose(b["all_accuracy"], m.accuracy) and np.isclose(b["all_completeness"], m.completeness)
 
+
+
+def test_lookahead_over_every_candidate_finds_the_best_4_view_plan(block_scene):
+    scene, seed = block_scene, 3
+    mod = benchmark_module("chamfer_bounds")
+    b = mod.scene_bounds(scene, seed)
+    full = mod.lookahead_curves(scene, seed, 4, len(scene.candidates))
+    assert np.isclose(full["lookahead"][-1], b["best4"], rtol=1e-9, atol=0)
+    greedy = [s.metrics.chamfer for s in plan(scene, OracleScorer(), 6, seed).steps[2:]]
+    top2 = mod.lookahead_curves(scene, seed, 6, 2)
+    assert np.allclose(top2["greedy"], greedy, rtol=1e-9, atol=0) and len(top2["lookahead"]) == 4
+    # K = 1 is the greedy oracle itself
+    assert np.allclose(mod.lookahead_curves(scene, seed, 6, 1)["lookahead"], greedy, rtol=1e-9, atol=0)
