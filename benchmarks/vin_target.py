@@ -1,7 +1,7 @@
 """Check an ``evaluate`` run against the VIN quality target: VIN <= 0.8 x Cov-NBV at 4 to 6 views,
 and no worse than the better of Cov-NBV and random at 10 and 20 views, overall and per category.
 
-Usage: python benchmarks/vin_target.py runs/validation [--bounds runs/bounds.json]
+Usage: python benchmarks/vin_target.py runs/validation [--bounds runs/bounds.json ...]
 
 Prints the mean Chamfer distance (cm) per policy, VIN / coverage per category, the greedy oracle /
 coverage where the run has the oracle, VIN / coverage for each seed alone where the run has
@@ -55,7 +55,7 @@ def print_per_seed(doc: dict, seeds: list[int], shown: tuple[int, ...]) -> None:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("run", type=Path)
-    ap.add_argument("--bounds", type=Path, default=None)
+    ap.add_argument("--bounds", type=Path, action="append", default=[], help="chamfer_bounds.py JSON (repeatable)")
     ap.add_argument("--views", default="2,3,4,5,6,8,10,15,20")
     a = ap.parse_args()
     doc = json.loads((a.run / "evaluate.json").read_text())
@@ -110,8 +110,8 @@ def main() -> None:
             best = min(at(s, "coverage", v), at(s, "random", v))
             r = at(s, "vin", v) / best
             print(f"- {v} views, {name}: vin / best(coverage, random) {r:.3f} ({'met' if r <= 1.0 else f'missed by {100 * (r - 1):.1f} %'})")
-    if a.bounds is not None:
-        print_bounds(doc, groups, json.loads(a.bounds.read_text()), a.bounds, seeds)
+    for path in a.bounds:
+        print_bounds(doc, groups, json.loads(path.read_text()), path, seeds)
 
 
 def print_bounds(doc: dict, groups: dict, bounds_doc: dict, source: Path, seeds: list[int]) -> None:
