@@ -8,10 +8,12 @@ seeded base views to ``--views`` views, with ``nbvplan evaluate``'s default scen
 every decision (stage = views captured so far) it computes the exact oracle RRI of every
 unvisited candidate and records, for VIN, coverage and the driving policy, the RRI of the
 candidate that scorer would pick over the best RRI there (its share of the greedy step's best
-gain; negative RRIs count as 0), and the mean share of a uniformly random pick. All scorers are
-judged on the same states, those the driving policy reaches (for VIN: the states it meets when it
-plans, which the training data only approximate by its mix of oracle, coverage and random steps;
-``nbvplan train fit`` logs the same share on the dataset's own states as ``top1_rri_share``).
+gain; negative RRIs count as 0, and 1 where no candidate improves), and the mean share of a
+uniformly random pick. All scorers are judged on the same states, those the driving policy
+reaches (for VIN: the states it meets when it plans, which the training data only approximate by
+its mix of oracle, coverage and random steps;
+``nbvplan train fit`` logs VIN's share on the dataset's own states as ``top1_rri_share``, there
+without the clipping at 0 and leaving out the decisions where nothing improves).
 
 Prints the mean share per stage, overall and per category (the mesh's folder), and the count of
 decisions. A perfect imitation of the greedy oracle has share 1 everywhere.

@@ -29,6 +29,8 @@ def test_quick_recipe_trains_and_the_loss_falls(quick):
     assert len(meta["labels"]["edges"]) == 14 and meta["labels"]["by"] == "stage"
     assert -1.0 <= meta["validation"]["spearman"] <= 1.0
     assert 0.0 <= meta["validation"]["top1_rri_share"] <= 1.0
+    by_stage = meta["validation"]["top1_rri_share_by_stage"]
+    assert by_stage and set(by_stage) <= set(meta["validation"]["spearman_by_stage"]) and all(v <= 1.0 for v in by_stage.values())
 
 
 def test_fit_with_view_labels_and_the_listwise_term(quick):

@@ -447,6 +447,7 @@ def fit(
         model.eval()
         losses, rhos, hits, shares = [], [], [], []
         by_stage: dict[int, list[float]] = {}
+        share_by_stage: dict[int, list[float]] = {}
         with torch.no_grad():
             for g in groups:
                 grid, empty, base, label = tensors(g)
@@ -460,6 +461,7 @@ def fit(
                 hits.append(float(top in set(np.argsort(-g["rri"])[:5].tolist())))
                 if g["rri"].max() > 0:
                     shares.append(float(g["rri"][top] / g["rri"].max()))
+                    share_by_stage.setdefault(int(g["base"][0]), []).append(shares[-1])
         model.train()
         return {
             "loss": float(np.mean(losses)) if losses else float("nan"),
@@ -467,6 +469,7 @@ def fit(
             "spearman_by_stage": {str(k): float(np.nanmean(v)) for k, v in sorted(by_stage.items())},
             "top1_in_oracle_top5": float(np.mean(hits)) if hits else float("nan"),
             "top1_rri_share": float(np.mean(shares)) if shares else float("nan"),
+            "top1_rri_share_by_stage": {str(k): float(np.mean(v)) for k, v in sorted(share_by_stage.items())},
         }
 
     log = []
