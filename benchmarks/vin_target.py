@@ -149,5 +149,6 @@ def print_bounds(doc: dict, groups: dict, bounds_doc: dict, source: Path, seeds:
             print(f"- {name}, over coverage, greedy oracle / two-step lookahead oracle (top {bounds_doc['lookahead']}): {cells}; "
                   "vin " + ", ".join(f"{at(s, 'vin', v) / at(s, 'coverage', v):.2f}" for v in views))
 
+
 if __name__ == "__main__":
     main()

@@ -26,7 +26,6 @@ def test_bounds_match_brute_force_and_the_oracle_plan(block_scene):
     assert np.isclose(b["all"], m.chamfer) and np.isclose(b["all_accuracy"], m.accuracy) and np.isclose(b["all_completeness"], m.completeness)
 
 
-
 def test_lookahead_over_every_candidate_finds_the_best_4_view_plan(block_scene):
     scene, seed = block_scene, 3
     mod = benchmark_module("chamfer_bounds")
