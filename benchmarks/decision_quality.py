@@ -29,6 +29,11 @@ import numpy as np
 JUDGED = ("vin", "coverage")
 
 
+def judged(policy: str) -> list[str]:
+    """The scorers judged on ``policy``'s plan states: VIN, coverage and the policy itself."""
+    return list(dict.fromkeys((*JUDGED, policy)))
+
+
 def share(rri: np.ndarray, pick: int) -> float:
     """Oracle RRI of candidate ``pick`` over the best of ``rri`` ``(C,)`` (visited candidates at
     ``-inf``); negative RRIs count as 0, and a state where nothing improves gives 1."""
@@ -45,14 +50,14 @@ def decisions(scene, policy: str, views: int, seed: int, weights: str | None = N
         return make_scorer(name, weights=weights) if name == "vin" else make_scorer(name)
 
     oracle = make_scorer("oracle")
-    judged = {name: scorer(name) for name in dict.fromkeys((*JUDGED, policy)) if name != "oracle"}
-    for s in (oracle, *judged.values()):
+    scorers = {name: scorer(name) for name in judged(policy) if name != "oracle"}
+    for s in (oracle, *scorers.values()):
         s.reset(scene, seed)
     state = PlanState.start(scene, base_views(scene, seed))
     out = []
     while len(state.order) < views:
         rri = np.where(state.visited, -np.inf, oracle.rri(state))
-        picks = {name: int(np.argmax(np.where(state.visited, -np.inf, s.score(state)))) for name, s in judged.items()}
+        picks = {name: int(np.argmax(np.where(state.visited, -np.inf, s.score(state)))) for name, s in scorers.items()}
         picks["oracle"] = int(np.argmax(rri))
         best = float(rri.max())
         free = rri[~state.visited]
@@ -77,7 +82,7 @@ def decisions_of(task: tuple[str, str, int, int, str | None]) -> dict:
 
 def table(rows: list[dict], policy: str) -> dict[str, dict[int, dict[str, float]]]:
     """``{group: {stage: {scorer: mean share, "random": ..., "n": decisions}}}`` over ``rows``."""
-    names = list(dict.fromkeys((*JUDGED, policy)))
+    names = judged(policy)
     groups: dict[str, list[dict]] = {"overall": rows}
     for r in rows:
         groups.setdefault(r["category"], []).append(r)
@@ -110,7 +115,7 @@ def main() -> None:
     for i, r in run_tasks(decisions_of, [(m, a.policy, a.views, a.seed, a.weights) for m in a.meshes], a.workers):
         rows[i] = r
         print(f"{Path(r['mesh']).stem} ({r['category']}): {a.policy} share " + " ".join(f"{d['share'][a.policy]:.2f}" for d in r["decisions"]), flush=True)
-    names = list(dict.fromkeys((*JUDGED, a.policy)))
+    names = judged(a.policy)
     result = table(rows, a.policy)
     print(f"\nOracle RRI of each scorer's pick over the best, on {a.policy}'s plan states (seed {a.seed}):\n")
     print("| group | stage | decisions | " + " | ".join(names) + " | random |")

@@ -111,17 +111,18 @@ def main() -> None:
             r = at(s, "vin", v) / best
             print(f"- {v} views, {name}: vin / best(coverage, random) {r:.3f} ({'met' if r <= 1.0 else f'missed by {100 * (r - 1):.1f} %'})")
     for path in a.bounds:
-        print_bounds(doc, groups, json.loads(path.read_text()), path, seeds)
+        print_bounds(doc, json.loads(path.read_text()), path)
 
 
-def print_bounds(doc: dict, groups: dict, bounds_doc: dict, source: Path, seeds: list[int]) -> None:
+def print_bounds(doc: dict, bounds_doc: dict, source: Path) -> None:
     """What the target asks, against ``benchmarks/chamfer_bounds.py``'s figures for one seed: the
     run's figures of that seed alone where it has several."""
     seed, bounds = bounds_doc["seed"], bounds_doc["summary"]
+    seeds = sorted({r["seed"] for r in doc["runs"]})
     if seed not in seeds or bounds["overall"]["meshes"] != doc["meshes"]:
         raise SystemExit(f"error: '{source}' is for seed {seed} on {bounds['overall']['meshes']} meshes, the run has seeds "
                          f"{seeds} on {doc['meshes']}; run chamfer_bounds.py on the run's meshes with one of its seeds")
-    ref = per_seed(doc, seed) if len(seeds) > 1 else groups
+    ref = per_seed(doc, seed) if len(seeds) > 1 else {"overall": doc["summary"], **doc["by_category"]}
     print(f"\nWhat the target asks ({source}, benchmarks/chamfer_bounds.py; seed {seed}" + (" alone" if len(seeds) > 1 else "") + "):")
     for name, s in ref.items():
         b = bounds.get(name)

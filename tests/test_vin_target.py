@@ -52,11 +52,10 @@ def test_script_prints_a_row_per_seed_and_group(run_dir):
 def test_bounds_are_set_against_their_own_seed(run_dir, capsys):
     doc = json.loads((run_dir / "evaluate.json").read_text())
     mod = benchmark_module("vin_target")
-    groups = {"overall": doc["summary"], **doc["by_category"]}
     bounds = {"seed": 1, "lookahead": 2, "summary": {"overall": {"meshes": 2, "greedy_cm": [1.0, 2.0], "lookahead_cm": [0.5, 1.5]}}}
-    mod.print_bounds(doc, groups, bounds, Path("b.json"), [0, 1])
+    mod.print_bounds(doc, bounds, Path("b.json"))
     out = capsys.readouterr().out
     cov = mod.per_seed(doc, 1)["overall"]
     assert "seed 1 alone" in out and f"3: {1.0 / mod.at(cov, 'coverage', 3):.2f} / {0.5 / mod.at(cov, 'coverage', 3):.2f}" in out
     with pytest.raises(SystemExit, match="seed 5"):
-        mod.print_bounds(doc, groups, bounds | {"seed": 5}, Path("b.json"), [0, 1])
+        mod.print_bounds(doc, bounds | {"seed": 5}, Path("b.json"))
