@@ -1,3 +1,4 @@
+import dataclasses
 import json
 import math
 
@@ -8,7 +9,8 @@ import torch
 from nbvplan.errors import InputError
 from nbvplan.features import FeatureConfig
 from nbvplan.model import (
-    VINBundle, VINConfig, build_model, coral_loss, expected_rank, listwise_loss, load_weights, save_weights, score_features,
+    VINBundle, VINConfig, build_model, coral_loss, expected_rank, listwise_loss, load_weights, networks, save_weights,
+    score_features,
 )
 from nbvplan.training import LabelBinning
 
@@ -116,3 +118,43 @@ def test_bad_weights_are_refused_clearly(tmp_path):
     save_weights(VINBundle(build_model(other), other, FeatureConfig(32, 8), {}), p)
     with pytest.raises(InputError, match="feature channels"):
         load_weights(p)
+
+
+def test_an_ensemble_averages_independent_members(tmp_path):
+    cfg = dataclasses.replace(SMALL, members=3)
+    torch.manual_seed(0)
+    ens = build_model(cfg).eval()
+    single = _bundle().model.eval()
+    grid = torch.as_tensor(np.random.default_rng(1).normal(size=(6, 11, 8, 8)).astype(np.float32))
+    empty = torch.as_tensor(np.random.default_rng(2).uniform(size=(6, 2)).astype(np.float32))
+    base = torch.full((6,), 3.0)
+    with torch.no_grad():
+        logits = ens(grid, empty, base)
+        assert logits.shape == (3, 6, 4)
+        # The first member is the single VIN of the same seed; the others start elsewhere.
+        assert torch.equal(logits[0], single(grid, empty, base))
+        assert not torch.allclose(logits[0], logits[1])
+        ranks = [expected_rank(m(grid, empty, base)) for m in networks(ens)]
+        assert torch.allclose(expected_rank(logits), sum(ranks) / 3)
+    # The ensemble's loss is the sum of its members', and each member gets only its own gradient.
+    labels = torch.tensor([0, 1, 2, 3, 4, 0])
+    loss = coral_loss(ens(grid, empty, base), labels)
+    parts = [coral_loss(m(grid, empty, base), labels) for m in networks(ens)]
+    assert loss.item() == pytest.approx(sum(p.item() for p in parts), rel=1e-6)
+    parts[1].backward()
+    assert networks(ens)[0].coral.bias.grad is None and networks(ens)[1].coral.bias.grad is not None
+    # It round-trips through the weights file, and a file with no members count reads as one VIN.
+    save_weights(VINBundle(ens, cfg, FeatureConfig(32, 8), {}), tmp_path / "ens.safetensors")
+    back = load_weights(tmp_path / "ens.safetensors")
+    assert back.config.members == 3
+    g, e = grid.numpy(), empty.numpy()
+    assert np.allclose(score_features(back, g, e, 3.0), expected_rank(logits).double().numpy())
+    save_weights(_bundle(), tmp_path / "one.safetensors")
+    meta = json.loads((tmp_path / "one.json").read_text())
+    del meta["model"]["members"]
+    (tmp_path / "one.json").write_text(json.dumps(meta))
+    assert load_weights(tmp_path / "one.safetensors").config.members == 1
+    meta["model"]["members"] = 0
+    (tmp_path / "one.json").write_text(json.dumps(meta))
+    with pytest.raises(InputError, match="ensemble members"):
+        load_weights(tmp_path / "one.safetensors")

@@ -44,6 +44,24 @@ def test_fit_with_view_labels_and_the_listwise_term(quick):
     assert bundle.meta["log"][0]["val"]["loss"] > 0
 
 
+def test_an_ensemble_fit_trains_each_member_as_a_single_fit_would(quick):
+    import torch
+
+    from nbvplan.model import VINConfig, networks
+    from nbvplan.training import FitConfig
+
+    out, _ = quick
+    one = fit(out / "dataset", config=FitConfig(epochs=1))
+    two = fit(out / "dataset", VINConfig(members=2), FitConfig(epochs=1))
+    assert two.config.members == 2 and len(networks(two.model)) == 2
+    first, second = (m.state_dict() for m in networks(two.model))
+    # Member 0 sees the same initial weights and batches as the single VIN: the same weights, bit for bit.
+    assert all(torch.equal(first[k], v) for k, v in one.model.state_dict().items())
+    assert not torch.equal(first["coral.weight.weight"], second["coral.weight.weight"])
+    # Losses are logged per member, on the single VIN's scale.
+    assert abs(two.meta["log"][0]["val"]["loss"] - one.meta["log"][0]["val"]["loss"]) < 0.5 * one.meta["log"][0]["val"]["loss"]
+
+
 def test_dataset_resumes_without_redoing_meshes(quick):
     out, _ = quick
     manifest = read_manifest(out / "dataset")

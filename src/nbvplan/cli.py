@@ -613,6 +613,7 @@ def train_fit(
     epochs: Annotated[int, typer.Option("--epochs", help="Training epochs.")] = 14,
     lr: Annotated[float, typer.Option("--lr", help="AdamW learning rate (cosine annealed).")] = 1e-3,
     hidden: Annotated[int, typer.Option("--hidden", help="Encoder channels (paper 256).")] = 32,
+    members: Annotated[int, typer.Option("--members", help="VINs trained side by side from different initial weights; the policy averages their scores (1: one VIN, as the paper).")] = 1,
     device: Annotated[str, typer.Option("--device", help="auto, cpu or cuda.")] = "auto",
     labels: Annotated[str, typer.Option("--labels", help="Label z-score over each capture 'stage' (the paper, the shipped weights) or each decision's candidates ('view').")] = "stage",
     listwise: Annotated[float, typer.Option("--listwise", help="Weight of the listwise term added to the CORAL loss (0: CORAL alone).")] = 0.0,
@@ -632,8 +633,8 @@ def train_fit(
 
     if out.exists() and not force:
         raise OutputExistsError(f"weights '{out}' exist; pass --force to overwrite them or give another --out")
-    if epochs < 1 or hidden < 8:
-        raise InputError("--epochs must be at least 1 and --hidden at least 8")
+    if epochs < 1 or hidden < 8 or members < 1:
+        raise InputError("--epochs and --members must be at least 1 and --hidden at least 8")
     if labels not in ("stage", "view"):
         raise InputError(f"--labels {labels!r} is unknown; use 'stage' or 'view'")
     if listwise < 0 or temperature <= 0:
@@ -641,7 +642,7 @@ def train_fit(
     con = console()
     show = _epoch_printer(con) if os.environ.get("RANK", "0") == "0" else None
     fit_cfg = FitConfig(epochs=epochs, lr=lr, device=device, labels=labels, listwise=listwise, temperature=temperature, seed=seed)
-    bundle = fit(dataset, VINConfig(hidden=hidden), fit_cfg, show)
+    bundle = fit(dataset, VINConfig(hidden=hidden, members=members), fit_cfg, show)
     bundle.meta["command"] = "nbvplan train fit " + " ".join(sys.argv[3:])
     if os.environ.get("RANK", "0") == "0":  # under torchrun, rank 0 writes
         save_weights(bundle, out)
@@ -676,23 +677,26 @@ def train_all_cmd(
     workers: Annotated[int, typer.Option("--workers", help="Parallel processes for the data step.")] = 2,
     epochs: Annotated[int, typer.Option("--epochs", help="Training epochs.")] = 14,
     hidden: Annotated[int, typer.Option("--hidden", help="Encoder channels (paper 256).")] = 32,
+    members: Annotated[int, typer.Option("--members", help="VINs trained side by side; the policy averages their scores.")] = 1,
     accuracy: AccuracyOpt = AccuracyChoice.surface,
     quick: Annotated[bool, typer.Option("--quick", help="2 meshes, 1 epoch: a smoke test of the recipe.")] = False,
     force: Annotated[bool, typer.Option("--force", help="Overwrite existing weights.")] = False,
 ) -> None:
     """Generate houses, roll out oracle data and fit VIN: the recipe of the shipped weights."""
-    from .errors import OutputExistsError
+    from .errors import InputError, OutputExistsError
     from .model import VINConfig
     from .training import DataConfig, FitConfig, TrainAllConfig, train_all
 
     if weights.exists() and not force:
         raise OutputExistsError(f"weights '{weights}' exist; pass --force to overwrite them or give another --weights")
+    if epochs < 1 or hidden < 8 or members < 1:
+        raise InputError("--epochs and --members must be at least 1 and --hidden at least 8")
     cfg = TrainAllConfig(
         houses=houses, real_root=str(real) if real else None, real_count=real_count, workers=workers,
         accuracy=accuracy.value, data=DataConfig(), fit=FitConfig(epochs=epochs), quick=quick,
     )
     con = console()
-    bundle = train_all(cfg, out, weights, VINConfig(hidden=hidden), "nbvplan train " + " ".join(sys.argv[2:]), _epoch_printer(con))
+    bundle = train_all(cfg, out, weights, VINConfig(hidden=hidden, members=members), "nbvplan train " + " ".join(sys.argv[2:]), _epoch_printer(con))
     sec = bundle.meta["seconds"]
     con.print(f"-> {weights} (generate {sec['generate']:.0f} s, data {sec['data']:.0f} s, fit {sec['fit']:.0f} s)")
 

@@ -2,7 +2,9 @@
 
 VIN(q) = MLP(Encoder(F_v + F_p) + F_empty + F_base), ending in a CORAL layer: one shared weight
 vector and K-1 ordered biases, so that the K-1 logits are "class > k" decisions. The policy's
-score is the expected rank, the sum of the K-1 sigmoids (0..K-1).
+score is the expected rank, the sum of the K-1 sigmoids (0..K-1). With ``members`` > 1 the model
+is a deep ensemble: that many VINs trained side by side from different initial weights on the same
+batches, whose expected ranks are averaged (Lakshminarayanan et al. 2017).
 
 Weights are stored as safetensors (no pickle) with a JSON beside them holding the model config,
 the feature settings, the label bins and the training summary; loading checks all of it.
@@ -37,9 +39,16 @@ class VINConfig:
     classes: int = 15
     """Ordinal classes of the RRI labels."""
     in_channels: int = CHANNELS
+    members: int = 1
+    """Networks in the ensemble; the score is the mean of their expected ranks (1: one VIN, as the paper)."""
 
 
 def build_model(cfg: VINConfig):
+    """A VIN, or with ``cfg.members`` > 1 an ensemble of that many, initialised from torch's RNG.
+
+    A VIN's ``forward(grid, empty, base)`` gives ``(B, K-1)`` CORAL logits, an ensemble's
+    ``(M, B, K-1)`` (its first member is the VIN a single-model build would give: same RNG draws).
+    """
     import torch
     from torch import nn
 
@@ -78,17 +87,34 @@ def build_model(cfg: VINConfig):
             extra = torch.cat([empty * 4.0 - 1.0, (torch.log1p(base) / 3.0)[:, None]], dim=1)
             return self.coral(self.mlp(torch.cat([v, extra], dim=1)))
 
-    return VIN()
+    class Ensemble(nn.Module):
+        def __init__(self) -> None:
+            super().__init__()
+            self.members = nn.ModuleList([VIN() for _ in range(cfg.members)])
+
+        def forward(self, grid, empty, base):
+            """grid (B, C, G, G), empty (B, 2), base (B,) -> logits (M, B, K-1)."""
+            return torch.stack([m(grid, empty, base) for m in self.members])
+
+    return VIN() if cfg.members == 1 else Ensemble()
+
+
+def networks(model) -> list:
+    """The VINs of ``model``: itself, or an ensemble's members."""
+    return list(model.members) if hasattr(model, "members") else [model]
 
 
 def coral_loss(logits, labels):
     """CORAL loss: mean over samples of the summed binary cross-entropies of "label > k".
 
-    logits (B, K-1) float, labels (B,) int64 in 0..K-1.
+    logits (B, K-1) float, or (M, B, K-1) of an ensemble (the members' losses are summed, so each
+    member gets the gradient of its own loss), labels (B,) int64 in 0..K-1.
     """
     import torch
     import torch.nn.functional as F
 
+    if logits.ndim == 3:
+        return sum(coral_loss(member, labels) for member in logits)
     k = torch.arange(logits.shape[1], device=logits.device)
     levels = (labels[:, None] > k[None, :]).to(logits.dtype)
     per = F.logsigmoid(logits) * levels + (F.logsigmoid(logits) - logits) * (1.0 - levels)
@@ -101,19 +127,27 @@ def listwise_loss(logits, z, temperature: float = 0.5):
     loss puts its weight on the candidates near the top, where the greedy choice is made.
 
     logits (B, K-1) float (CORAL logits of the B candidates of one (mesh, stage) group; they share
-    one score ``w . x``, so column 0 ranks as the expected rank does), z (B,) float.
+    one score ``w . x``, so column 0 ranks as the expected rank does), or (M, B, K-1) of an
+    ensemble (summed over the members), z (B,) float.
     """
     import torch
+
+    if logits.ndim == 3:
+        return sum(listwise_loss(member, z, temperature) for member in logits)
 
     target = torch.softmax(z / temperature, dim=0)
     return -(target * torch.log_softmax(logits[:, 0], dim=0)).sum()
 
 
 def expected_rank(logits):
-    """Expected ordinal rank, ``sum_k sigmoid(logit_k)``, in 0..K-1; the policy's score."""
+    """Expected ordinal rank, ``sum_k sigmoid(logit_k)``, in 0..K-1; the policy's score.
+
+    logits (B, K-1) -> (B,); an ensemble's (M, B, K-1) -> (B,), the mean over its members.
+    """
     import torch
 
-    return torch.sigmoid(logits).sum(dim=1)
+    rank = torch.sigmoid(logits).sum(dim=-1)
+    return rank.mean(dim=0) if logits.ndim == 3 else rank
 
 
 @dataclass
@@ -168,6 +202,8 @@ def load_weights(path: str | Path, device=None) -> VINBundle:
         feats = FeatureConfig(**meta["features"])
     except (KeyError, TypeError) as exc:
         raise InputError(f"'{meta_path}' has an incomplete model or feature config ({exc}); retrain or restore it") from None
+    if cfg.members < 1:
+        raise InputError(f"'{meta_path}' has {cfg.members} ensemble members; restore it from the weights' source or retrain")
     if cfg.in_channels != CHANNELS:
         raise InputError(
             f"VIN weights '{path}' expect {cfg.in_channels} feature channels, this nbvplan makes {CHANNELS}; "

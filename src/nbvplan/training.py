@@ -386,7 +386,7 @@ def fit(
     import torch
 
     from .features import FeatureConfig
-    from .model import VINBundle, VINConfig, build_model, coral_loss, expected_rank, listwise_loss
+    from .model import VINBundle, VINConfig, build_model, coral_loss, expected_rank, listwise_loss, networks
 
     manifest = read_manifest(dataset)
     train = load_split(dataset, manifest, "train")
@@ -417,8 +417,10 @@ def fit(
     torch.manual_seed(config.seed)
     model = build_model(cfg).to(device)
     mean, std = channel_stats([g["grid"] for g in train])
-    model.grid_mean.copy_(torch.as_tensor(mean))
-    model.grid_std.copy_(torch.as_tensor(std + np.float32(1e-3)))
+    for member in networks(model):
+        member.grid_mean.copy_(torch.as_tensor(mean))
+        member.grid_std.copy_(torch.as_tensor(std + np.float32(1e-3)))
+    per_member = 1.0 / cfg.members  # losses are logged per member, as a single VIN's
     net = model
     if world > 1:
         from torch.nn.parallel import DistributedDataParallel
@@ -452,7 +454,7 @@ def fit(
             for g in groups:
                 grid, empty, base, label = tensors(g)
                 logits = model(grid, empty, base)
-                losses.append(float(loss_of(logits, g, label)))
+                losses.append(float(loss_of(logits, g, label)) * per_member)
                 score = expected_rank(logits).cpu().numpy()
                 rho = spearman(score, g["rri"])
                 rhos.append(rho)
@@ -487,7 +489,7 @@ def fit(
             loss.backward()
             opt.step()
             sched.step()
-            batch_losses.append(loss.item())
+            batch_losses.append(loss.item() * per_member)
         if world > 1:  # the epoch's losses over all ranks, in step order
             import torch.distributed as dist
 
