@@ -105,3 +105,34 @@ def test_categories_from_a_manifest(mesh_dir, tmp_path):
     manifest.write_text("[]")
     with pytest.raises(Exception, match="names no file"):
         evaluate([mesh_dir], cfg, categories=manifest)
+
+
+def test_store_reruns_vin_when_its_weights_or_scoring_change(mesh_dir, tmp_path):
+    """Stored VIN results are keyed on the weights file, the JSON beside it and the mirror setting."""
+    import dataclasses
+    import shutil
+
+    from nbvplan.scoring.vin import default_weights
+
+    w = tmp_path / "w" / "vin.safetensors"
+    w.parent.mkdir()
+    shutil.copy(default_weights(), w)
+    shutil.copy(default_weights().with_suffix(".json"), w.with_suffix(".json"))
+    cfg = EvaluateConfig(policies=("vin",), seeds=(0,), max_views=4, scene=SMALL, weights=str(w))
+    box = [mesh_dir / "blocks" / "box.ply"]
+    store = tmp_path / "meshes"
+
+    def resumed(c):
+        seen = []
+        doc = evaluate(box, c, store=store, on_mesh=seen.append)
+        return [m["resumed"] for m in seen], doc
+
+    first = resumed(cfg)[1]
+    assert resumed(cfg)[0] == [True]
+    meta = json.loads(w.with_suffix(".json").read_text())
+    meta["model"]["members"] = 1  # the same network, but the file changed
+    w.with_suffix(".json").write_text(json.dumps(meta))
+    assert resumed(cfg)[0] == [False]
+    flags, mirrored = resumed(dataclasses.replace(cfg, vin_mirror=True))
+    assert flags == [False] and mirrored["settings"]["vin_mirror"] is True
+    assert mirrored["runs"][0]["steps"][0] == first["runs"][0]["steps"][0]  # the base views agree

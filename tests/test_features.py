@@ -3,7 +3,7 @@ import pytest
 
 from nbvplan.camera import Intrinsics, look_at
 from nbvplan.errors import InputError
-from nbvplan.features import CHANNELS, FeatureConfig, hull_counts, raster_intrinsics, view_features
+from nbvplan.features import CHANNELS, FeatureConfig, hull_counts, mirror_grid, raster_intrinsics, view_features
 
 
 def test_hull_counts_tell_holes_from_unseen_space():
@@ -60,3 +60,31 @@ def test_empty_view_and_bad_sizes():
     assert np.all(f.grid == 0) and f.empty.tolist() == [[0.0, 1.0]]
     with pytest.raises(InputError, match="divide"):
         view_features(behind, behind, np.ones(len(behind)), 2, 0.02, pose[None], np.zeros((1, 3)), k, FeatureConfig(30, 8))
+
+
+def test_mirrored_features_are_the_features_of_the_mirrored_scene():
+    """VIN's mirror pass: a view of a cloud mirrored in the camera's x gives the mirrored grid."""
+    k = Intrinsics.from_fov(256, 256, 60.0)
+    pose = look_at(np.zeros(3), np.array([0.0, 0.0, 4.0]), up=np.array([0.0, -1.0, 0.0]))  # camera frame = world frame
+    rng = np.random.default_rng(3)
+    xy = rng.uniform(-1.6, 1.6, size=(20000, 2))
+    xy = xy[np.hypot(xy[:, 0] - 0.5, xy[:, 1]) > 0.4]  # a hole off centre: the scene is not symmetric
+    z = 4.0 + 0.3 * np.sin(3.0 * xy[:, 0] + 1.0) * np.cos(2.0 * xy[:, 1])
+    pts = np.column_stack([xy, z])
+    normals = rng.normal(size=pts.shape)
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    vis = rng.integers(1, 5, size=len(pts))
+    flip = np.array([-1.0, 1.0, 1.0])
+    cfg = FeatureConfig(128, 32)
+    target = np.array([[0.0, 0.0, 4.0]])
+    f = view_features(pts, normals, vis, 4, 0.02, pose[None], target, k, cfg)
+    m = view_features(pts * flip, normals * flip, vis, 4, 0.02, pose[None], target, k, cfg)
+    assert not np.allclose(f.grid, m.grid, atol=1e-3)  # the scene is not its own mirror image
+    # One pass on the mirrored scene is the mirrored grid (to float rounding), with the same F_empty.
+    assert np.allclose(mirror_grid(f.grid), m.grid, atol=1e-5)
+    assert np.array_equal(f.empty, m.empty)
+    # numpy and torch agree, and mirroring twice is the identity.
+    import torch
+
+    assert np.array_equal(mirror_grid(torch.as_tensor(f.grid)).numpy(), mirror_grid(f.grid))
+    assert np.array_equal(mirror_grid(mirror_grid(f.grid)), f.grid)

@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from nbvplan.errors import InputError
-from nbvplan.features import FeatureConfig
+from nbvplan.features import FeatureConfig, mirror_grid
 from nbvplan.model import (
     VINBundle, VINConfig, build_model, coral_loss, expected_rank, listwise_loss, load_weights, networks, save_weights,
     score_features,
@@ -158,3 +158,18 @@ def test_an_ensemble_averages_independent_members(tmp_path):
     (tmp_path / "one.json").write_text(json.dumps(meta))
     with pytest.raises(InputError, match="ensemble members"):
         load_weights(tmp_path / "one.safetensors")
+
+
+def test_the_mirror_pass_averages_a_view_and_its_mirror_image():
+    b = _bundle()
+    b.model.eval()
+    # 16 x 16 cells: SMALL's last convolution still has 2 x 2 of them (at 1 x 1 its GroupNorm of one
+    # channel per group would zero the encoder's output, whatever the input).
+    grid = np.random.default_rng(1).normal(size=(6, 11, 16, 16)).astype(np.float32)
+    empty = np.random.default_rng(2).uniform(size=(6, 2)).astype(np.float32)
+    plain, mirrored = score_features(b, grid, empty, 3.0), score_features(b, mirror_grid(grid), empty, 3.0)
+    assert not np.allclose(plain, mirrored)  # the network itself is not mirror-symmetric
+    both = score_features(b, grid, empty, 3.0, mirror=True)
+    assert np.allclose(both, 0.5 * (plain + mirrored), atol=1e-6)
+    # With the mirror pass a view and its mirror image score alike.
+    assert np.allclose(score_features(b, mirror_grid(grid), empty, 3.0, mirror=True), both, atol=1e-6)

@@ -126,6 +126,7 @@ DepthScaleOpt = Annotated[Optional[float], typer.Option("--depth-scale", help="I
 WorkersOpt = Annotated[int, typer.Option("--workers", help="Meshes run in this many parallel processes.")]
 RayOpt = Annotated[Optional[str], typer.Option("--ray", help="Run the meshes on Ray: local (a private instance), auto, or a cluster address (needs nbvplan[ray]).")]
 WeightsOpt = Annotated[Optional[Path], typer.Option("--weights", help="VIN weights (.safetensors with its .json); default: the shipped ones.")]
+MirrorOpt = Annotated[bool, typer.Option("--vin-mirror", help="VIN scores each view as the mean over it and its mirror image (2 network passes; off: one, as the paper).")]
 
 
 def _shell_config(candidates, shells, radii, elevation):
@@ -199,6 +200,7 @@ def plan(
     gt: GTOpt = GTChoice.visible,
     accuracy: AccuracyOpt = AccuracyChoice.surface,
     weights: WeightsOpt = None,
+    vin_mirror: MirrorOpt = False,
     time_budget: TimeOpt = None,
     distance_budget: DistOpt = None,
     speed: SpeedOpt = "4mph",
@@ -226,12 +228,12 @@ def plan(
     budget = Budget(time_budget, distance_budget, parse_speed(speed), capture_time, clearance, select)
     exports = parse_exports(export)
     _depth_format(depth_format)
-    scorer = make_scorer(policy, weights=weights)  # an unknown policy or bad weights fail before any work
+    scorer = make_scorer(policy, weights=weights, mirror=vin_mirror)  # an unknown policy or bad weights fail before any work
     scene_cfg = _scene_config(candidates, shells, radii, elevation, width, height, fov, voxel, score_voxel, tau, gt, depth_noise, noise_seed, accuracy)
     config = PlanConfig(
         policy=policy, max_views=max_views, seed=seed, mesh=MeshOptions(up.value, scale_to), scene=scene_cfg,
         weights=str(scorer.weights) if policy == "vin" else None, budget=budget,
-        candidates_file=str(candidates_file) if candidates_file else None,
+        candidates_file=str(candidates_file) if candidates_file else None, vin_mirror=vin_mirror,
     )
     if candidates_file is None:
         check_max_views(max_views, candidates)
@@ -302,6 +304,7 @@ def evaluate(
     gt: GTOpt = GTChoice.visible,
     accuracy: AccuracyOpt = AccuracyChoice.surface,
     weights: WeightsOpt = None,
+    vin_mirror: MirrorOpt = False,
     time_budgets: Annotated[Optional[str], typer.Option("--time-budgets", help="A time-budget sweep in seconds, e.g. 15,30,45,60 (no view cap).")] = None,
     clearances: Annotated[str, typer.Option("--clearances", help="Clearances compared in the sweep, metres (0: none), e.g. 0,1.")] = "0",
     select: Annotated[str, typer.Option("--select", help="Selection rules compared in the sweep: gain,gain-per-second.")] = "gain",
@@ -343,7 +346,7 @@ def evaluate(
                 Budget(time_s=tb, clearance_m=c or None, select=sel)  # bad values fail before any work
     config = EvaluateConfig(
         names, seed_list, max_views, MeshOptions(up.value, scale_to), scene_cfg, str(weights) if weights else None,
-        sweep, clear, selects, parse_speed(speed), capture_time,
+        sweep, clear, selects, parse_speed(speed), capture_time, vin_mirror,
     )
     from .parallel import check_backend
 
@@ -424,6 +427,7 @@ def next_cmd(
     candidates_file: Annotated[Optional[Path], typer.Option("--candidates-file", help="JSON list of candidate poses replacing the shells.")] = None,
     depth_scale: DepthScaleOpt = None,
     weights: WeightsOpt = None,
+    vin_mirror: MirrorOpt = False,
     time_budget: TimeOpt = None,
     distance_budget: DistOpt = None,
     speed: SpeedOpt = "4mph",
@@ -443,7 +447,7 @@ def next_cmd(
     from .survey import NextConfig, next_document, next_view
 
     budget = Budget(time_budget, distance_budget, parse_speed(speed), capture_time, clearance, select)
-    scorer = make_scorer(policy, weights=weights)
+    scorer = make_scorer(policy, weights=weights, mirror=vin_mirror)
     c = None
     if center is not None:
         c = _floats(center, "--center")
@@ -464,7 +468,7 @@ def next_cmd(
         centre = c if c is not None else cloud_center(fs)  # the default look-at of entries without one
         cands = load_candidates(candidates_file, fs.frames[-1].intrinsics, centre)
     cfg = NextConfig(
-        policy=policy, weights=str(scorer.weights) if policy == "vin" else None, top=top, seed=seed, max_views=max_views,
+        policy=policy, weights=str(scorer.weights) if policy == "vin" else None, vin_mirror=vin_mirror, top=top, seed=seed, max_views=max_views,
         budget=budget, center=c, radius=radius, shells=shell_cfg, voxel=voxel, score_voxel=score_voxel, candidates=cands,
     )
     if cloud is not None and cloud.exists() and not force:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -46,6 +47,8 @@ class EvaluateConfig:
     """Selection rules compared in the sweep."""
     speed_mps: float = 4 * 0.44704
     capture_s: float = 0.0
+    vin_mirror: bool = False
+    """VIN scores each view as the mean over it and its mirror image (off: one pass, as the paper)."""
 
 
 def _budget_runs(config: EvaluateConfig):
@@ -139,11 +142,19 @@ def find_meshes_with_categories(paths: list[str | Path], categories: str | Path 
 _SCORERS: dict = {}
 
 
-def _scorer(policy: str, weights: str | None):
-    """One scorer per policy and process (VIN's weights load once per worker)."""
-    key = (policy, weights)
+def _weights_digest(weights: str | None) -> bytes:
+    """Digest of VIN's weights file and the JSON beside it (the shipped ones for None)."""
+    from .scoring.vin import default_weights
+
+    path = Path(weights) if weights is not None else default_weights()
+    return _file_digest(path) + _file_digest(path.with_suffix(".json"))
+
+
+def _scorer(policy: str, weights: str | None, mirror: bool = False):
+    """One scorer per policy and process (VIN's weights load once per worker, again if their files change)."""
+    key = (policy, weights, mirror, _weights_digest(weights) if policy == "vin" else None)
     if key not in _SCORERS:
-        _SCORERS[key] = make_scorer(policy, weights=weights)
+        _SCORERS[key] = make_scorer(policy, weights=weights, mirror=mirror)
     return _SCORERS[key]
 
 
@@ -164,7 +175,7 @@ def evaluate_mesh(task: tuple[str, str, EvaluateConfig]) -> dict:
     runs = []
     for seed, policy, (label, budget) in ((sd, po, bu) for sd in config.seeds for po in config.policies for bu in _budget_runs(config)):
         t = time.perf_counter()
-        result = plan(scene, _scorer(policy, config.weights), views, seed, budget=budget)
+        result = plan(scene, _scorer(policy, config.weights, config.vin_mirror), views, seed, budget=budget)
         run = {
             "mesh": str(path),
             "name": mesh.name,
@@ -193,9 +204,9 @@ def _file_digest(path: str | Path) -> bytes:
 
 def _fingerprint(settings: dict, path: str, category: str, weights_digest: bytes | None) -> str:
     """What a stored per-mesh result must match to be reused: ``settings`` (the config as a dict),
-    version, mesh file and category, and the VIN weights' digest (None when VIN does not run)."""
+    version, mesh file and category, and the digest of the VIN weights and their JSON (None when
+    VIN does not run)."""
     import hashlib
-    import json
 
     h = hashlib.sha256()
     h.update(json.dumps([settings, __version__, str(path), category], sort_keys=True, default=str).encode())
@@ -212,8 +223,6 @@ def _store_path(store: Path, path: str) -> Path:
 
 
 def _load_stored(store: Path | None, path: str, fingerprint: str) -> dict | None:
-    import json
-
     if store is None:
         return None
     f = _store_path(store, path)
@@ -253,8 +262,10 @@ def evaluate(
             raise InputError(f"unknown policy '{p}'; choose one of: {', '.join(POLICIES)}")
     check_backend(workers, ray_address)
     meshes = find_meshes_with_categories(paths, categories)
-    for p in set(config.policies) & {"vin"}:
-        _scorer(p, config.weights)  # bad weights fail before any work
+    weights_digest = None
+    if "vin" in config.policies:  # bad weights fail before any work
+        _scorer("vin", config.weights, config.vin_mirror)
+        weights_digest = _weights_digest(config.weights)
     store = Path(store) if store is not None else None
     if store is not None:
         store.mkdir(parents=True, exist_ok=True)
@@ -262,7 +273,6 @@ def evaluate(
     results: dict[int, dict] = {}
     tasks, todo = [], []
     settings = dataclasses.asdict(config)
-    weights_digest = _file_digest(config.weights) if config.weights and "vin" in config.policies else None
     for i, (path, category) in enumerate(meshes):
         fp = _fingerprint(settings, str(path), category, weights_digest)
         stored = _load_stored(store, str(path), fp)
@@ -303,8 +313,6 @@ def evaluate(
 def without_timings(doc: dict) -> dict:
     """A copy of an evaluate document without its wall times, the only part that may differ
     between backends, worker counts and resumed runs."""
-    import json
-
     d = json.loads(json.dumps(doc))
     d.pop("seconds", None)
     for r in d["runs"]:

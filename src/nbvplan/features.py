@@ -50,6 +50,24 @@ class ViewFeatures:
     """F_base: number of views captured so far."""
 
 
+def mirror_grid(grid):
+    """The feature grid of the same view of the scene mirrored left to right (in the camera's x).
+
+    grid (C, 11, G, G), a numpy array or torch tensor, -> the same type and shape: the cells'
+    columns reversed and the mean normal's x (channel 0) negated; depth, visibility, covered share
+    and every variance are unchanged, and F_empty is the same for both. Exact where the principal
+    point is the image centre, as :meth:`nbvplan.camera.Intrinsics.from_fov` makes it (a test checks
+    this against the features of a mirrored cloud).
+    """
+    sign = np.ones((CHANNELS, 1, 1), dtype=np.float32)
+    sign[0] = -1.0
+    if isinstance(grid, np.ndarray):
+        return grid[..., ::-1] * sign
+    import torch
+
+    return grid.flip(-1) * torch.as_tensor(sign, device=grid.device)
+
+
 def raster_intrinsics(intrinsics: Intrinsics, raster: int) -> Intrinsics:
     """The sensor's field of view at ``raster x raster`` pixels."""
     sx, sy = raster / intrinsics.width, raster / intrinsics.height

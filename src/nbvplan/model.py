@@ -4,7 +4,10 @@ VIN(q) = MLP(Encoder(F_v + F_p) + F_empty + F_base), ending in a CORAL layer: on
 vector and K-1 ordered biases, so that the K-1 logits are "class > k" decisions. The policy's
 score is the expected rank, the sum of the K-1 sigmoids (0..K-1). With ``members`` > 1 the model
 is a deep ensemble: that many VINs trained side by side from different initial weights on the same
-batches, whose expected ranks are averaged (Lakshminarayanan et al. 2017).
+batches, whose expected ranks are averaged (Lakshminarayanan et al. 2017). With ``mirror``,
+:func:`score_features` gives a view the mean over its features and their mirror image
+(:func:`nbvplan.features.mirror_grid`, the same view of the scene mirrored left to right): test-time
+use of an exact symmetry of the input that the training scenes hold as well.
 
 Weights are stored as safetensors (no pickle) with a JSON beside them holding the model config,
 the feature settings, the label bins and the training summary; loading checks all of it.
@@ -225,13 +228,28 @@ def load_weights(path: str | Path, device=None) -> VINBundle:
     return VINBundle(model, cfg, feats, {k: v for k, v in meta.items() if k not in ("format", "model", "features")})
 
 
-def score_features(bundle: VINBundle, grid: np.ndarray, empty: np.ndarray, base: float, device=None) -> np.ndarray:
-    """``(C,) float64`` expected rank of each candidate from its features."""
+def score_features(
+    bundle: VINBundle, grid: np.ndarray, empty: np.ndarray, base: float, device=None, mirror: bool = False,
+) -> np.ndarray:
+    """``(C,) float64`` expected rank of each candidate from its features.
+
+    grid (C, 11, G, G) float32, empty (C, 2) float32, base: views so far. With ``mirror`` the
+    features and their mirror image go through the network as one batch of 2C and each
+    candidate's two expected ranks are averaged.
+    """
     import torch
 
+    from .features import mirror_grid
+
     device = device or next(bundle.model.parameters()).device
+    c = len(grid)
     with torch.no_grad():
         g = torch.as_tensor(grid, device=device)
         e = torch.as_tensor(empty, device=device)
-        b = torch.full((len(grid),), float(base), device=device)
-        return expected_rank(bundle.model(g, e, b)).double().cpu().numpy()
+        if mirror:
+            g, e = torch.cat([g, mirror_grid(g)]), torch.cat([e, e])
+        b = torch.full((len(g),), float(base), device=device)
+        rank = expected_rank(bundle.model(g, e, b)).double()
+        if mirror:
+            rank = 0.5 * (rank[:c] + rank[c:])
+        return rank.cpu().numpy()

@@ -47,6 +47,8 @@ class PlanConfig:
     """Time, distance and clearance limits and the selection rule."""
     candidates_file: str | None = None
     """A JSON list of candidate poses replacing the shells."""
+    vin_mirror: bool = False
+    """VIN scores each view as the mean over it and its mirror image (off: one pass, as the paper)."""
 
 
 @dataclass
@@ -77,7 +79,7 @@ def run_plan(
 ) -> PlanOutcome:
     """Plan ``config.max_views`` views over ``mesh`` with ``config.policy`` (or a ready ``scorer``)."""
     t0 = time.perf_counter()
-    scorer = scorer or make_scorer(config.policy, weights=config.weights)
+    scorer = scorer or make_scorer(config.policy, weights=config.weights, mirror=config.vin_mirror)
     scene = scene or build_scene(mesh, config)
     check_max_views(config.max_views, len(scene.candidates))
     t1 = time.perf_counter()

@@ -34,6 +34,8 @@ class NextConfig:
 
     policy: str = "vin"
     weights: str | None = None
+    vin_mirror: bool = False
+    """VIN scores each view as the mean over it and its mirror image (off: one pass, as the paper)."""
     top: int = 5
     """How many candidates the ranking lists."""
     seed: int = 0
@@ -156,7 +158,7 @@ def next_view(fs: FrameSet, config: NextConfig = NextConfig(), scorer=None) -> N
     from .policy import PlanState, _eligible
     from .scoring import make_scorer
 
-    scorer = scorer or make_scorer(config.policy, weights=config.weights)
+    scorer = scorer or make_scorer(config.policy, weights=config.weights, mirror=config.vin_mirror)
     if scorer.needs_ground_truth:
         raise InputError(f"policy '{scorer.name}' needs the true mesh, which next does not have; use vin, coverage, random or uniform")
     if config.top < 1:

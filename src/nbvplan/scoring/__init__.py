@@ -32,7 +32,7 @@ class Scorer:
 
 
 def make_scorer(name: str, **options) -> Scorer:
-    """The scorer called ``name`` (one of :data:`POLICIES`); ``options`` go to VIN (``weights``)."""
+    """The scorer called ``name`` (one of :data:`POLICIES`); ``options`` go to VIN (``weights``, ``device``, ``mirror``)."""
     from .baselines import RandomScorer, UniformScorer
     from .coverage import CoverageScorer
     from .oracle import OracleScorer
