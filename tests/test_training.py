@@ -62,6 +62,22 @@ def test_an_ensemble_fit_trains_each_member_as_a_single_fit_would(quick):
     assert abs(two.meta["log"][0]["val"]["loss"] - one.meta["log"][0]["val"]["loss"]) < 0.5 * one.meta["log"][0]["val"]["loss"]
 
 
+def test_mirror_augmentation_changes_the_fit_and_is_recorded(quick):
+    import torch
+
+    from nbvplan.training import FitConfig
+
+    out, _ = quick
+    plain = fit(out / "dataset", config=FitConfig(epochs=2))
+    again = fit(out / "dataset", config=FitConfig(epochs=2))
+    aug = fit(out / "dataset", config=FitConfig(epochs=2, mirror_augment=True))
+    same = [torch.equal(v, again.model.state_dict()[k]) for k, v in plain.model.state_dict().items()]
+    assert all(same)
+    assert not torch.equal(plain.model.state_dict()["coral.weight.weight"], aug.model.state_dict()["coral.weight.weight"])
+    assert aug.meta["fit"]["mirror_augment"] is True and plain.meta["fit"]["mirror_augment"] is False
+    assert len(aug.meta["log"]) == 2 and aug.meta["log"][-1]["val"]["loss"] > 0
+
+
 def test_dataset_resumes_without_redoing_meshes(quick):
     out, _ = quick
     manifest = read_manifest(out / "dataset")

@@ -623,6 +623,7 @@ def train_fit(
     listwise: Annotated[float, typer.Option("--listwise", help="Weight of the listwise term added to the CORAL loss (0: CORAL alone).")] = 0.0,
     temperature: Annotated[float, typer.Option("--temperature", help="Temperature of the listwise target (on the RRI z-score).")] = 0.5,
     seed: Annotated[int, typer.Option("--seed", help="Seeds the initial weights and the batch order.")] = 0,
+    mirror_augment: Annotated[bool, typer.Option("--mirror-augment", help="Mirror each training batch with probability 1/2 (see --vin-mirror).")] = False,
     force: Annotated[bool, typer.Option("--force", help="Overwrite existing weights.")] = False,
 ) -> None:
     """Train VIN with the CORAL loss on a dataset and write the weights.
@@ -645,7 +646,7 @@ def train_fit(
         raise InputError("--listwise must be at least 0 and --temperature above 0")
     con = console()
     show = _epoch_printer(con) if os.environ.get("RANK", "0") == "0" else None
-    fit_cfg = FitConfig(epochs=epochs, lr=lr, device=device, labels=labels, listwise=listwise, temperature=temperature, seed=seed)
+    fit_cfg = FitConfig(epochs=epochs, lr=lr, device=device, labels=labels, listwise=listwise, temperature=temperature, seed=seed, mirror_augment=mirror_augment)
     bundle = fit(dataset, VINConfig(hidden=hidden, members=members), fit_cfg, show)
     bundle.meta["command"] = "nbvplan train fit " + " ".join(sys.argv[3:])
     if os.environ.get("RANK", "0") == "0":  # under torchrun, rank 0 writes

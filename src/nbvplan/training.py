@@ -329,6 +329,9 @@ class FitConfig:
     :func:`nbvplan.model.listwise_loss`."""
     temperature: float = 0.5
     """Temperature of the listwise target, on the within-decision z-score of the RRI."""
+    mirror_augment: bool = False
+    """Mirror each training batch (:func:`nbvplan.features.mirror_grid`) with probability 1/2, from
+    its own seeded stream (off: the batches as stored, and the batch order is the same either way)."""
 
 
 def _sequential_sum(parts, channels: int) -> np.ndarray:
@@ -385,7 +388,7 @@ def fit(
 
     import torch
 
-    from .features import FeatureConfig
+    from .features import FeatureConfig, mirror_grid
     from .model import VINBundle, VINConfig, build_model, coral_loss, expected_rank, listwise_loss, networks
 
     manifest = read_manifest(dataset)
@@ -430,6 +433,7 @@ def fit(
     opt = torch.optim.AdamW(net.parameters(), lr=config.lr, weight_decay=config.weight_decay)
     sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=max(1, config.epochs * steps))
     rng = np.random.default_rng(config.seed)
+    flips = np.random.default_rng([config.seed, 1])  # only drawn from with mirror_augment
 
     def tensors(g):
         return (
@@ -484,6 +488,8 @@ def fit(
         batch_losses = []
         for i in order:
             grid, empty, base, label = tensors(train[i])
+            if config.mirror_augment and flips.random() < 0.5:
+                grid = mirror_grid(grid)
             loss = loss_of(net(grid, empty, base), train[i], label)
             opt.zero_grad()
             loss.backward()
