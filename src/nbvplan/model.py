@@ -7,7 +7,7 @@ is a deep ensemble: that many VINs trained side by side from different initial w
 batches, whose expected ranks are averaged (Lakshminarayanan et al. 2017). With ``mirror``,
 :func:`score_features` gives a view the mean over its features and their mirror image
 (:func:`nbvplan.features.mirror_grid`, the same view of the scene mirrored left to right): test-time
-use of an exact symmetry of the input that the training scenes hold as well.
+use of an exact symmetry of the input (a mirrored scene is as likely a scene as the original).
 
 Weights are stored as safetensors (no pickle) with a JSON beside them holding the model config,
 the feature settings, the label bins and the training summary; loading checks all of it.
