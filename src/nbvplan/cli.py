@@ -126,7 +126,7 @@ DepthScaleOpt = Annotated[Optional[float], typer.Option("--depth-scale", help="I
 WorkersOpt = Annotated[int, typer.Option("--workers", help="Meshes run in this many parallel processes.")]
 RayOpt = Annotated[Optional[str], typer.Option("--ray", help="Run the meshes on Ray: local (a private instance), auto, or a cluster address (needs nbvplan[ray]).")]
 WeightsOpt = Annotated[Optional[Path], typer.Option("--weights", help="VIN weights (.safetensors with its .json); default: the shipped ones.")]
-MirrorOpt = Annotated[bool, typer.Option("--vin-mirror", help="VIN scores each view as the mean over it and its mirror image (2 network passes; off: one, as the paper).")]
+MirrorOpt = Annotated[bool, typer.Option("--vin-mirror", help="VIN scores each view as the mean over it and its mirror image (one network batch of twice the candidates; off: the view alone, as the paper).")]
 
 
 def _shell_config(candidates, shells, radii, elevation):
@@ -575,6 +575,14 @@ def generate_houses(
     console().print(f"{count} houses -> {out}")
 
 
+def _check_fit_sizes(epochs: int, hidden: int, members: int) -> None:
+    """The sizes ``train fit`` and ``train all`` share."""
+    from .errors import InputError
+
+    if epochs < 1 or hidden < 8 or members < 1:
+        raise InputError("--epochs and --members must be at least 1 and --hidden at least 8")
+
+
 @train_app.command("data")
 @handle_errors
 def train_data(
@@ -638,8 +646,7 @@ def train_fit(
 
     if out.exists() and not force:
         raise OutputExistsError(f"weights '{out}' exist; pass --force to overwrite them or give another --out")
-    if epochs < 1 or hidden < 8 or members < 1:
-        raise InputError("--epochs and --members must be at least 1 and --hidden at least 8")
+    _check_fit_sizes(epochs, hidden, members)
     if labels not in ("stage", "view"):
         raise InputError(f"--labels {labels!r} is unknown; use 'stage' or 'view'")
     if listwise < 0 or temperature <= 0:
@@ -688,14 +695,13 @@ def train_all_cmd(
     force: Annotated[bool, typer.Option("--force", help="Overwrite existing weights.")] = False,
 ) -> None:
     """Generate houses, roll out oracle data and fit VIN: the recipe of the shipped weights."""
-    from .errors import InputError, OutputExistsError
+    from .errors import OutputExistsError
     from .model import VINConfig
     from .training import DataConfig, FitConfig, TrainAllConfig, train_all
 
     if weights.exists() and not force:
         raise OutputExistsError(f"weights '{weights}' exist; pass --force to overwrite them or give another --weights")
-    if epochs < 1 or hidden < 8 or members < 1:
-        raise InputError("--epochs and --members must be at least 1 and --hidden at least 8")
+    _check_fit_sizes(epochs, hidden, members)
     cfg = TrainAllConfig(
         houses=houses, real_root=str(real) if real else None, real_count=real_count, workers=workers,
         accuracy=accuracy.value, data=DataConfig(), fit=FitConfig(epochs=epochs), quick=quick,
