@@ -158,7 +158,11 @@ def test_bad_weights_on_the_command_line(mesh_file, tmp_path):
     assert r.exit_code == 2 and "not valid JSON" in r.stderr
     r = runner.invoke(app, ["train", "fit", str(tmp_path), "--out", str(tmp_path / "v.safetensors")])
     assert r.exit_code == 2 and "not an nbvplan dataset" in r.stderr
-    for opt, msg in ((["--labels", "mesh"], "--labels 'mesh' is unknown"), (["--temperature", "0"], "--temperature above 0")):
+    for opt, msg in (
+        (["--labels", "mesh"], "--labels 'mesh' is unknown"), (["--temperature", "0"], "--temperature above 0"),
+        (["--stage-weight", "3=3,four=2"], "part 'four=2' is not STAGE=WEIGHT"), (["--stage-weight", "3=-1"], "part '3=-1'"),
+        (["--stage-weight", "3=1,3=2"], "names a stage twice"),
+    ):
         r = runner.invoke(app, ["train", "fit", str(tmp_path), "--out", str(tmp_path / "v.safetensors"), *opt])
         assert r.exit_code == 2 and msg in r.stderr and not (tmp_path / "v.safetensors").exists()
 

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from nbvplan.errors import InputError
-from nbvplan.training import TrainAllConfig, build_dataset, channel_stats, fit, read_manifest, stored_configs, train_all
+from nbvplan.training import TrainAllConfig, build_dataset, channel_stats, fit, load_split, read_manifest, stored_configs, train_all
 
 
 QUICK = TrainAllConfig(quick=True, workers=1)
@@ -76,6 +76,27 @@ def test_mirror_augmentation_changes_the_fit_and_is_recorded(quick):
     assert not torch.equal(plain.model.state_dict()["coral.weight.weight"], aug.model.state_dict()["coral.weight.weight"])
     assert aug.meta["fit"]["mirror_augment"] is True and plain.meta["fit"]["mirror_augment"] is False
     assert len(aug.meta["log"]) == 2 and aug.meta["log"][-1]["val"]["loss"] > 0
+
+
+def test_stage_weights_weight_only_the_stages_named(quick):
+    import torch
+
+    from nbvplan.training import FitConfig
+
+    out, _ = quick
+    manifest = read_manifest(out / "dataset")
+    stages = sorted({int(b) for g in load_split(out / "dataset", manifest, "train") for b in g["base"]})
+    absent = max(stages) + 5
+
+    def weights(**kw):
+        return fit(out / "dataset", config=FitConfig(epochs=2, **kw)).model.state_dict()
+
+    plain = weights()
+    for same in (weights(stage_weights=((stages[0], 1.0),)), weights(stage_weights=((absent, 3.0),))):
+        assert all(torch.equal(v, same[k]) for k, v in plain.items())
+    heavy = fit(out / "dataset", config=FitConfig(epochs=2, stage_weights=((stages[0], 3.0),)))
+    assert not torch.equal(plain["coral.weight.weight"], heavy.model.state_dict()["coral.weight.weight"])
+    assert heavy.meta["fit"]["stage_weights"] == ((stages[0], 3.0),)
 
 
 def test_dataset_resumes_without_redoing_meshes(quick):

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import functools
 import json
+import math
 import os
 import sys
 from enum import Enum
@@ -632,6 +633,7 @@ def train_fit(
     temperature: Annotated[float, typer.Option("--temperature", help="Temperature of the listwise target (on the RRI z-score).")] = 0.5,
     seed: Annotated[int, typer.Option("--seed", help="Seeds the initial weights and the batch order.")] = 0,
     mirror_augment: Annotated[bool, typer.Option("--mirror-augment", help="Mirror each training batch with probability 1/2 (see --vin-mirror).")] = False,
+    stage_weight: Annotated[str, typer.Option("--stage-weight", help="Loss weights of capture stages, e.g. '3=3,4=3,5=3' (stage = views before the decision; others 1).")] = "",
     force: Annotated[bool, typer.Option("--force", help="Overwrite existing weights.")] = False,
 ) -> None:
     """Train VIN with the CORAL loss on a dataset and write the weights.
@@ -653,12 +655,34 @@ def train_fit(
         raise InputError("--listwise must be at least 0 and --temperature above 0")
     con = console()
     show = _epoch_printer(con) if os.environ.get("RANK", "0") == "0" else None
-    fit_cfg = FitConfig(epochs=epochs, lr=lr, device=device, labels=labels, listwise=listwise, temperature=temperature, seed=seed, mirror_augment=mirror_augment)
+    fit_cfg = FitConfig(
+        epochs=epochs, lr=lr, device=device, labels=labels, listwise=listwise, temperature=temperature, seed=seed,
+        mirror_augment=mirror_augment, stage_weights=_stage_weights(stage_weight),
+    )
     bundle = fit(dataset, VINConfig(hidden=hidden, members=members), fit_cfg, show)
     bundle.meta["command"] = "nbvplan train fit " + " ".join(sys.argv[3:])
     if os.environ.get("RANK", "0") == "0":  # under torchrun, rank 0 writes
         save_weights(bundle, out)
         con.print(f"-> {out}")
+
+
+def _stage_weights(text: str) -> tuple[tuple[int, float], ...]:
+    """'3=3,4=2' -> ((3, 3.0), (4, 2.0)); InputError naming the bad part."""
+    from .errors import InputError
+
+    pairs = []
+    for part in filter(None, (p.strip() for p in text.split(","))):
+        stage, _, weight = part.partition("=")
+        try:
+            pair = (int(stage), float(weight))
+        except ValueError:
+            pair = None
+        if pair is None or pair[0] < 1 or not (pair[1] >= 0 and math.isfinite(pair[1])):
+            raise InputError(f"--stage-weight part {part!r} is not STAGE=WEIGHT (stage an integer >= 1, weight a number >= 0), e.g. '3=3,4=3'")
+        pairs.append(pair)
+    if len({s for s, _ in pairs}) < len(pairs):
+        raise InputError("--stage-weight names a stage twice; give each stage once")
+    return tuple(sorted(pairs))
 
 
 def _epoch_printer(con):

@@ -332,6 +332,11 @@ class FitConfig:
     mirror_augment: bool = False
     """Mirror each training batch (:func:`nbvplan.features.mirror_grid`) with probability 1/2, from
     its own seeded stream (off: the batches as stored, and the batch order is the same either way)."""
+    stage_weights: tuple[tuple[int, float], ...] = ()
+    """``(stage, weight)`` pairs: the loss of a batch of that capture stage (views captured before
+    the decision) is multiplied by the weight, to put the fit's effort on the decisions of a view
+    budget (stages not listed: 1; empty: every batch alike, as the paper). The logged losses are
+    unweighted."""
 
 
 def _sequential_sum(parts, channels: int) -> np.ndarray:
@@ -434,6 +439,7 @@ def fit(
     sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=max(1, config.epochs * steps))
     rng = np.random.default_rng(config.seed)
     flips = np.random.default_rng([config.seed, 1])  # only drawn from with mirror_augment
+    stage_weight = {int(k): float(w) for k, w in config.stage_weights}
 
     def tensors(g):
         return (
@@ -492,7 +498,8 @@ def fit(
                 grid = mirror_grid(grid)
             loss = loss_of(net(grid, empty, base), train[i], label)
             opt.zero_grad()
-            loss.backward()
+            w = stage_weight.get(int(train[i]["base"][0]), 1.0)
+            (loss * w if w != 1.0 else loss).backward()
             opt.step()
             sched.step()
             batch_losses.append(loss.item() * per_member)
