@@ -1,7 +1,7 @@
 """Check an ``evaluate`` run against the VIN quality target: VIN <= 0.8 x Cov-NBV at 4 to 6 views,
 and no worse than the better of Cov-NBV and random at 10 and 20 views, overall and per category.
 
-Usage: python benchmarks/vin_target.py runs/validation [--bounds runs/bounds.json ...]
+Usage: python benchmarks/vin_target.py runs/validation [--bounds runs/bounds.json ...] [--vin-from RUN]
 
 Prints the mean Chamfer distance (cm) per policy, VIN / coverage per category, the greedy oracle /
 coverage where the run has the oracle, VIN / coverage for each seed alone where the run has
@@ -12,6 +12,11 @@ views against the best 4-view plan of all, at 5 and 6 views against what complet
 give when every candidate is captured, and (bounds made with ``--lookahead``) the greedy and the
 two-step lookahead oracle over coverage; all against the run's figures for that seed alone where
 the run has several. The README's VIN tables are this script's output.
+
+``--vin-from RUN`` takes VIN's plans from another run (``evaluate --policies vin`` of the same
+meshes and seeds, e.g. with other ``--weights`` or ``--vin-mirror``, often to fewer views) and the
+other policies' from the main run, whose plans do not depend on VIN: the figures are those of one
+run with all of them, up to the views both runs have.
 """
 
 from __future__ import annotations
@@ -40,6 +45,27 @@ def per_seed(doc: dict, seed: int) -> dict[str, dict]:
     return out
 
 
+def with_vin_from(doc: dict, other: dict, source: Path) -> dict:
+    """``doc`` with its VIN runs replaced by ``other``'s and every summary recomputed, up to the
+    views both runs have; SystemExit where ``other`` plans other meshes or seeds."""
+    from nbvplan.evaluation import summarize
+
+    key = lambda r: (r["mesh"], r["seed"])  # noqa: E731
+    mine = sorted(key(r) for r in doc["runs"] if r["policy"] == "vin")
+    theirs = [r for r in other["runs"] if r["policy"] == "vin"]
+    if sorted(key(r) for r in theirs) != mine:
+        raise SystemExit(f"error: '{source}' has VIN plans of other meshes or seeds than the run; evaluate the same meshes with the same --seeds")
+    max_views = min(doc["settings"]["max_views"], other["settings"]["max_views"])
+    runs = [r for r in doc["runs"] if r["policy"] != "vin"] + theirs
+    policies = tuple(doc["summary"])
+    return doc | {
+        "runs": runs,
+        "settings": doc["settings"] | {"max_views": max_views},
+        "summary": summarize(runs, policies, max_views),
+        "by_category": {c: summarize([r for r in runs if r["category"] == c], policies, max_views) for c in doc["by_category"]},
+    }
+
+
 def print_per_seed(doc: dict, seeds: list[int], shown: tuple[int, ...]) -> None:
     print("\nVIN / coverage for each seed alone (the means above are over all seeds):\n")
     print("| group | seed | " + " | ".join(map(str, shown)) + " |")
@@ -57,22 +83,29 @@ def main() -> None:
     ap.add_argument("run", type=Path)
     ap.add_argument("--bounds", type=Path, action="append", default=[], help="chamfer_bounds.py JSON (repeatable)")
     ap.add_argument("--views", default="2,3,4,5,6,8,10,15,20")
+    ap.add_argument("--vin-from", type=Path, help="take VIN's plans from this run (same meshes and seeds)")
     a = ap.parse_args()
     doc = json.loads((a.run / "evaluate.json").read_text())
+    if a.vin_from is not None:
+        doc = with_vin_from(doc, json.loads((a.vin_from / "evaluate.json").read_text()), a.vin_from)
+        print(f"(VIN's plans from {a.vin_from})")
     summary, cats = doc["summary"], doc["by_category"]
     groups = {"overall": summary, **cats}
     for p in ("vin", "coverage", "random"):
         if p not in summary:
             raise SystemExit(f"error: '{a.run}' has no '{p}' runs; evaluate with --policies vin,coverage,random[,oracle]")
     policies = list(summary)
-    views = [int(v) for v in a.views.split(",")]
+    have = set(summary["vin"]["views"])
+    if not set(NEAR) <= have:
+        raise SystemExit(f"error: the run's VIN plans stop before {max(NEAR)} views; evaluate with --max-views {max(NEAR)} or more")
+    views = [int(v) for v in a.views.split(",") if int(v) in have]
     print(f"# {a.run}: {doc['meshes']} meshes, {doc['seconds']:.0f} s\n")
     print("| views | " + " | ".join(policies) + " | vin / coverage |")
     print("|---:|" + "---:|" * (len(policies) + 1))
     for v in views:
         cells = [f"{at(summary, p, v):.2f}" for p in policies]
         print(f"| {v} | " + " | ".join(cells) + f" | {at(summary, 'vin', v) / at(summary, 'coverage', v):.2f} |")
-    shown = (3, *NEAR, *FAR)
+    shown = tuple(v for v in (3, *NEAR, *FAR) if v in have)
     print("\nVIN / coverage per category:\n")
     print("| category (meshes) | " + " | ".join(map(str, shown)) + " |")
     print("|---|" + "---:|" * len(shown))
@@ -105,7 +138,7 @@ def main() -> None:
         for name, s in groups.items():
             r = at(s, "vin", v) / at(s, "coverage", v)
             print(f"- {v} views, {name}: vin / coverage {r:.3f} ({'met' if r <= 0.8 else f'missed by {r - 0.8:.3f}'})")
-    for v in FAR:
+    for v in (v for v in FAR if v in have):
         for name, s in groups.items():
             best = min(at(s, "coverage", v), at(s, "random", v))
             r = at(s, "vin", v) / best

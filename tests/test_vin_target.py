@@ -59,3 +59,25 @@ def test_bounds_are_set_against_their_own_seed(run_dir, capsys):
     assert "seed 1 alone" in out and f"3: {1.0 / mod.at(cov, 'coverage', 3):.2f} / {0.5 / mod.at(cov, 'coverage', 3):.2f}" in out
     with pytest.raises(SystemExit, match="seed 5"):
         mod.print_bounds(doc, bounds | {"seed": 5}, Path("b.json"))
+
+
+def test_vin_from_another_run_replaces_only_vins_plans(run_dir):
+    doc = json.loads((run_dir / "evaluate.json").read_text())
+    mod = benchmark_module("vin_target")
+    same = mod.with_vin_from(doc, doc, Path("self"))
+    for group in ("overall", *doc["by_category"]):
+        a = doc["summary"] if group == "overall" else doc["by_category"][group]
+        b = same["summary"] if group == "overall" else same["by_category"][group]
+        for p in ("vin", "coverage", "random"):
+            assert np.array_equal(np.asarray(a[p]["chamfer_cm"]), np.asarray(b[p]["chamfer_cm"]))
+    # VIN plans to 6 views that are 10 % worse: VIN's means follow, the others' stay, views stop at 6.
+    short = doc | {"settings": doc["settings"] | {"max_views": 6}, "runs": [
+        r | {"steps": [s | {"chamfer_cm": s["chamfer_cm"] * 1.1} for s in r["steps"][:6]]} for r in doc["runs"] if r["policy"] == "vin"]}
+    mixed = mod.with_vin_from(doc, short, Path("short"))
+    s = mixed["summary"]
+    assert s["vin"]["views"] == [2, 3, 4, 5, 6]
+    assert np.allclose(s["vin"]["chamfer_cm"], 1.1 * np.asarray(doc["summary"]["vin"]["chamfer_cm"][:5]), rtol=1e-12)
+    assert np.array_equal(s["coverage"]["chamfer_cm"], np.asarray(doc["summary"]["coverage"]["chamfer_cm"][:5]))
+    one_seed = short | {"runs": [r for r in short["runs"] if r["seed"] == 0]}
+    with pytest.raises(SystemExit, match="other meshes or seeds"):
+        mod.with_vin_from(doc, one_seed, Path("one"))
