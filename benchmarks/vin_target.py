@@ -33,23 +33,26 @@ def at(summary: dict, policy: str, views: int, key: str = "chamfer_cm") -> float
     return s[key][s["views"].index(views)]
 
 
-def per_seed(doc: dict, seed: int) -> dict[str, dict]:
-    """``{"overall": summary, category: summary, ...}`` of one seed's runs alone (as ``evaluate``'s)."""
+def summaries(runs: list[dict], doc: dict, max_views: int) -> dict[str, dict]:
+    """``{"overall": summary, category: summary, ...}`` of ``runs`` for ``doc``'s policies and
+    categories, to ``max_views`` (as ``evaluate``'s)."""
     from nbvplan.evaluation import summarize
 
-    runs = [r for r in doc["runs"] if r["seed"] == seed]
-    policies, max_views = tuple(doc["summary"]), doc["settings"]["max_views"]
+    policies = tuple(doc["summary"])
     out = {"overall": summarize(runs, policies, max_views)}
     for c in doc["by_category"]:
         out[c] = summarize([r for r in runs if r["category"] == c], policies, max_views)
     return out
 
 
+def per_seed(doc: dict, seed: int) -> dict[str, dict]:
+    """``{"overall": summary, category: summary, ...}`` of one seed's runs alone (as ``evaluate``'s)."""
+    return summaries([r for r in doc["runs"] if r["seed"] == seed], doc, doc["settings"]["max_views"])
+
+
 def with_vin_from(doc: dict, other: dict, source: Path) -> dict:
     """``doc`` with its VIN runs replaced by ``other``'s and every summary recomputed, up to the
     views both runs have; SystemExit where ``other`` plans other meshes or seeds."""
-    from nbvplan.evaluation import summarize
-
     key = lambda r: (r["mesh"], r["seed"])  # noqa: E731
     mine = sorted(key(r) for r in doc["runs"] if r["policy"] == "vin")
     theirs = [r for r in other["runs"] if r["policy"] == "vin"]
@@ -57,13 +60,9 @@ def with_vin_from(doc: dict, other: dict, source: Path) -> dict:
         raise SystemExit(f"error: '{source}' has VIN plans of other meshes or seeds than the run; evaluate the same meshes with the same --seeds")
     max_views = min(doc["settings"]["max_views"], other["settings"]["max_views"])
     runs = [r for r in doc["runs"] if r["policy"] != "vin"] + theirs
-    policies = tuple(doc["summary"])
-    return doc | {
-        "runs": runs,
-        "settings": doc["settings"] | {"max_views": max_views},
-        "summary": summarize(runs, policies, max_views),
-        "by_category": {c: summarize([r for r in runs if r["category"] == c], policies, max_views) for c in doc["by_category"]},
-    }
+    by_category = summaries(runs, doc, max_views)
+    summary = by_category.pop("overall")
+    return doc | {"runs": runs, "settings": doc["settings"] | {"max_views": max_views}, "summary": summary, "by_category": by_category}
 
 
 def print_per_seed(doc: dict, seeds: list[int], shown: tuple[int, ...]) -> None:
