@@ -167,6 +167,22 @@ def test_bad_weights_on_the_command_line(mesh_file, tmp_path):
         assert r.exit_code == 2 and msg in r.stderr and not (tmp_path / "v.safetensors").exists()
 
 
+def test_train_all_passes_stage_weights_to_its_fit(tmp_path):
+    """The recipe's --stage-weight reaches the fit: the same weights as train fit with it on that dataset."""
+    w = tmp_path / "all.safetensors"
+    r = runner.invoke(app, ["train", "all", "--quick", "--workers", "1", "--out", str(tmp_path / "t"), "--weights", str(w), "--stage-weight", "3=3,4=3"])
+    assert r.exit_code == 0, r.output
+    meta = json.loads(w.with_suffix(".json").read_text())
+    assert meta["fit"]["stage_weights"] == [[3, 3.0], [4, 3.0]]
+    for extra, same in (([], False), (["--stage-weight", "3=3,4=3"], True)):
+        alone = tmp_path / f"fit{len(extra)}.safetensors"
+        r = runner.invoke(app, ["train", "fit", str(tmp_path / "t" / "dataset"), "--epochs", "1", "--out", str(alone), *extra])
+        assert r.exit_code == 0, r.output
+        assert (alone.read_bytes() == w.read_bytes()) == same
+    r = runner.invoke(app, ["train", "all", "--quick", "--out", str(tmp_path / "t"), "--weights", str(tmp_path / "x.safetensors"), "--stage-weight", "3=x"])
+    assert r.exit_code == 2 and "part '3=x'" in r.stderr and not (tmp_path / "x.safetensors").exists()
+
+
 def test_a_clearance_that_leaves_no_candidate_stops_the_plan_with_its_reason(mesh_file, tmp_path):
     out = tmp_path / "o"
     r = runner.invoke(app, ["plan", str(mesh_file), "--clearance", "100", "--out", str(out), "--json", *PLAN, *SMALL_ARGS])

@@ -714,6 +714,7 @@ def train_all_cmd(
     epochs: Annotated[int, typer.Option("--epochs", help="Training epochs.")] = 14,
     hidden: Annotated[int, typer.Option("--hidden", help="Encoder channels (paper 256).")] = 32,
     members: Annotated[int, typer.Option("--members", help="VINs trained side by side; the policy averages their scores.")] = 1,
+    stage_weight: Annotated[str, typer.Option("--stage-weight", help="Loss weights of capture stages, e.g. '3=3,4=3,5=3' (the shipped weights; stage = views before the decision; others 1).")] = "",
     accuracy: AccuracyOpt = AccuracyChoice.surface,
     quick: Annotated[bool, typer.Option("--quick", help="2 meshes, 1 epoch: a smoke test of the recipe.")] = False,
     force: Annotated[bool, typer.Option("--force", help="Overwrite existing weights.")] = False,
@@ -728,7 +729,7 @@ def train_all_cmd(
     _check_fit_sizes(epochs, hidden, members)
     cfg = TrainAllConfig(
         houses=houses, real_root=str(real) if real else None, real_count=real_count, workers=workers,
-        accuracy=accuracy.value, data=DataConfig(), fit=FitConfig(epochs=epochs), quick=quick,
+        accuracy=accuracy.value, data=DataConfig(), fit=FitConfig(epochs=epochs, stage_weights=_stage_weights(stage_weight)), quick=quick,
     )
     con = console()
     bundle = train_all(cfg, out, weights, VINConfig(hidden=hidden, members=members), "nbvplan train " + " ".join(sys.argv[2:]), _epoch_printer(con))
