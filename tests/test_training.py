@@ -44,22 +44,40 @@ def test_fit_with_view_labels_and_the_listwise_term(quick):
     assert bundle.meta["log"][0]["val"]["loss"] > 0
 
 
-def test_an_ensemble_fit_trains_each_member_as_a_single_fit_would(quick):
+def test_an_ensemble_is_independent_single_fits_of_successive_seeds(quick, tmp_path):
     import torch
 
-    from nbvplan.model import VINConfig, networks
+    from nbvplan.model import VINConfig, load_weights, networks, save_weights
     from nbvplan.training import FitConfig
 
     out, _ = quick
-    one = fit(out / "dataset", config=FitConfig(epochs=1))
-    two = fit(out / "dataset", VINConfig(members=2), FitConfig(epochs=1))
+    cfg = FitConfig(epochs=1, stage_weights=((2, 3.0),))
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        singles = [fit(out / "dataset", config=dataclasses.replace(cfg, seed=s)) for s in (5, 6)]
+    finally:
+        torch.set_num_threads(threads)
+    seen = []
+    two = fit(out / "dataset", VINConfig(members=2), dataclasses.replace(cfg, seed=5), on_epoch=seen.append)
     assert two.config.members == 2 and len(networks(two.model)) == 2
-    first, second = (m.state_dict() for m in networks(two.model))
-    # Member 0 sees the same initial weights and batches as the single VIN: the same weights, bit for bit.
-    assert all(torch.equal(first[k], v) for k, v in one.model.state_dict().items())
-    assert not torch.equal(first["coral.weight.weight"], second["coral.weight.weight"])
-    # Losses are logged per member, on the single VIN's scale.
-    assert abs(two.meta["log"][0]["val"]["loss"] - one.meta["log"][0]["val"]["loss"]) < 0.5 * one.meta["log"][0]["val"]["loss"]
+    # Member k is the one-thread single fit of seed 5 + k, bit for bit, whatever the caller's threads.
+    for member, single in zip(networks(two.model), singles):
+        assert all(torch.equal(member.state_dict()[k], v) for k, v in single.model.state_dict().items())
+    assert torch.get_num_threads() == threads
+    # Side by side in two processes: the same weights.
+    para = fit(out / "dataset", VINConfig(members=2), dataclasses.replace(cfg, seed=5), workers=2)
+    assert all(torch.equal(v, para.model.state_dict()[k]) for k, v in two.model.state_dict().items())
+    # The log has each member's epochs; the validation is the ensemble's, losses on one VIN's scale.
+    assert [e["member"] for e in two.meta["log"]] == [0, 1] and [e["member"] for e in seen] == [0, 1]
+    assert two.meta["fit"]["seed"] == 5 and two.meta["fit"]["member_seeds"] == [5, 6]
+    assert two.meta["labels"] == singles[0].meta["labels"]
+    v, v0 = two.meta["validation"], singles[0].meta["validation"]
+    assert set(v) == set(v0) and 0.5 * v0["loss"] < v["loss"] < 2.0 * v0["loss"]
+    save_weights(two, tmp_path / "ens.safetensors")
+    back = load_weights(tmp_path / "ens.safetensors")
+    assert back.config.members == 2
+    assert all(torch.equal(v, back.model.state_dict()[k]) for k, v in two.model.state_dict().items())
 
 
 def test_mirror_augmentation_changes_the_fit_and_is_recorded(quick):

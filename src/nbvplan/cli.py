@@ -626,7 +626,8 @@ def train_fit(
     epochs: Annotated[int, typer.Option("--epochs", help="Training epochs.")] = 14,
     lr: Annotated[float, typer.Option("--lr", help="AdamW learning rate (cosine annealed).")] = 1e-3,
     hidden: Annotated[int, typer.Option("--hidden", help="Encoder channels (paper 256).")] = 32,
-    members: Annotated[int, typer.Option("--members", help="VINs trained side by side from different initial weights; the policy averages their scores (1: one VIN, as the paper).")] = 1,
+    members: Annotated[int, typer.Option("--members", help="An ensemble of this many VINs, member k fitted on its own with seed --seed + k at one thread; the policy averages their scores (1: one VIN, as the paper).")] = 1,
+    workers: Annotated[int, typer.Option("--workers", help="Ensemble members fitted side by side in this many processes.")] = 1,
     device: Annotated[str, typer.Option("--device", help="auto, cpu or cuda.")] = "auto",
     labels: Annotated[str, typer.Option("--labels", help="Label z-score over each capture 'stage' (the paper, the shipped weights) or each decision's candidates ('view').")] = "stage",
     listwise: Annotated[float, typer.Option("--listwise", help="Weight of the listwise term added to the CORAL loss (0: CORAL alone).")] = 0.0,
@@ -644,11 +645,13 @@ def train_fit(
     """
     from .errors import InputError, OutputExistsError
     from .model import VINConfig, save_weights
+    from .parallel import check_backend
     from .training import FitConfig, fit
 
     if out.exists() and not force:
         raise OutputExistsError(f"weights '{out}' exist; pass --force to overwrite them or give another --out")
     _check_fit_sizes(epochs, hidden, members)
+    check_backend(workers, None)
     if labels not in ("stage", "view"):
         raise InputError(f"--labels {labels!r} is unknown; use 'stage' or 'view'")
     if listwise < 0 or temperature <= 0:
@@ -659,7 +662,7 @@ def train_fit(
         epochs=epochs, lr=lr, device=device, labels=labels, listwise=listwise, temperature=temperature, seed=seed,
         mirror_augment=mirror_augment, stage_weights=_stage_weights(stage_weight),
     )
-    bundle = fit(dataset, VINConfig(hidden=hidden, members=members), fit_cfg, show)
+    bundle = fit(dataset, VINConfig(hidden=hidden, members=members), fit_cfg, show, workers)
     bundle.meta["command"] = "nbvplan train fit " + " ".join(sys.argv[3:])
     if os.environ.get("RANK", "0") == "0":  # under torchrun, rank 0 writes
         save_weights(bundle, out)
@@ -691,8 +694,9 @@ def _epoch_printer(con):
             con.print(f"data: {e['mesh']} ({e['split']}) {e['samples']} samples, {e['seconds']:.0f} s")
             return
         v = e["val"] or {}
+        member = f"member {e['member']} " if "member" in e else ""
         con.print(
-            f"epoch {e['epoch']}: loss {e['train_loss']:.3f} (first quarter {e['train_loss_first_quarter']:.3f}, "
+            f"{member}epoch {e['epoch']}: loss {e['train_loss']:.3f} (first quarter {e['train_loss_first_quarter']:.3f}, "
             f"last {e['train_loss_last_quarter']:.3f}); val loss {v.get('loss', float('nan')):.3f}, "
             f"Spearman {v.get('spearman', float('nan')):.3f}, top-1 in oracle top-5 {v.get('top1_in_oracle_top5', float('nan')):.2f}, "
             f"top-1 RRI / best {v.get('top1_rri_share', float('nan')):.2f} "
@@ -710,10 +714,10 @@ def train_all_cmd(
     real: Annotated[Optional[Path], typer.Option("--real", help="Folder of real mesh sub-folders to add (e.g. ../shared/meshes).")] = None,
     houses: Annotated[int, typer.Option("--houses", help="Procedural training houses.")] = 120,
     real_count: Annotated[int, typer.Option("--real-count", help="Real meshes taken from --real.")] = 36,
-    workers: Annotated[int, typer.Option("--workers", help="Parallel processes for the data step.")] = 2,
+    workers: Annotated[int, typer.Option("--workers", help="Parallel processes for the data step and the ensemble members.")] = 2,
     epochs: Annotated[int, typer.Option("--epochs", help="Training epochs.")] = 14,
     hidden: Annotated[int, typer.Option("--hidden", help="Encoder channels (paper 256).")] = 32,
-    members: Annotated[int, typer.Option("--members", help="VINs trained side by side; the policy averages their scores.")] = 1,
+    members: Annotated[int, typer.Option("--members", help="An ensemble of this many VINs, each fitted on its own (seeds 0 to N-1, one thread each); the policy averages their scores.")] = 1,
     stage_weight: Annotated[str, typer.Option("--stage-weight", help="Loss weights of capture stages, e.g. '3=3,4=3,5=3' (the shipped weights; stage = views before the decision; others 1).")] = "",
     accuracy: AccuracyOpt = AccuracyChoice.surface,
     quick: Annotated[bool, typer.Option("--quick", help="2 meshes, 1 epoch: a smoke test of the recipe.")] = False,

@@ -381,6 +381,7 @@ def fit(
     model_config=None,
     config: FitConfig = FitConfig(),
     on_epoch: Callable[[dict], None] | None = None,
+    workers: int = 1,
 ):
     """Train VIN on ``dataset``; returns a :class:`nbvplan.model.VINBundle` with its training log.
 
@@ -388,20 +389,147 @@ def fit(
     machines: every rank takes its share of each epoch's (mesh, stage) batches, gradients are
     averaged over the ranks at each step (gloo on CPU, NCCL on CUDA, one GPU per local rank), and
     rank 0 validates; the bundle of every rank holds the same weights.
-    """
-    import os
 
+    An ensemble (``model_config.members`` = M > 1) is M independent fits, member k with seed
+    ``config.seed + k`` (its own initial weights, batch order and mirror stream), each at one torch
+    thread, so member k is bit for bit ``fit`` of that seed run at one thread, whatever ``workers``
+    is; ``workers`` > 1 fits members side by side in that many processes. Its log holds every
+    member's epochs (``"member"`` in each entry) and its ``validation`` is the ensemble's.
+    """
+    from .model import VINConfig
+
+    cfg = model_config or VINConfig()
+    if cfg.members == 1:
+        return _fit_one(dataset, cfg, config, on_epoch)
     import torch
 
-    from .features import FeatureConfig, mirror_grid
-    from .model import VINBundle, VINConfig, build_model, coral_loss, expected_rank, listwise_loss, networks
+    from .model import VINBundle, build_model, networks
+    from .parallel import run_tasks
+
+    single = dataclasses.replace(cfg, members=1)
+    tasks = [(str(dataset), single, dataclasses.replace(config, seed=config.seed + k)) for k in range(cfg.members)]
+    parts: list = [None] * cfg.members
+    ddp = int(os.environ.get("WORLD_SIZE", "1")) > 1
+    for k, part in run_tasks(_fit_member, tasks, 1 if ddp else workers, ordered=True):
+        parts[k] = part
+        for entry in part[1]["log"]:
+            entry["member"] = k
+            if on_epoch is not None:
+                on_epoch(entry)
+    if ddp:
+        import torch.distributed as dist
+
+        dist.destroy_process_group()
+    model = build_model(cfg)
+    for net, (state, _) in zip(networks(model), parts):
+        net.load_state_dict(state)
+    model.eval()
+    first = parts[0][1]
+    meta = dict(first)
+    meta["fit"] = first["fit"] | {"seed": config.seed, "member_seeds": [t[2].seed for t in tasks]}
+    meta["log"] = [e for _, m in parts for e in m["log"]]
+    if first["data"]["val_samples"]:
+        dev = torch.device(("cuda" if torch.cuda.is_available() else "cpu") if config.device == "auto" else config.device)
+        manifest = read_manifest(dataset)
+        binning = LabelBinning.from_dict(first["labels"])
+        val = load_split(dataset, manifest, "val")
+        for g in val:
+            g["label"] = binning.labels(g["rri"], g["base"])
+            if config.listwise > 0:
+                g["z"] = decision_zscore(g["rri"]).astype(np.float32)
+        meta["validation"] = _validate(model.to(dev), val, config, dev, 1.0 / cfg.members)
+        model.cpu()
+    features = FeatureConfig(**read_manifest(dataset)["settings"]["data"]["features"])
+    return VINBundle(model, cfg, features, meta)
+
+
+def _fit_member(args):
+    """One ensemble member (a top-level task for :func:`nbvplan.parallel.run_tasks`), at one thread:
+    ``(dataset, VINConfig, FitConfig)`` -> ``(state_dict, meta)``."""
+    import torch
+
+    dataset, cfg, config = args
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        bundle = _fit_one(dataset, cfg, config, None, keep_group=True)
+    finally:
+        torch.set_num_threads(threads)
+    return bundle.model.state_dict(), bundle.meta
+
+
+def _loss(logits, g, label, config: FitConfig, device):
+    from .model import coral_loss, listwise_loss
+
+    loss = coral_loss(logits, label)
+    if config.listwise > 0:
+        import torch
+
+        loss = loss + config.listwise * listwise_loss(logits, torch.as_tensor(g["z"], device=device), config.temperature)
+    return loss
+
+
+def _tensors(g, device):
+    import torch
+
+    return (
+        torch.as_tensor(g["grid"].astype(np.float32), device=device),
+        torch.as_tensor(g["empty"], device=device),
+        torch.as_tensor(g["base"].astype(np.float32), device=device),
+        torch.as_tensor(g["label"], device=device),
+    )
+
+
+def _validate(model, groups: list[dict], config: FitConfig, device, per_member: float = 1.0) -> dict:
+    """Held-out metrics of ``model`` on labelled (mesh, stage) ``groups``: loss (per member),
+    Spearman of the expected rank against the oracle RRI (per stage too), how often the top choice
+    is in the oracle's top 5, and its RRI over the best (per stage too)."""
+    import torch
+
+    from .model import expected_rank
+
+    was_training = model.training
+    model.eval()
+    losses, rhos, hits, shares = [], [], [], []
+    by_stage: dict[int, list[float]] = {}
+    share_by_stage: dict[int, list[float]] = {}
+    with torch.no_grad():
+        for g in groups:
+            grid, empty, base, label = _tensors(g, device)
+            logits = model(grid, empty, base)
+            losses.append(float(_loss(logits, g, label, config, device)) * per_member)
+            score = expected_rank(logits).cpu().numpy()
+            rho = spearman(score, g["rri"])
+            rhos.append(rho)
+            by_stage.setdefault(int(g["base"][0]), []).append(rho)
+            top = int(np.argmax(score))
+            hits.append(float(top in set(np.argsort(-g["rri"])[:5].tolist())))
+            if g["rri"].max() > 0:
+                shares.append(float(g["rri"][top] / g["rri"].max()))
+                share_by_stage.setdefault(int(g["base"][0]), []).append(shares[-1])
+    model.train(was_training)
+    return {
+        "loss": float(np.mean(losses)) if losses else float("nan"),
+        "spearman": float(np.nanmean(rhos)) if rhos else float("nan"),
+        "spearman_by_stage": {str(k): float(np.nanmean(v)) for k, v in sorted(by_stage.items())},
+        "top1_in_oracle_top5": float(np.mean(hits)) if hits else float("nan"),
+        "top1_rri_share": float(np.mean(shares)) if shares else float("nan"),
+        "top1_rri_share_by_stage": {str(k): float(np.mean(v)) for k, v in sorted(share_by_stage.items())},
+    }
+
+
+def _fit_one(dataset, cfg, config: FitConfig, on_epoch, keep_group: bool = False):
+    """One VIN (see :func:`fit`); ``keep_group`` leaves a DDP process group up for the next member."""
+    import torch
+
+    from .features import mirror_grid
+    from .model import VINBundle, build_model, networks
 
     manifest = read_manifest(dataset)
     train = load_split(dataset, manifest, "train")
     val = load_split(dataset, manifest, "val")
     if not train:
         raise InputError(f"dataset '{dataset}' has no training samples; run 'nbvplan train data' on some meshes first")
-    cfg = model_config or VINConfig()
     binning = LabelBinning.fit(
         np.concatenate([g["rri"] for g in train]), np.concatenate([g["base"] for g in train]), cfg.classes,
         config.labels, np.concatenate([np.full(len(g["rri"]), i) for i, g in enumerate(train)]),
@@ -428,7 +556,6 @@ def fit(
     for member in networks(model):
         member.grid_mean.copy_(torch.as_tensor(mean))
         member.grid_std.copy_(torch.as_tensor(std + np.float32(1e-3)))
-    per_member = 1.0 / cfg.members  # losses are logged per member, as a single VIN's
     net = model
     if world > 1:
         from torch.nn.parallel import DistributedDataParallel
@@ -441,49 +568,6 @@ def fit(
     flips = np.random.default_rng([config.seed, 1])  # only drawn from with mirror_augment
     stage_weight = {int(k): float(w) for k, w in config.stage_weights}
 
-    def tensors(g):
-        return (
-            torch.as_tensor(g["grid"].astype(np.float32), device=device),
-            torch.as_tensor(g["empty"], device=device),
-            torch.as_tensor(g["base"].astype(np.float32), device=device),
-            torch.as_tensor(g["label"], device=device),
-        )
-
-    def loss_of(logits, g, label):
-        loss = coral_loss(logits, label)
-        if config.listwise > 0:
-            loss = loss + config.listwise * listwise_loss(logits, torch.as_tensor(g["z"], device=device), config.temperature)
-        return loss
-
-    def evaluate(groups):
-        model.eval()
-        losses, rhos, hits, shares = [], [], [], []
-        by_stage: dict[int, list[float]] = {}
-        share_by_stage: dict[int, list[float]] = {}
-        with torch.no_grad():
-            for g in groups:
-                grid, empty, base, label = tensors(g)
-                logits = model(grid, empty, base)
-                losses.append(float(loss_of(logits, g, label)) * per_member)
-                score = expected_rank(logits).cpu().numpy()
-                rho = spearman(score, g["rri"])
-                rhos.append(rho)
-                by_stage.setdefault(int(g["base"][0]), []).append(rho)
-                top = int(np.argmax(score))
-                hits.append(float(top in set(np.argsort(-g["rri"])[:5].tolist())))
-                if g["rri"].max() > 0:
-                    shares.append(float(g["rri"][top] / g["rri"].max()))
-                    share_by_stage.setdefault(int(g["base"][0]), []).append(shares[-1])
-        model.train()
-        return {
-            "loss": float(np.mean(losses)) if losses else float("nan"),
-            "spearman": float(np.nanmean(rhos)) if rhos else float("nan"),
-            "spearman_by_stage": {str(k): float(np.nanmean(v)) for k, v in sorted(by_stage.items())},
-            "top1_in_oracle_top5": float(np.mean(hits)) if hits else float("nan"),
-            "top1_rri_share": float(np.mean(shares)) if shares else float("nan"),
-            "top1_rri_share_by_stage": {str(k): float(np.mean(v)) for k, v in sorted(share_by_stage.items())},
-        }
-
     log = []
     t0 = time.perf_counter()
     model.train()
@@ -493,15 +577,15 @@ def fit(
             order = order[rank::world][:steps]
         batch_losses = []
         for i in order:
-            grid, empty, base, label = tensors(train[i])
+            grid, empty, base, label = _tensors(train[i], device)
             if config.mirror_augment and flips.random() < 0.5:
                 grid = mirror_grid(grid)
-            loss = loss_of(net(grid, empty, base), train[i], label)
+            loss = _loss(net(grid, empty, base), train[i], label, config, device)
             opt.zero_grad()
             (loss * stage_weight.get(int(train[i]["base"][0]), 1.0)).backward()
             opt.step()
             sched.step()
-            batch_losses.append(loss.item() * per_member)
+            batch_losses.append(loss.item())
         if world > 1:  # the epoch's losses over all ranks, in step order
             import torch.distributed as dist
 
@@ -514,7 +598,7 @@ def fit(
             "train_loss": float(np.mean(batch_losses)),
             "train_loss_first_quarter": float(np.mean(batch_losses[:q])),
             "train_loss_last_quarter": float(np.mean(batch_losses[-q:])),
-            "val": evaluate(val) if val and rank == 0 else None,
+            "val": _validate(model, val, config, device) if val and rank == 0 else None,
             "seconds": time.perf_counter() - t0,
         }
         log.append(entry)
@@ -526,7 +610,8 @@ def fit(
         import torch.distributed as dist
 
         dist.barrier()
-        dist.destroy_process_group()
+        if not keep_group:
+            dist.destroy_process_group()
     splits = {s: sorted(k for k, e in manifest["meshes"].items() if e["split"] == s) for s in ("train", "val")}
     meta = {
         "nbvplan_version": __version__,
@@ -613,7 +698,7 @@ def train_all(config: TrainAllConfig, out: str | Path, weights: str | Path, mode
     manifest = build_dataset(listed, out / "dataset", config.data_config(), config.workers, on_event, config.scene_config())
     t2 = time.perf_counter()
     fit_cfg = dataclasses.replace(config.fit, epochs=1) if config.quick else config.fit
-    bundle = fit(out / "dataset", model_config, fit_cfg, on_event)
+    bundle = fit(out / "dataset", model_config, fit_cfg, on_event, config.workers)
     t3 = time.perf_counter()
     bundle.meta["command"] = command
     bundle.meta["train_all"] = json.loads(json.dumps(dataclasses.asdict(config)))
