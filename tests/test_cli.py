@@ -161,7 +161,7 @@ def test_bad_weights_on_the_command_line(mesh_file, tmp_path):
     for opt, msg in (
         (["--labels", "mesh"], "--labels 'mesh' is unknown"), (["--temperature", "0"], "--temperature above 0"),
         (["--stage-weight", "3=3,four=2"], "part 'four=2' is not STAGE=WEIGHT"), (["--stage-weight", "3=-1"], "part '3=-1'"),
-        (["--stage-weight", "3=1,3=2"], "names a stage twice"),
+        (["--stage-weight", "3=1,3=2"], "names a stage twice"), (["--members", "2", "--workers", "0"], "--workers 0 is not positive"),
     ):
         r = runner.invoke(app, ["train", "fit", str(tmp_path), "--out", str(tmp_path / "v.safetensors"), *opt])
         assert r.exit_code == 2 and msg in r.stderr and not (tmp_path / "v.safetensors").exists()
@@ -181,6 +181,17 @@ def test_train_all_passes_stage_weights_to_its_fit(tmp_path):
         assert (alone.read_bytes() == w.read_bytes()) == same
     r = runner.invoke(app, ["train", "all", "--quick", "--out", str(tmp_path / "t"), "--weights", str(tmp_path / "x.safetensors"), "--stage-weight", "3=x"])
     assert r.exit_code == 2 and "part '3=x'" in r.stderr and not (tmp_path / "x.safetensors").exists()
+
+
+def test_train_all_fits_an_ensemble_member_per_process(tmp_path):
+    """--members 2 with --workers 2: two members of seeds 0 and 1, each logged, in one weights file."""
+    w = tmp_path / "ens.safetensors"
+    r = runner.invoke(app, ["train", "all", "--quick", "--workers", "2", "--members", "2", "--out", str(tmp_path / "t"), "--weights", str(w)])
+    assert r.exit_code == 0, r.output
+    assert "member 0 epoch 1" in r.output and "member 1 epoch 1" in r.output
+    meta = json.loads(w.with_suffix(".json").read_text())
+    assert meta["model"]["members"] == 2 and meta["fit"]["member_seeds"] == [0, 1]
+    assert [e["member"] for e in meta["log"]] == [0, 1] and meta["validation"]["loss"] > 0
 
 
 def test_a_clearance_that_leaves_no_candidate_stops_the_plan_with_its_reason(mesh_file, tmp_path):
