@@ -130,7 +130,7 @@ def test_store_reruns_vin_when_its_weights_or_scoring_change(mesh_dir, tmp_path)
     first = resumed(cfg)[1]
     assert resumed(cfg)[0] == [True]
     meta = json.loads(w.with_suffix(".json").read_text())
-    meta["model"]["members"] = 1  # the same network, but the file changed
+    meta["command"] = meta.get("command", "") + " (copied)"  # the same network, but the file changed
     w.with_suffix(".json").write_text(json.dumps(meta))
     assert resumed(cfg)[0] == [False]
     flags, mirrored = resumed(dataclasses.replace(cfg, vin_mirror=True))
