@@ -410,12 +410,19 @@ def fit(
     tasks = [(str(dataset), single, dataclasses.replace(config, seed=config.seed + k)) for k in range(cfg.members)]
     parts: list = [None] * cfg.members
     ddp = int(os.environ.get("WORLD_SIZE", "1")) > 1
-    for k, part in run_tasks(_fit_member, tasks, 1 if ddp else workers, ordered=True):
-        parts[k] = part
-        for entry in part[1]["log"]:
+    if ddp or workers == 1:  # in this process, one after another, logged live
+        for k, task in enumerate(tasks):
+            show = None if on_epoch is None else (lambda e, k=k: on_epoch(e | {"member": k}))
+            parts[k] = _fit_member(task, show)
+    else:  # side by side; each member's epochs are logged when it finishes
+        for k, part in run_tasks(_fit_member, tasks, workers, ordered=True):
+            parts[k] = part
+            for entry in part[1]["log"]:
+                if on_epoch is not None:
+                    on_epoch(entry | {"member": k})
+    for k, (_, m) in enumerate(parts):
+        for entry in m["log"]:
             entry["member"] = k
-            if on_epoch is not None:
-                on_epoch(entry)
     if ddp:
         import torch.distributed as dist
 
@@ -443,7 +450,7 @@ def fit(
     return VINBundle(model, cfg, features, meta)
 
 
-def _fit_member(args):
+def _fit_member(args, on_epoch: Callable[[dict], None] | None = None):
     """One ensemble member (a top-level task for :func:`nbvplan.parallel.run_tasks`), at one thread:
     ``(dataset, VINConfig, FitConfig)`` -> ``(state_dict, meta)``."""
     import torch
@@ -452,7 +459,7 @@ def _fit_member(args):
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
     try:
-        bundle = _fit_one(dataset, cfg, config, None, keep_group=True)
+        bundle = _fit_one(dataset, cfg, config, on_epoch, keep_group=True)
     finally:
         torch.set_num_threads(threads)
     return bundle.model.state_dict(), bundle.meta
