@@ -128,6 +128,10 @@ WorkersOpt = Annotated[int, typer.Option("--workers", help="Meshes run in this m
 RayOpt = Annotated[Optional[str], typer.Option("--ray", help="Run the meshes on Ray: local (a private instance), auto, or a cluster address (needs nbvplan[ray]).")]
 WeightsOpt = Annotated[Optional[Path], typer.Option("--weights", help="VIN weights (.safetensors with its .json); default: the shipped ones.")]
 MirrorOpt = Annotated[bool, typer.Option("--vin-mirror", help="VIN scores each view as the mean over it and its mirror image (one network batch of twice the candidates; off: the view alone, as the paper).")]
+EpochsOpt = Annotated[int, typer.Option("--epochs", help="Training epochs.")]
+HiddenOpt = Annotated[int, typer.Option("--hidden", help="Encoder channels (paper 256).")]
+MembersOpt = Annotated[int, typer.Option("--members", help="An ensemble of this many VINs, member k fitted on its own at one thread with the fit's seed + k (train all: seed 0); the policy averages their scores (1: one VIN, as the paper).")]
+StageWeightOpt = Annotated[str, typer.Option("--stage-weight", help="Loss weights of capture stages, e.g. '3=3,4=3,5=3' (the shipped recipe's; stage = views before the decision; others 1).")]
 
 
 def _shell_config(candidates, shells, radii, elevation):
@@ -623,10 +627,10 @@ def train_data(
 def train_fit(
     dataset: Annotated[Path, typer.Argument(help="A dataset folder made by 'nbvplan train data'.")],
     out: Annotated[Path, typer.Option("--out", help="Weights file (.safetensors; a .json is written beside it).")] = Path("weights/vin.safetensors"),
-    epochs: Annotated[int, typer.Option("--epochs", help="Training epochs.")] = 14,
+    epochs: EpochsOpt = 14,
     lr: Annotated[float, typer.Option("--lr", help="AdamW learning rate (cosine annealed).")] = 1e-3,
-    hidden: Annotated[int, typer.Option("--hidden", help="Encoder channels (paper 256).")] = 32,
-    members: Annotated[int, typer.Option("--members", help="An ensemble of this many VINs, member k fitted on its own with seed --seed + k at one thread; the policy averages their scores (1: one VIN, as the paper).")] = 1,
+    hidden: HiddenOpt = 32,
+    members: MembersOpt = 1,
     workers: Annotated[int, typer.Option("--workers", help="Ensemble members fitted side by side in this many processes.")] = 1,
     device: Annotated[str, typer.Option("--device", help="auto, cpu or cuda.")] = "auto",
     labels: Annotated[str, typer.Option("--labels", help="Label z-score over each capture 'stage' (the paper, the shipped weights) or each decision's candidates ('view').")] = "stage",
@@ -634,7 +638,7 @@ def train_fit(
     temperature: Annotated[float, typer.Option("--temperature", help="Temperature of the listwise target (on the RRI z-score).")] = 0.5,
     seed: Annotated[int, typer.Option("--seed", help="Seeds the initial weights and the batch order.")] = 0,
     mirror_augment: Annotated[bool, typer.Option("--mirror-augment", help="Mirror each training batch with probability 1/2 (see --vin-mirror).")] = False,
-    stage_weight: Annotated[str, typer.Option("--stage-weight", help="Loss weights of capture stages, e.g. '3=3,4=3,5=3' (stage = views before the decision; others 1).")] = "",
+    stage_weight: StageWeightOpt = "",
     force: Annotated[bool, typer.Option("--force", help="Overwrite existing weights.")] = False,
 ) -> None:
     """Train VIN with the CORAL loss on a dataset and write the weights.
@@ -715,10 +719,10 @@ def train_all_cmd(
     houses: Annotated[int, typer.Option("--houses", help="Procedural training houses.")] = 120,
     real_count: Annotated[int, typer.Option("--real-count", help="Real meshes taken from --real.")] = 36,
     workers: Annotated[int, typer.Option("--workers", help="Parallel processes for the data step and the ensemble members.")] = 2,
-    epochs: Annotated[int, typer.Option("--epochs", help="Training epochs.")] = 14,
-    hidden: Annotated[int, typer.Option("--hidden", help="Encoder channels (paper 256).")] = 32,
-    members: Annotated[int, typer.Option("--members", help="An ensemble of this many VINs, each fitted on its own (seeds 0 to N-1, one thread each); the policy averages their scores.")] = 1,
-    stage_weight: Annotated[str, typer.Option("--stage-weight", help="Loss weights of capture stages, e.g. '3=3,4=3,5=3' (the shipped weights; stage = views before the decision; others 1).")] = "",
+    epochs: EpochsOpt = 14,
+    hidden: HiddenOpt = 32,
+    members: MembersOpt = 1,
+    stage_weight: StageWeightOpt = "",
     accuracy: AccuracyOpt = AccuracyChoice.surface,
     quick: Annotated[bool, typer.Option("--quick", help="2 meshes, 1 epoch: a smoke test of the recipe.")] = False,
     force: Annotated[bool, typer.Option("--force", help="Overwrite existing weights.")] = False,
