@@ -68,3 +68,31 @@ def test_surface_accuracy_is_the_distance_to_the_mesh_not_to_the_samples():
     m = cloud_metrics(pts, surface, tau=0.1)
     assert m.accuracy == pytest.approx(h.mean(), abs=1e-5) and m.precision == 0.75
     assert surface.accuracy_distances(np.empty((0, 3))).shape == (0,)
+
+
+def test_morton_order_is_a_permutation_that_groups_nearby_points():
+    from nbvplan.neighbours import morton_order
+
+    pts = np.random.default_rng(3).uniform(-5, 5, size=(5000, 3))
+    order = morton_order(pts)
+    assert np.array_equal(np.sort(order), np.arange(len(pts)))
+    # consecutive queries are close: far closer on average than in the sampled (random) order
+    step = lambda p: np.linalg.norm(np.diff(p, axis=0), axis=1).mean()
+    assert step(pts[order]) < 0.2 * step(pts)
+    assert np.array_equal(morton_order(np.ones((7, 3))), np.arange(7))  # one point: input order
+    assert len(morton_order(np.empty((0, 3)))) == 0
+
+
+@pytest.mark.parametrize("n_queries", [10, 20000])
+def test_distances_are_bit_identical_in_any_query_order(n_queries):
+    from nbvplan.neighbours import PointIndex, QuerySet
+
+    rng = np.random.default_rng(4)
+    tree = PointIndex(rng.normal(size=(3000, 3)))
+    queries = rng.uniform(-6, 6, size=(n_queries, 3))
+    plain = tree.distances(queries, sort=False)
+    some = queries[:10]
+    assert np.allclose(plain[:10], np.sqrt(((some[:, None, :] - tree.points[None]) ** 2).sum(-1)).min(axis=1))
+    assert np.array_equal(tree.distances(queries), plain)
+    assert np.array_equal(tree.distances(QuerySet(queries)), plain)
+    assert np.array_equal(nearest_distances(tree.points, QuerySet(queries)), plain)

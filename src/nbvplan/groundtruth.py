@@ -9,7 +9,7 @@ import numpy as np
 
 from .candidates import fibonacci_band
 from .capture import SimulatedSensor
-from .neighbours import PointIndex
+from .neighbours import PointIndex, QuerySet
 
 GTMode = Literal["visible", "surface"]
 Accuracy = Literal["samples", "surface"]
@@ -31,6 +31,15 @@ class GroundTruth:
 
     def __post_init__(self) -> None:
         self.index = PointIndex(self.points)
+        self._queries: QuerySet | None = None
+
+    @property
+    def queries(self) -> QuerySet:
+        """:attr:`points` prepared as the queries of every completeness computation (their Morton
+        order, made once; see :mod:`nbvplan.neighbours`)."""
+        if self._queries is None:
+            self._queries = QuerySet(self.points)
+        return self._queries
 
     def accuracy_distances(self, points: np.ndarray) -> np.ndarray:
         """``(N,) float64`` error of each reconstruction point ``(N, 3)``: its distance to the mesh

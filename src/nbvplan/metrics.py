@@ -69,12 +69,13 @@ def cloud_metrics(points: np.ndarray, gt: GroundTruth, tau: float) -> Metrics:
     if len(points) == 0:
         return _metrics(0, 0.0, 0, np.full(len(gt), np.inf), tau)
     acc = gt.accuracy_distances(points)
-    comp = nearest_distances(points, gt.points)
+    comp = nearest_distances(points, gt.queries)
     return _metrics(len(points), float(acc.sum()), int((acc <= tau).sum()), comp, tau)
 
 
-def nearest_distances(points: np.ndarray, queries: np.ndarray) -> np.ndarray:
-    """``(Q,) float64`` distance from each of ``queries`` ``(Q, 3)`` to the nearest of ``points``."""
+def nearest_distances(points: np.ndarray, queries) -> np.ndarray:
+    """``(Q,) float64`` distance from each of ``queries`` ``(Q, 3)`` (an array or a
+    :class:`~nbvplan.neighbours.QuerySet`) to the nearest of ``points`` ``(N, 3)``."""
     return PointIndex(points).distances(queries)
 
 

@@ -1,10 +1,60 @@
-"""Exact nearest-neighbour distances with Open3D's KD-tree (nanoflann, multi-threaded)."""
+"""Exact nearest-neighbour distances with Open3D's KD-tree (nanoflann, multi-threaded).
+
+Queries go to the tree in Morton (Z-curve) order, so that consecutive queries walk the same
+branches and stay in cache; the answers come back in the caller's order. Each query's answer
+does not depend on the others, so the distances are bit for bit those of the unordered queries
+(a test checks this); only the time changes (``python benchmarks/bench_neighbours.py``).
+"""
 
 from __future__ import annotations
 
 import numpy as np
 
 from ._open3d import import_open3d
+
+SORT_MIN = 4096
+"""Fewest queries worth putting in Morton order first (below it the ordering costs more than it saves)."""
+
+
+def _spread_bits(x: np.ndarray) -> np.ndarray:
+    """``(N,) int64`` the low 10 bits of ``x`` ``(N,) int64`` spread to every third bit."""
+    x = x & 0x3FF
+    x = (x | (x << 16)) & 0x30000FF
+    x = (x | (x << 8)) & 0x300F00F
+    x = (x | (x << 4)) & 0x30C30C3
+    return (x | (x << 2)) & 0x9249249
+
+
+def morton_order(points: np.ndarray) -> np.ndarray:
+    """``(N,) int64`` permutation that puts ``points`` ``(N, 3)`` in Morton order of a 1024^3 grid
+    over their bounding box (ties keep their input order)."""
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    if len(points) == 0:
+        return np.empty(0, dtype=np.int64)
+    lo = points.min(axis=0)
+    span = float((points.max(axis=0) - lo).max())
+    cell = np.zeros(points.shape, dtype=np.int64) if span <= 0 or not np.isfinite(span) else np.minimum((points - lo) * (1024.0 / span), 1023).astype(np.int64)
+    code = _spread_bits(cell[:, 0]) | (_spread_bits(cell[:, 1]) << 1) | (_spread_bits(cell[:, 2]) << 2)
+    return np.argsort(code, kind="stable")
+
+
+class QuerySet:
+    """Query points ``(Q, 3) float64`` prepared once for many trees: their Morton order and the
+    reordered copy (e.g. the ground truth, queried against every candidate's points)."""
+
+    def __init__(self, points: np.ndarray) -> None:
+        self.points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        self.order = morton_order(self.points)
+        self._sorted = None
+
+    def __len__(self) -> int:
+        return len(self.points)
+
+    def sorted_tensor(self, o3d):
+        """The points in Morton order as an Open3D tensor (made on first use)."""
+        if self._sorted is None:
+            self._sorted = o3d.core.Tensor(np.ascontiguousarray(self.points[self.order]))
+        return self._sorted
 
 
 class PointIndex:
@@ -26,13 +76,28 @@ class PointIndex:
     def __len__(self) -> int:
         return len(self.points)
 
-    def distances(self, queries: np.ndarray) -> np.ndarray:
-        """``(Q,) float64`` Euclidean distance from each of ``queries`` ``(Q, 3)`` to its nearest point
-        (inf when the index is empty)."""
-        queries = np.ascontiguousarray(queries, dtype=np.float64).reshape(-1, 3)
+    def distances(self, queries: "np.ndarray | QuerySet", sort: bool = True) -> np.ndarray:
+        """``(Q,) float64`` Euclidean distance from each of ``queries`` ``(Q, 3)`` (an array, or a
+        :class:`QuerySet` to reuse its order) to its nearest point (inf when the index is empty).
+
+        An array of at least :data:`SORT_MIN` queries is put in Morton order here first;
+        ``sort=False`` queries an array in its own order (the baseline the benchmark compares
+        with). The result is the same either way.
+        """
+        if isinstance(queries, QuerySet):
+            prepared = queries
+        else:
+            points = np.asarray(queries, dtype=np.float64).reshape(-1, 3)
+            prepared = QuerySet(points) if sort and len(points) >= SORT_MIN else None
+        n = len(queries)
         if self._nns is None:
-            return np.full(len(queries), np.inf)
-        if len(queries) == 0:
+            return np.full(n, np.inf)
+        if n == 0:
             return np.empty(0)
-        _, d2 = self._nns.knn_search(self._o3d.core.Tensor(queries), 1)
-        return np.sqrt(d2.numpy()[:, 0])
+        if prepared is None:
+            _, d2 = self._nns.knn_search(self._o3d.core.Tensor(np.ascontiguousarray(points)), 1)
+            return np.sqrt(d2.numpy()[:, 0])
+        _, d2 = self._nns.knn_search(prepared.sorted_tensor(self._o3d), 1)
+        out = np.empty(n)
+        out[prepared.order] = np.sqrt(d2.numpy()[:, 0])
+        return out

@@ -188,6 +188,6 @@ class Scene:
         """``(G,) float64`` distance from each GT point to the nearest voxel centre of view ``index``."""
         d = self._comp.get(index)
         if d is None:
-            d = nearest_distances(self.observation(index).centers, self.gt.points)
+            d = nearest_distances(self.observation(index).centers, self.gt.queries)
             self._comp[index] = d
         return d
