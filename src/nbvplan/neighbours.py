@@ -13,7 +13,8 @@ import numpy as np
 from ._open3d import import_open3d
 
 SORT_MIN = 4096
-"""Fewest queries worth putting in Morton order first (below it the ordering costs more than it saves)."""
+"""Fewest queries of an array that are put in Morton order first (a round threshold, not tuned:
+few queries gain little from the ordering)."""
 
 
 def _spread_bits(x: np.ndarray) -> np.ndarray:
@@ -85,11 +86,11 @@ class PointIndex:
         with). The result is the same either way.
         """
         if isinstance(queries, QuerySet):
-            prepared = queries
+            prepared, points = queries, queries.points
         else:
             points = np.asarray(queries, dtype=np.float64).reshape(-1, 3)
             prepared = QuerySet(points) if sort and len(points) >= SORT_MIN else None
-        n = len(queries)
+        n = len(points)
         if self._nns is None:
             return np.full(n, np.inf)
         if n == 0:
