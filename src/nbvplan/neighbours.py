@@ -88,13 +88,14 @@ class PointIndex:
         if isinstance(queries, QuerySet):
             prepared, points = queries, queries.points
         else:
-            points = np.asarray(queries, dtype=np.float64).reshape(-1, 3)
-            prepared = QuerySet(points) if sort and len(points) >= SORT_MIN else None
+            prepared, points = None, np.asarray(queries, dtype=np.float64).reshape(-1, 3)
         n = len(points)
         if self._nns is None:
             return np.full(n, np.inf)
         if n == 0:
             return np.empty(0)
+        if prepared is None and sort and n >= SORT_MIN:
+            prepared = QuerySet(points)
         if prepared is None:
             _, d2 = self._nns.knn_search(self._o3d.core.Tensor(np.ascontiguousarray(points)), 1)
             return np.sqrt(d2.numpy()[:, 0])
