@@ -41,6 +41,15 @@ class Frame:
         return np.repeat(grey[..., None], 3, axis=2).round().astype(np.uint8)
 
 
+def _rays(origins: np.ndarray, directions: np.ndarray) -> np.ndarray:
+    """``(N, 6) float32`` rays for Open3D from ``origins`` and ``directions`` ``(N, 3)`` (any
+    float dtype, broadcast views allowed), written in one pass with no float64 temporary."""
+    rays = np.empty((len(directions), 6), dtype=np.float32)
+    rays[:, :3] = origins
+    rays[:, 3:] = directions
+    return rays
+
+
 class SimulatedSensor:
     """A depth camera that ray-casts a mesh, noise-free or with a sensor's noise model.
 
@@ -77,14 +86,13 @@ class SimulatedSensor:
 
     def cast(self, origins: np.ndarray, directions: np.ndarray) -> dict[str, np.ndarray]:
         """Cast rays; returns ``t_hit`` ``(N,) float32`` (inf on a miss) and ``normals`` ``(N, 3)``."""
-        rays = np.concatenate([origins, directions], axis=1).astype(np.float32)
-        out = self.scene.cast_rays(self._o3d.core.Tensor(rays))
+        out = self.scene.cast_rays(self._o3d.core.Tensor(_rays(origins, directions)))
         return {"t_hit": out["t_hit"].numpy(), "normals": out["primitive_normals"].numpy()}
 
     def occluded(self, origins: np.ndarray, directions: np.ndarray, tfar: float = 1.0) -> np.ndarray:
         """Whether each ray meets the mesh for ``t`` in ``(0, tfar)``; ``(N,) bool``."""
-        rays = np.concatenate([origins, directions], axis=1).astype(np.float32)
-        return self.scene.test_occlusions(self._o3d.core.Tensor(rays), tnear=0.0, tfar=tfar).numpy().astype(bool)
+        rays = self._o3d.core.Tensor(_rays(origins, directions))
+        return self.scene.test_occlusions(rays, tnear=0.0, tfar=tfar).numpy().astype(bool)
 
     def distance(self, points: np.ndarray) -> np.ndarray:
         """``(N,) float64`` unsigned distance from each of ``points`` ``(N, 3)`` to the mesh, metres."""
@@ -107,13 +115,14 @@ class SimulatedSensor:
         world_dirs = cam_dirs @ pose[:3, :3].T
         origins = np.broadcast_to(pose[:3, 3], world_dirs.shape)
         hit = self.cast(origins, world_dirs)
-        t = hit["t_hit"]
-        valid = np.isfinite(t)
-        # Directions have camera z = 1, so the ray parameter is the depth.
-        depth = np.where(valid, t, 0.0).astype(np.float32)
-        normals = hit["normals"]
+        # Directions have camera z = 1, so the ray parameter is the depth. Both arrays are this
+        # call's own (fresh from Open3D), so they are edited in place.
+        depth = np.asarray(hit["t_hit"], dtype=np.float32)
+        miss = ~np.isfinite(depth)
+        depth[miss] = 0.0
+        normals = np.asarray(hit["normals"], dtype=np.float32)
         flip = np.einsum("ij,ij->i", normals, world_dirs) > 0
-        normals = np.where(flip[:, None], -normals, normals)
-        normals[~valid] = 0.0
+        np.negative(normals, out=normals, where=flip[:, None])
+        normals[miss] = 0.0
         h, w = intrinsics.height, intrinsics.width
-        return Frame(depth.reshape(h, w), normals.reshape(h, w, 3).astype(np.float32), pose, intrinsics)
+        return Frame(depth.reshape(h, w), normals.reshape(h, w, 3), pose, intrinsics)

@@ -759,6 +759,9 @@ def _root(
 
 
 def main() -> None:
+    from .parallel import keep_freed_memory
+
+    keep_freed_memory()
     app()
 
 

@@ -27,10 +27,38 @@ ONE_THREAD_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_
 """Environment of worker processes: the native thread pools of NumPy's BLAS, Open3D and torch at one thread."""
 
 
+HEAP_SETTINGS = {"M_TRIM_THRESHOLD": (-1, 1 << 34), "M_TOP_PAD": (-2, 256 << 20), "M_MMAP_THRESHOLD": (-3, 32 << 20)}
+"""glibc ``mallopt`` settings of :func:`keep_freed_memory`: ``name: (param, value)``."""
+
+
+def keep_freed_memory() -> bool:
+    """Have glibc's allocator keep freed memory for reuse instead of handing it back to the system.
+
+    The pipeline allocates and frees arrays of a few to tens of MB per view (rays, depth maps,
+    voxel keys); by default glibc serves those with fresh ``mmap`` pages and returns them on free,
+    so every view pays the kernel's page faults again. With allocations up to 32 MiB taken from
+    the heap (``M_MMAP_THRESHOLD``), the heap never trimmed (``M_TRIM_THRESHOLD``) and grown 256
+    MiB at a time (``M_TOP_PAD``), they are reused. Results are unchanged (only where memory comes
+    from); the process keeps its peak memory until it exits. Measured: an oracle rollout of one
+    house 1.2-1.3x faster (``benchmarks/bench_allocator.py``). Returns whether the settings took
+    (False off glibc, where this does nothing).
+    """
+    import ctypes
+    import ctypes.util
+
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
+        mallopt = libc.mallopt
+    except (OSError, AttributeError):
+        return False
+    return all(mallopt(param, value) == 1 for param, value in HEAP_SETTINGS.values())
+
+
 def _one_thread(fn: Callable, arg):
     import torch
 
     torch.set_num_threads(1)
+    keep_freed_memory()
     return fn(arg)
 
 

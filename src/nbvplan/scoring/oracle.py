@@ -53,7 +53,9 @@ class OracleScorer(Scorer):
         self.vc_ptr = np.concatenate([[0], np.cumsum(np.bincount(inv, minlength=len(self.union)))])
         self.total_sum = np.bincount(segment, weights=acc, minlength=n)
         self.total_cnt = np.bincount(segment, minlength=n).astype(np.float64)
-        self.comp = np.stack([scene.comp_distances(i) for i in range(n)])  # CxG
+        self.comp = np.empty((n, len(scene.gt)))  # CxG, filled row by row (no stacked copy)
+        for i in range(n):
+            self.comp[i] = scene.comp_distances(i)
         self._sync(np.zeros(len(self.union), dtype=bool), fresh=True)
 
     def _sync(self, occupied: np.ndarray, fresh: bool = False) -> None:
