@@ -24,3 +24,28 @@ def test_misses_have_zero_depth():
     frame = sensor.render(look_at(np.zeros(3), np.array([0, 5.0, 0])), k)
     assert frame.depth[15, 15] > 0 and frame.depth[0, 0] == 0
     assert np.all(frame.normals[frame.depth == 0] == 0)
+
+
+def test_rays_are_the_float32_rounding_of_origins_and_directions():
+    from nbvplan.capture import _rays
+
+    rng = np.random.default_rng(0)
+    dirs = rng.normal(size=(1000, 3))
+    origin = np.array([0.1, 1.0 / 3.0, 2.0 / 7.0])
+    rays = _rays(np.broadcast_to(origin, dirs.shape), dirs)
+    assert rays.dtype == np.float32 and rays.shape == (1000, 6)
+    assert np.array_equal(rays, np.concatenate([np.broadcast_to(origin, dirs.shape), dirs], axis=1).astype(np.float32))
+
+
+def test_normals_face_the_camera_from_inside_a_box():
+    """From inside, every face's stored normal points away from the camera: render flips them."""
+    sensor = SimulatedSensor(box_mesh((-2, -2, -2), (2, 2, 2)))
+    k = Intrinsics.from_fov(24, 24, 90.0)
+    pose = look_at(np.zeros(3), np.array([1.0, 0.5, 0.2]))
+    frame = sensor.render(pose, k)
+    assert np.all(frame.depth > 0)
+    from nbvplan.camera import pixel_directions
+
+    view = pixel_directions(k) @ pose[:3, :3].T
+    assert np.all(np.einsum("hwi,hwi->hw", frame.normals, view) < 0)
+    assert frame.normals.dtype == np.float32 and frame.depth.dtype == np.float32
