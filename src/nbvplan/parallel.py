@@ -39,9 +39,10 @@ def keep_freed_memory() -> bool:
     so every view pays the kernel's page faults again. With allocations up to 32 MiB taken from
     the heap (``M_MMAP_THRESHOLD``), the heap never trimmed (``M_TRIM_THRESHOLD``) and grown 256
     MiB at a time (``M_TOP_PAD``), they are reused. Results are unchanged (only where memory comes
-    from); the process keeps its peak memory until it exits. Measured: an oracle rollout of one
-    house 1.2-1.3x faster (``benchmarks/bench_allocator.py``). Returns whether the settings took
-    (False off glibc, where this does nothing).
+    from); the process keeps its peak memory until it exits. Measured on the 2-core CI machine:
+    one house's oracle rollout 1.20x faster (``benchmarks/bench_allocator.py``), a 7-mesh
+    two-worker data step 1.08x, a fit 1.02x. Returns whether the settings took (False off glibc,
+    where this does nothing).
     """
     import ctypes
     import ctypes.util
