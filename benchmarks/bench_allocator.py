@@ -44,7 +44,9 @@ print(json.dumps({"times": times, "sha": h.hexdigest()}))
 
 
 def _run(mesh: Path, keep: bool, repeats: int) -> dict:
-    env = dict(os.environ, OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1", MKL_NUM_THREADS="1")
+    from nbvplan.parallel import ONE_THREAD_ENV
+
+    env = dict(os.environ, **ONE_THREAD_ENV)  # as the data step's worker processes
     out = subprocess.run(
         [sys.executable, "-c", CHILD, str(mesh), "1" if keep else "0", str(repeats)],
         env=env, check=True, capture_output=True, text=True,
