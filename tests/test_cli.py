@@ -161,20 +161,23 @@ def test_bad_weights_on_the_command_line(mesh_file, tmp_path):
     for opt, msg in (
         (["--labels", "mesh"], "--labels 'mesh' is unknown"), (["--temperature", "0"], "--temperature above 0"),
         (["--stage-weight", "3=3,four=2"], "part 'four=2' is not STAGE=WEIGHT"), (["--stage-weight", "3=-1"], "part '3=-1'"),
-        (["--stage-weight", "3=1,3=2"], "names a stage twice"), (["--members", "2", "--workers", "0"], "--workers 0 is not positive"),
+        (["--stage-weight", "3=1,3=2"], "names a stage twice"), (["--category-weight", "houses"], "part 'houses' is not CATEGORY=WEIGHT"),
+        (["--category-weight", "houses=1,houses=2"], "names a category twice"), (["--category-weight", "=2"], "part '=2'"), (["--members", "2", "--workers", "0"], "--workers 0 is not positive"),
     ):
         r = runner.invoke(app, ["train", "fit", str(tmp_path), "--out", str(tmp_path / "v.safetensors"), *opt])
         assert r.exit_code == 2 and msg in r.stderr and not (tmp_path / "v.safetensors").exists()
 
 
 def test_train_all_passes_stage_weights_to_its_fit(tmp_path):
-    """The recipe's --stage-weight reaches the fit: the same weights as train fit with it on that dataset."""
+    """The recipe's --stage-weight and --category-weight reach the fit: the same weights as train fit
+    with them on that dataset."""
     w = tmp_path / "all.safetensors"
-    r = runner.invoke(app, ["train", "all", "--quick", "--workers", "1", "--out", str(tmp_path / "t"), "--weights", str(w), "--stage-weight", "3=3,4=3"])
+    weighting = ["--stage-weight", "3=3,4=3", "--category-weight", "houses=2"]
+    r = runner.invoke(app, ["train", "all", "--quick", "--workers", "1", "--out", str(tmp_path / "t"), "--weights", str(w), *weighting])
     assert r.exit_code == 0, r.output
     meta = json.loads(w.with_suffix(".json").read_text())
-    assert meta["fit"]["stage_weights"] == [[3, 3.0], [4, 3.0]]
-    for extra, same in (([], False), (["--stage-weight", "3=3,4=3"], True)):
+    assert meta["fit"]["stage_weights"] == [[3, 3.0], [4, 3.0]] and meta["fit"]["category_weights"] == [["houses", 2.0]]
+    for extra, same in (([], False), (weighting[:2], False), (weighting, True)):
         alone = tmp_path / f"fit{len(extra)}.safetensors"
         r = runner.invoke(app, ["train", "fit", str(tmp_path / "t" / "dataset"), "--epochs", "1", "--out", str(alone), *extra])
         assert r.exit_code == 0, r.output

@@ -117,6 +117,30 @@ def test_stage_weights_weight_only_the_stages_named(quick):
     assert heavy.meta["fit"]["stage_weights"] == ((stages[0], 3.0),)
 
 
+def test_category_weights_weight_only_the_category_named(quick):
+    import torch
+
+    from nbvplan.training import FitConfig
+
+    out, _ = quick
+    manifest = read_manifest(out / "dataset")
+    (train_cat,) = {e["category"] for e in manifest["meshes"].values() if e["split"] == "train"}
+    stages = sorted({int(b) for g in load_split(out / "dataset", manifest, "train") for b in g["base"]})
+
+    def weights(**kw):
+        return fit(out / "dataset", config=FitConfig(epochs=2, **kw)).model.state_dict()
+
+    plain, same = weights(), weights(category_weights=((train_cat, 1.0),))
+    assert all(torch.equal(v, same[k]) for k, v in plain.items())
+    # Weighting the one training category 3x is weighting every stage 3x, bit for bit.
+    heavy = weights(category_weights=((train_cat, 3.0),))
+    every_stage = weights(stage_weights=tuple((s, 3.0) for s in stages))
+    assert all(torch.equal(v, every_stage[k]) for k, v in heavy.items())
+    assert not torch.equal(plain["coral.weight.weight"], heavy["coral.weight.weight"])
+    with pytest.raises(InputError, match="'chairs' of the category weights is not in dataset"):
+        fit(out / "dataset", config=FitConfig(epochs=1, category_weights=(("chairs", 2.0),)))
+
+
 def test_dataset_resumes_without_redoing_meshes(quick):
     out, _ = quick
     manifest = read_manifest(out / "dataset")

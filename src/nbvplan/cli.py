@@ -132,6 +132,7 @@ EpochsOpt = Annotated[int, typer.Option("--epochs", help="Training epochs.")]
 HiddenOpt = Annotated[int, typer.Option("--hidden", help="Encoder channels (paper 256).")]
 MembersOpt = Annotated[int, typer.Option("--members", help="An ensemble of this many VINs, member k fitted on its own at one thread with the fit's seed + k (train all: seed 0); the policy averages their scores (1: one VIN, as the paper).")]
 StageWeightOpt = Annotated[str, typer.Option("--stage-weight", help="Loss weights of capture stages, e.g. '3=3,4=3,5=3' (the shipped recipe's; stage = views before the decision; others 1).")]
+CategoryWeightOpt = Annotated[str, typer.Option("--category-weight", help="Loss weights of mesh categories of the dataset, e.g. 'buildings-flightgear=3' (others 1; on top of --stage-weight).")]
 
 
 def _shell_config(candidates, shells, radii, elevation):
@@ -639,6 +640,7 @@ def train_fit(
     seed: Annotated[int, typer.Option("--seed", help="Seeds the initial weights and the batch order.")] = 0,
     mirror_augment: Annotated[bool, typer.Option("--mirror-augment", help="Mirror each training batch with probability 1/2 (see --vin-mirror).")] = False,
     stage_weight: StageWeightOpt = "",
+    category_weight: CategoryWeightOpt = "",
     force: Annotated[bool, typer.Option("--force", help="Overwrite existing weights.")] = False,
 ) -> None:
     """Train VIN with the CORAL loss on a dataset and write the weights.
@@ -665,6 +667,7 @@ def train_fit(
     fit_cfg = FitConfig(
         epochs=epochs, lr=lr, device=device, labels=labels, listwise=listwise, temperature=temperature, seed=seed,
         mirror_augment=mirror_augment, stage_weights=_stage_weights(stage_weight),
+        category_weights=_category_weights(category_weight),
     )
     bundle = fit(dataset, VINConfig(hidden=hidden, members=members), fit_cfg, show, workers)
     bundle.meta["command"] = "nbvplan train fit " + " ".join(sys.argv[3:])
@@ -675,20 +678,39 @@ def train_fit(
 
 def _stage_weights(text: str) -> tuple[tuple[int, float], ...]:
     """'3=3,4=2' -> ((3, 3.0), (4, 2.0)); InputError naming the bad part."""
+    return _keyed_weights(text, "--stage-weight", "STAGE", "an integer >= 1", "'3=3,4=3'", _stage_key)
+
+
+def _category_weights(text: str) -> tuple[tuple[str, float], ...]:
+    """'buildings-flightgear=3' -> (('buildings-flightgear', 3.0),); InputError naming the bad part."""
+    return _keyed_weights(text, "--category-weight", "CATEGORY", "a name of the dataset's", "'buildings-flightgear=3'", lambda k: k or None)
+
+
+def _stage_key(text: str) -> int | None:
+    try:
+        stage = int(text)
+    except ValueError:
+        return None
+    return stage if stage >= 1 else None
+
+
+def _keyed_weights(text: str, option: str, what: str, rule: str, example: str, key) -> tuple:
+    """'K=W,K=W' -> sorted ((key(K), float(W)), ...): weights >= 0; InputError naming the bad part."""
     from .errors import InputError
 
     pairs = []
     for part in filter(None, (p.strip() for p in text.split(","))):
-        stage, _, weight = part.partition("=")
+        name, _, weight = part.partition("=")
         try:
-            pair = (int(stage), float(weight))
+            value = float(weight)
         except ValueError:
-            pair = None
-        if pair is None or pair[0] < 1 or not (pair[1] >= 0 and math.isfinite(pair[1])):
-            raise InputError(f"--stage-weight part {part!r} is not STAGE=WEIGHT (stage an integer >= 1, weight a number >= 0), e.g. '3=3,4=3'")
-        pairs.append(pair)
-    if len({s for s, _ in pairs}) < len(pairs):
-        raise InputError("--stage-weight names a stage twice; give each stage once")
+            value = float("nan")
+        k = key(name.strip())
+        if k is None or not (value >= 0 and math.isfinite(value)):
+            raise InputError(f"{option} part {part!r} is not {what}=WEIGHT ({what.lower()} {rule}, weight a number >= 0), e.g. {example}")
+        pairs.append((k, value))
+    if len({k for k, _ in pairs}) < len(pairs):
+        raise InputError(f"{option} names a {what.lower()} twice; give each once")
     return tuple(sorted(pairs))
 
 
@@ -723,6 +745,7 @@ def train_all_cmd(
     hidden: HiddenOpt = 32,
     members: MembersOpt = 1,
     stage_weight: StageWeightOpt = "",
+    category_weight: CategoryWeightOpt = "",
     accuracy: AccuracyOpt = AccuracyChoice.surface,
     quick: Annotated[bool, typer.Option("--quick", help="2 meshes, 1 epoch: a smoke test of the recipe.")] = False,
     force: Annotated[bool, typer.Option("--force", help="Overwrite existing weights.")] = False,
@@ -737,7 +760,8 @@ def train_all_cmd(
     _check_fit_sizes(epochs, hidden, members)
     cfg = TrainAllConfig(
         houses=houses, real_root=str(real) if real else None, real_count=real_count, workers=workers,
-        accuracy=accuracy.value, data=DataConfig(), fit=FitConfig(epochs=epochs, stage_weights=_stage_weights(stage_weight)), quick=quick,
+        accuracy=accuracy.value, data=DataConfig(), fit=FitConfig(epochs=epochs, stage_weights=_stage_weights(stage_weight), category_weights=_category_weights(category_weight)),
+        quick=quick,
     )
     con = console()
     bundle = train_all(cfg, out, weights, VINConfig(hidden=hidden, members=members), "nbvplan train " + " ".join(sys.argv[2:]), _epoch_printer(con))

@@ -337,6 +337,11 @@ class FitConfig:
     the decision) is multiplied by the weight, to put the fit's effort on the decisions of a view
     budget (stages not listed: 1; empty: every batch alike, as the paper). The logged losses are
     unweighted."""
+    category_weights: tuple[tuple[str, float], ...] = ()
+    """``(category, weight)`` pairs: the loss of a batch of a mesh of that category (the dataset
+    manifest's) is multiplied by the weight, on top of its stage's, e.g. to give the categories of
+    the meshes a user plans the share they have there rather than in the training set (categories
+    not listed: 1; a category the dataset lacks is an error)."""
 
 
 def _sequential_sum(parts, channels: int) -> np.ndarray:
@@ -533,6 +538,14 @@ def _fit_one(dataset, cfg, config: FitConfig, on_epoch, keep_group: bool = False
     from .model import VINBundle, build_model, networks
 
     manifest = read_manifest(dataset)
+    category_weight = {str(k): float(w) for k, w in config.category_weights}
+    category_of = {key: entry["category"] for key, entry in manifest["meshes"].items()}
+    unknown = sorted(set(category_weight) - set(category_of.values()))
+    if unknown:
+        raise InputError(
+            f"category {unknown[0]!r} of the category weights is not in dataset '{dataset}' "
+            f"(it has {', '.join(sorted(set(category_of.values())))}); name one of those"
+        )
     train = load_split(dataset, manifest, "train")
     val = load_split(dataset, manifest, "val")
     if not train:
@@ -589,7 +602,8 @@ def _fit_one(dataset, cfg, config: FitConfig, on_epoch, keep_group: bool = False
                 grid = mirror_grid(grid)
             loss = _loss(net(grid, empty, base), train[i], label, config, device)
             opt.zero_grad()
-            (loss * stage_weight.get(int(train[i]["base"][0]), 1.0)).backward()
+            weight = stage_weight.get(int(train[i]["base"][0]), 1.0) * category_weight.get(category_of[train[i]["mesh"]], 1.0)
+            (loss * weight).backward()
             opt.step()
             sched.step()
             batch_losses.append(loss.item())
