@@ -90,7 +90,7 @@ def main() -> None:
         print(f"(VIN's plans from {a.vin_from})")
     summary, cats = doc["summary"], doc["by_category"]
     groups = {"overall": summary, **cats}
-    for p in ("vin", "coverage", "random"):
+    for p in ("vin", "coverage"):
         if p not in summary:
             raise SystemExit(f"error: '{a.run}' has no '{p}' runs; evaluate with --policies vin,coverage,random[,oracle]")
     policies = list(summary)
@@ -137,13 +137,27 @@ def main() -> None:
         for name, s in groups.items():
             r = at(s, "vin", v) / at(s, "coverage", v)
             print(f"- {v} views, {name}: vin / coverage {r:.3f} ({'met' if r <= 0.8 else f'missed by {r - 0.8:.3f}'})")
-    for v in (v for v in FAR if v in have):
+    print_gap(doc, groups)
+    for v in (v for v in FAR if v in have and "random" in summary):
         for name, s in groups.items():
             best = min(at(s, "coverage", v), at(s, "random", v))
             r = at(s, "vin", v) / best
             print(f"- {v} views, {name}: vin / best(coverage, random) {r:.3f} ({'met' if r <= 1.0 else f'missed by {100 * (r - 1):.1f} %'})")
     for path in a.bounds:
         print_bounds(doc, json.loads(path.read_text()), path)
+
+
+def print_gap(doc: dict, groups: dict) -> None:
+    """Where the overall mean misses 0.8 x coverage: each category's share of the overall mean's
+    distance above the target, in cm (the categories' shares add up to the overall one)."""
+    n = len([r for r in doc["runs"] if r["policy"] == "vin"])
+    print("\nOverall mean Chamfer distance above 0.8 x coverage's (cm; + above the target), and each category's part of it:")
+    for v in NEAR:
+        parts = []
+        for name, s in groups.items():
+            runs = s["vin"]["runs"] if name != "overall" else n
+            parts.append(f"{name} {runs * (at(s, 'vin', v) - 0.8 * at(s, 'coverage', v)) / n:+.3f}")
+        print(f"- {v} views: " + ", ".join(parts))
 
 
 def print_bounds(doc: dict, bounds_doc: dict, source: Path) -> None:
