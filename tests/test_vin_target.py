@@ -81,3 +81,31 @@ def test_vin_from_another_run_replaces_only_vins_plans(run_dir):
     one_seed = short | {"runs": [r for r in short["runs"] if r["seed"] == 0]}
     with pytest.raises(SystemExit, match="other meshes or seeds"):
         mod.with_vin_from(doc, one_seed, Path("one"))
+
+
+def test_category_parts_of_the_gap_add_up_to_the_overall_one(run_dir, capsys):
+    doc = json.loads((run_dir / "evaluate.json").read_text())
+    mod = benchmark_module("vin_target")
+    mod.print_gap(doc, {"overall": doc["summary"], **doc["by_category"]})
+    lines = [line for line in capsys.readouterr().out.splitlines() if line.startswith("- ")]
+    assert [line.split(" views")[0] for line in lines] == ["- 4", "- 5", "- 6"]
+    for line, v in zip(lines, (4, 5, 6)):
+        parts = dict(p.rsplit(" ", 1) for p in line.split(": ", 1)[1].split(", "))
+        s = doc["summary"]
+        assert float(parts["overall"]) == pytest.approx(mod.at(s, "vin", v) - 0.8 * mod.at(s, "coverage", v), abs=1e-3)
+        assert float(parts["overall"]) == pytest.approx(sum(float(parts[c]) for c in doc["by_category"]), abs=2e-3)
+
+
+def test_a_run_without_random_plans_gives_the_near_targets_only(run_dir, tmp_path):
+    doc = json.loads((run_dir / "evaluate.json").read_text())
+    keep = ("vin", "coverage")
+    slim = doc | {
+        "runs": [r for r in doc["runs"] if r["policy"] in keep],
+        "summary": {p: doc["summary"][p] for p in keep},
+        "by_category": {c: {p: s[p] for p in keep} for c, s in doc["by_category"].items()},
+    }
+    (tmp_path / "evaluate.json").write_text(json.dumps(slim))
+    r = subprocess.run([sys.executable, str(SCRIPT), str(tmp_path)], capture_output=True, text=True, check=True)
+    assert "- 6 views, overall: vin / coverage" in r.stdout and "best(coverage, random)" not in r.stdout
+    assert "- 10 views, overall: vin / best(coverage, random)" in subprocess.run(
+        [sys.executable, str(SCRIPT), str(run_dir)], capture_output=True, text=True, check=True).stdout
