@@ -137,7 +137,7 @@ def test_category_weights_weight_only_the_category_named(quick):
     every_stage = weights(stage_weights=tuple((s, 3.0) for s in stages))
     assert all(torch.equal(v, every_stage[k]) for k, v in heavy.items())
     assert not torch.equal(plain["coral.weight.weight"], heavy["coral.weight.weight"])
-    with pytest.raises(InputError, match="'chairs' of the category weights is not in dataset"):
+    with pytest.raises(InputError, match=r"'chairs' \(--category-weight\) is not in dataset .*it has houses"):
         fit(out / "dataset", config=FitConfig(epochs=1, category_weights=(("chairs", 2.0),)))
 
 

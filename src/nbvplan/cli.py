@@ -683,7 +683,7 @@ def _stage_weights(text: str) -> tuple[tuple[int, float], ...]:
 
 def _category_weights(text: str) -> tuple[tuple[str, float], ...]:
     """'buildings-flightgear=3' -> (('buildings-flightgear', 3.0),); InputError naming the bad part."""
-    return _keyed_weights(text, "--category-weight", "CATEGORY", "a name of the dataset's", "'buildings-flightgear=3'", lambda k: k or None)
+    return _keyed_weights(text, "--category-weight", "CATEGORY", "a name in the dataset", "'buildings-flightgear=3'", lambda k: k or None)
 
 
 def _stage_key(text: str) -> int | None:

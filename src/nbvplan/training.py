@@ -543,7 +543,7 @@ def _fit_one(dataset, cfg, config: FitConfig, on_epoch, keep_group: bool = False
     unknown = sorted(set(category_weight) - set(category_of.values()))
     if unknown:
         raise InputError(
-            f"category {unknown[0]!r} of the category weights is not in dataset '{dataset}' "
+            f"category {unknown[0]!r} (--category-weight) is not in dataset '{dataset}' "
             f"(it has {', '.join(sorted(set(category_of.values())))}); name one of those"
         )
     train = load_split(dataset, manifest, "train")
