@@ -138,6 +138,9 @@ def main() -> None:
             r = at(s, "vin", v) / at(s, "coverage", v)
             print(f"- {v} views, {name}: vin / coverage {r:.3f} ({'met' if r <= 0.8 else f'missed by {r - 0.8:.3f}'})")
     print_gap(doc, groups)
+    if "random" not in summary and any(v in have for v in FAR):
+        print(f"- {' and '.join(str(v) for v in FAR if v in have)} views: the run has no random plans to set VIN against "
+              "(evaluate with --policies vin,coverage,random)")
     for v in (v for v in FAR if v in have and "random" in summary):
         for name, s in groups.items():
             best = min(at(s, "coverage", v), at(s, "random", v))

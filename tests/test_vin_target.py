@@ -107,5 +107,6 @@ def test_a_run_without_random_plans_gives_the_near_targets_only(run_dir, tmp_pat
     (tmp_path / "evaluate.json").write_text(json.dumps(slim))
     r = subprocess.run([sys.executable, str(SCRIPT), str(tmp_path)], capture_output=True, text=True, check=True)
     assert "- 6 views, overall: vin / coverage" in r.stdout and "best(coverage, random)" not in r.stdout
+    assert "- 10 and 20 views: the run has no random plans" in r.stdout
     assert "- 10 views, overall: vin / best(coverage, random)" in subprocess.run(
         [sys.executable, str(SCRIPT), str(run_dir)], capture_output=True, text=True, check=True).stdout
