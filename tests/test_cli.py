@@ -172,11 +172,11 @@ def test_train_all_passes_stage_weights_to_its_fit(tmp_path):
     """The recipe's --stage-weight and --category-weight reach the fit: the same weights as train fit
     with them on that dataset."""
     w = tmp_path / "all.safetensors"
-    weighting = ["--stage-weight", "3=3,4=3", "--category-weight", "houses=2"]
+    weighting = ["--stage-weight", "3=3,4=3", "--category-weight", "houses=2", "--lr", "5e-4"]
     r = runner.invoke(app, ["train", "all", "--quick", "--workers", "1", "--out", str(tmp_path / "t"), "--weights", str(w), *weighting])
     assert r.exit_code == 0, r.output
     meta = json.loads(w.with_suffix(".json").read_text())
-    assert meta["fit"]["stage_weights"] == [[3, 3.0], [4, 3.0]] and meta["fit"]["category_weights"] == [["houses", 2.0]]
+    assert meta["fit"]["stage_weights"] == [[3, 3.0], [4, 3.0]] and meta["fit"]["category_weights"] == [["houses", 2.0]] and meta["fit"]["lr"] == 5e-4
     for extra, same in (([], False), (weighting[:2], False), (weighting, True)):
         alone = tmp_path / f"fit{len(extra)}.safetensors"
         r = runner.invoke(app, ["train", "fit", str(tmp_path / "t" / "dataset"), "--epochs", "1", "--out", str(alone), *extra])
@@ -184,6 +184,8 @@ def test_train_all_passes_stage_weights_to_its_fit(tmp_path):
         assert (alone.read_bytes() == w.read_bytes()) == same
     r = runner.invoke(app, ["train", "all", "--quick", "--out", str(tmp_path / "t"), "--weights", str(tmp_path / "x.safetensors"), "--stage-weight", "3=x"])
     assert r.exit_code == 2 and "part '3=x'" in r.stderr and not (tmp_path / "x.safetensors").exists()
+    r = runner.invoke(app, ["train", "all", "--quick", "--out", str(tmp_path / "t"), "--weights", str(tmp_path / "x.safetensors"), "--lr", "0"])
+    assert r.exit_code == 2 and "--lr 0.0 is not a positive number" in r.stderr and not (tmp_path / "x.safetensors").exists()
 
 
 def test_train_all_fits_an_ensemble_member_per_process(tmp_path):

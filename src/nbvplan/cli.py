@@ -746,21 +746,26 @@ def train_all_cmd(
     members: MembersOpt = 1,
     stage_weight: StageWeightOpt = "",
     category_weight: CategoryWeightOpt = "",
+    lr: Annotated[float, typer.Option("--lr", help="AdamW learning rate of the fit (cosine annealed).")] = 1e-3,
     accuracy: AccuracyOpt = AccuracyChoice.surface,
     quick: Annotated[bool, typer.Option("--quick", help="2 meshes, 1 epoch: a smoke test of the recipe.")] = False,
     force: Annotated[bool, typer.Option("--force", help="Overwrite existing weights.")] = False,
 ) -> None:
     """Generate houses, roll out oracle data and fit VIN: the recipe of the shipped weights."""
-    from .errors import OutputExistsError
+    from .errors import InputError, OutputExistsError
     from .model import VINConfig
     from .training import DataConfig, FitConfig, TrainAllConfig, train_all
 
     if weights.exists() and not force:
         raise OutputExistsError(f"weights '{weights}' exist; pass --force to overwrite them or give another --weights")
     _check_fit_sizes(epochs, hidden, members)
+    if not (lr > 0 and math.isfinite(lr)):
+        raise InputError(f"--lr {lr} is not a positive number; give e.g. --lr 1e-3")
     cfg = TrainAllConfig(
         houses=houses, real_root=str(real) if real else None, real_count=real_count, workers=workers,
-        accuracy=accuracy.value, data=DataConfig(), fit=FitConfig(epochs=epochs, stage_weights=_stage_weights(stage_weight), category_weights=_category_weights(category_weight)),
+        accuracy=accuracy.value, data=DataConfig(), fit=FitConfig(
+            epochs=epochs, lr=lr, stage_weights=_stage_weights(stage_weight), category_weights=_category_weights(category_weight),
+        ),
         quick=quick,
     )
     con = console()
