@@ -137,7 +137,7 @@ def main() -> None:
         for name, s in groups.items():
             r = at(s, "vin", v) / at(s, "coverage", v)
             print(f"- {v} views, {name}: vin / coverage {r:.3f} ({'met' if r <= 0.8 else f'missed by {r - 0.8:.3f}'})")
-    print_gap(doc, groups)
+    print_gap(groups)
     if "random" not in summary and any(v in have for v in FAR):
         print(f"- {' and '.join(str(v) for v in FAR if v in have)} views: the run has no random plans to set VIN against "
               "(evaluate with --policies vin,coverage,random)")
@@ -150,16 +150,15 @@ def main() -> None:
         print_bounds(doc, json.loads(path.read_text()), path)
 
 
-def print_gap(doc: dict, groups: dict) -> None:
+def print_gap(groups: dict) -> None:
     """Where the overall mean misses 0.8 x coverage: each category's share of the overall mean's
     distance above the target, in cm (the categories' shares add up to the overall one)."""
-    n = len([r for r in doc["runs"] if r["policy"] == "vin"])
+    n = groups["overall"]["vin"]["runs"]
     print("\nOverall mean Chamfer distance above 0.8 x coverage's (cm; + above the target), and each category's part of it:")
     for v in NEAR:
         parts = []
         for name, s in groups.items():
-            runs = s["vin"]["runs"] if name != "overall" else n
-            parts.append(f"{name} {runs * (at(s, 'vin', v) - 0.8 * at(s, 'coverage', v)) / n:+.3f}")
+            parts.append(f"{name} {s['vin']['runs'] * (at(s, 'vin', v) - 0.8 * at(s, 'coverage', v)) / n:+.3f}")
         print(f"- {v} views: " + ", ".join(parts))
 
 

@@ -86,7 +86,7 @@ def test_vin_from_another_run_replaces_only_vins_plans(run_dir):
 def test_category_parts_of_the_gap_add_up_to_the_overall_one(run_dir, capsys):
     doc = json.loads((run_dir / "evaluate.json").read_text())
     mod = benchmark_module("vin_target")
-    mod.print_gap(doc, {"overall": doc["summary"], **doc["by_category"]})
+    mod.print_gap({"overall": doc["summary"], **doc["by_category"]})
     lines = [line for line in capsys.readouterr().out.splitlines() if line.startswith("- ")]
     assert [line.split(" views")[0] for line in lines] == ["- 4", "- 5", "- 6"]
     for line, v in zip(lines, (4, 5, 6)):

@@ -131,6 +131,7 @@ MirrorOpt = Annotated[bool, typer.Option("--vin-mirror", help="VIN scores each v
 EpochsOpt = Annotated[int, typer.Option("--epochs", help="Training epochs.")]
 HiddenOpt = Annotated[int, typer.Option("--hidden", help="Encoder channels (paper 256).")]
 MembersOpt = Annotated[int, typer.Option("--members", help="An ensemble of this many VINs, member k fitted on its own at one thread with the fit's seed + k (train all: seed 0); the policy averages their scores (1: one VIN, as the paper).")]
+LrOpt = Annotated[float, typer.Option("--lr", help="AdamW learning rate (cosine annealed).")]
 StageWeightOpt = Annotated[str, typer.Option("--stage-weight", help="Loss weights of capture stages, e.g. '3=3,4=3,5=3' (the shipped recipe's; stage = views before the decision; others 1).")]
 CategoryWeightOpt = Annotated[str, typer.Option("--category-weight", help="Loss weights of mesh categories of the dataset, e.g. 'buildings-flightgear=3' (others 1; on top of --stage-weight).")]
 
@@ -581,12 +582,14 @@ def generate_houses(
     console().print(f"{count} houses -> {out}")
 
 
-def _check_fit_sizes(epochs: int, hidden: int, members: int) -> None:
-    """The sizes ``train fit`` and ``train all`` share."""
+def _check_fit_settings(epochs: int, hidden: int, members: int, lr: float) -> None:
+    """The sizes and learning rate ``train fit`` and ``train all`` share."""
     from .errors import InputError
 
     if epochs < 1 or hidden < 8 or members < 1:
         raise InputError("--epochs and --members must be at least 1 and --hidden at least 8")
+    if not (lr > 0 and math.isfinite(lr)):
+        raise InputError(f"--lr {lr} is not a positive number; give e.g. --lr 1e-3")
 
 
 @train_app.command("data")
@@ -629,7 +632,7 @@ def train_fit(
     dataset: Annotated[Path, typer.Argument(help="A dataset folder made by 'nbvplan train data'.")],
     out: Annotated[Path, typer.Option("--out", help="Weights file (.safetensors; a .json is written beside it).")] = Path("weights/vin.safetensors"),
     epochs: EpochsOpt = 14,
-    lr: Annotated[float, typer.Option("--lr", help="AdamW learning rate (cosine annealed).")] = 1e-3,
+    lr: LrOpt = 1e-3,
     hidden: HiddenOpt = 32,
     members: MembersOpt = 1,
     workers: Annotated[int, typer.Option("--workers", help="Ensemble members fitted side by side in this many processes.")] = 1,
@@ -656,7 +659,7 @@ def train_fit(
 
     if out.exists() and not force:
         raise OutputExistsError(f"weights '{out}' exist; pass --force to overwrite them or give another --out")
-    _check_fit_sizes(epochs, hidden, members)
+    _check_fit_settings(epochs, hidden, members, lr)
     check_backend(workers, None)
     if labels not in ("stage", "view"):
         raise InputError(f"--labels {labels!r} is unknown; use 'stage' or 'view'")
@@ -746,21 +749,19 @@ def train_all_cmd(
     members: MembersOpt = 1,
     stage_weight: StageWeightOpt = "",
     category_weight: CategoryWeightOpt = "",
-    lr: Annotated[float, typer.Option("--lr", help="AdamW learning rate of the fit (cosine annealed).")] = 1e-3,
+    lr: LrOpt = 1e-3,
     accuracy: AccuracyOpt = AccuracyChoice.surface,
     quick: Annotated[bool, typer.Option("--quick", help="2 meshes, 1 epoch: a smoke test of the recipe.")] = False,
     force: Annotated[bool, typer.Option("--force", help="Overwrite existing weights.")] = False,
 ) -> None:
     """Generate houses, roll out oracle data and fit VIN: the recipe of the shipped weights."""
-    from .errors import InputError, OutputExistsError
+    from .errors import OutputExistsError
     from .model import VINConfig
     from .training import DataConfig, FitConfig, TrainAllConfig, train_all
 
     if weights.exists() and not force:
         raise OutputExistsError(f"weights '{weights}' exist; pass --force to overwrite them or give another --weights")
-    _check_fit_sizes(epochs, hidden, members)
-    if not (lr > 0 and math.isfinite(lr)):
-        raise InputError(f"--lr {lr} is not a positive number; give e.g. --lr 1e-3")
+    _check_fit_settings(epochs, hidden, members, lr)
     cfg = TrainAllConfig(
         houses=houses, real_root=str(real) if real else None, real_count=real_count, workers=workers,
         accuracy=accuracy.value, data=DataConfig(), fit=FitConfig(
