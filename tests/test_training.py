@@ -272,3 +272,33 @@ def test_channel_stats_are_those_of_the_concatenated_set_bit_for_bit():
     mean, std = channel_stats(groups)
     assert mean.dtype == std.dtype == np.float32 and mean.shape == std.shape == (11,)
     assert np.array_equal(mean, whole.mean(axis=(0, 2, 3))) and np.array_equal(std, whole.std(axis=(0, 2, 3)))
+
+
+def test_refeatured_dataset_replays_the_stored_states_and_fits_at_the_new_sizes(quick, tmp_path, monkeypatch):
+    """benchmarks/refeature_dataset.py: the replay at the stored sizes gives the stored features bit
+    for bit; at other sizes the labels are copied, the features are new, and a fit records them."""
+    import sys
+
+    from nbvplan.training import FitConfig
+
+    from .conftest import benchmark_module
+
+    mod = benchmark_module("refeature_dataset")
+    out, _ = quick
+    manifest = read_manifest(out / "dataset")
+    key = sorted(manifest["meshes"])[0]
+    shard = out / "dataset" / manifest["meshes"][key]["shard"]
+    same, _ = mod.replay((key, shard, manifest["settings"], 128, 32))
+    stored = dict(np.load(shard))
+    assert all(np.array_equal(same[k], stored[k]) for k in stored)
+    monkeypatch.setattr(sys, "argv", ["refeature_dataset.py", str(out / "dataset"), "--out", str(tmp_path / "r"), "--raster", "64", "--grid", "16", "--workers", "1"])
+    mod.main()
+    copy = read_manifest(tmp_path / "r")
+    assert copy["settings"]["data"]["features"] == {"raster": 64, "grid": 16}
+    assert copy["meshes"] == manifest["meshes"]
+    new = dict(np.load(tmp_path / "r" / manifest["meshes"][key]["shard"]))
+    assert new["grid"].shape == (len(stored["rri"]), 11, 16, 16)
+    for k in ("rri", "group", "base", "candidate"):
+        assert np.array_equal(new[k], stored[k])
+    bundle = fit(tmp_path / "r", config=FitConfig(epochs=1))
+    assert (bundle.features.raster, bundle.features.grid) == (64, 16)

@@ -1,0 +1,120 @@
+"""Recompute a dataset's VIN features at other feature sizes, keeping its states and oracle labels.
+
+    python benchmarks/refeature_dataset.py runs/train/dataset --out runs/train256 --raster 256 --grid 32
+
+A feature-size ablation without the oracle: each mesh's trajectory is replayed from its shard (the
+base views from the mesh's seed as ``nbvplan train data`` draws them, then at each stage the one
+candidate that left the stored unvisited set), the planning cloud is rebuilt view by view and the
+features are computed at the new ``--raster`` / ``--grid``; the RRI labels, groups, stages and
+candidate indices are copied. The replayed unvisited sets are checked against the stored ones, and
+``--check`` recomputes the features at the stored sizes for the first meshes and compares them bit
+for bit with the stored ones. The copy's manifest has the new feature sizes (a fit of it writes
+them into the weights, and planning with those weights uses them); everything else is the source's.
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import dataclasses
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def replay(args):
+    """Features of one mesh's stored trajectory at ``features`` -> dict of arrays (a shard)."""
+    path, shard, settings, raster, grid = args
+    import torch
+
+    torch.set_num_threads(1)
+    from nbvplan.features import FeatureConfig
+    from nbvplan.mesh import load_mesh
+    from nbvplan.policy import PlanState, base_views
+    from nbvplan.scene import Scene
+    from nbvplan.training import _mesh_seed, candidate_features, stored_configs
+
+    t = time.perf_counter()
+    data_cfg, scene_cfg = stored_configs({"settings": settings})
+    if data_cfg.trajectories != 1:
+        raise SystemExit("refeature_dataset.py replays one trajectory per mesh; this dataset has more")
+    stored = dict(np.load(shard))
+    mesh = load_mesh(path)
+    scene = Scene(mesh, scene_cfg)
+    rng = np.random.default_rng(_mesh_seed(mesh.name, data_cfg.seed))
+    state = PlanState.start(scene, base_views(scene, int(rng.integers(1 << 30))), track_metrics=False)
+    config = FeatureConfig(raster=raster, grid=grid)
+    groups = np.unique(stored["group"])
+    out = {"grid": [], "empty": []}
+    for i, g in enumerate(groups):
+        rows = stored["group"] == g
+        keep = stored["candidate"][rows].astype(np.int64)
+        if not np.array_equal(keep, np.flatnonzero(~state.visited)):
+            raise SystemExit(f"{path}: stage {i} of the replay does not match the stored trajectory")
+        feats = candidate_features(state, config)
+        out["grid"].append(feats.grid[keep].astype(np.float16))
+        out["empty"].append(feats.empty[keep])
+        if i + 1 < len(groups):
+            nxt = set(stored["candidate"][stored["group"] == groups[i + 1]].tolist())
+            chosen = [int(c) for c in keep if int(c) not in nxt]
+            if len(chosen) != 1:
+                raise SystemExit(f"{path}: stage {i + 1} does not drop exactly one candidate")
+            state.add_view(chosen[0])
+    new = dict(stored)
+    new["grid"] = np.concatenate(out["grid"])
+    new["empty"] = np.concatenate(out["empty"])
+    return new, time.perf_counter() - t
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("dataset", type=Path)
+    ap.add_argument("--out", type=Path, required=True)
+    ap.add_argument("--raster", type=int, required=True)
+    ap.add_argument("--grid", type=int, required=True)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--check", type=int, default=0, help="meshes to recompute at the stored sizes first and compare")
+    a = ap.parse_args()
+    from nbvplan.parallel import run_tasks
+    from nbvplan.training import read_manifest
+
+    if a.raster % a.grid:
+        sys.exit(f"--grid {a.grid} must divide --raster {a.raster}")
+    manifest = read_manifest(a.dataset)
+    settings = manifest["settings"]
+    keys = sorted(manifest["meshes"])
+    if a.check:
+        f = settings["data"]["features"]
+        for key in keys[: a.check]:
+            shard = a.dataset / manifest["meshes"][key]["shard"]
+            new, _ = replay((key, shard, settings, f["raster"], f["grid"]))
+            old = np.load(shard)
+            same = all(np.array_equal(new[k], old[k]) for k in ("grid", "empty"))
+            print(f"check {Path(key).name}: features at the stored sizes {'identical' if same else 'DIFFER'}")
+            if not same:
+                sys.exit(1)
+    (a.out / "shards").mkdir(parents=True, exist_ok=True)
+    out_manifest = copy.deepcopy(manifest)
+    out_manifest["settings"]["data"]["features"] = {"raster": a.raster, "grid": a.grid}
+    out_manifest["refeatured_from"] = str(a.dataset)
+    todo = [k for k in keys if not (a.out / manifest["meshes"][k]["shard"]).exists()]
+    args = [(k, a.dataset / manifest["meshes"][k]["shard"], settings, a.raster, a.grid) for k in todo]
+    t0 = time.perf_counter()
+    total = 0.0
+    for i, (new, sec) in run_tasks(replay, args, a.workers, None, ordered=True):
+        dst = a.out / manifest["meshes"][todo[i]]["shard"]
+        tmp = dst.with_name(f".{dst.name}.tmp.npz")
+        np.savez_compressed(tmp, **new)
+        os.replace(tmp, dst)
+        total += sec
+        print(f"{i + 1}/{len(todo)} {Path(todo[i]).name}: {sec:.1f} s", flush=True)
+    (a.out / "manifest.json").write_text(json.dumps(out_manifest, indent=1))
+    print(f"{len(todo)} meshes in {time.perf_counter() - t0:.0f} s wall clock ({total:.0f} s of work)")
+
+
+if __name__ == "__main__":
+    main()
