@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import argparse
 import copy
-import json
 import os
 import sys
 import time
@@ -78,6 +77,7 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--check", type=int, default=0, help="meshes to recompute at the stored sizes first and compare")
     a = ap.parse_args()
+    from nbvplan.io import write_json_atomic
     from nbvplan.parallel import run_tasks
     from nbvplan.training import read_manifest
 
@@ -111,7 +111,7 @@ def main() -> None:
         os.replace(tmp, dst)
         total += sec
         print(f"{i + 1}/{len(todo)} {Path(todo[i]).name}: {sec:.1f} s", flush=True)
-    (a.out / "manifest.json").write_text(json.dumps(out_manifest, indent=1))
+    write_json_atomic(a.out / "manifest.json", out_manifest)
     print(f"{len(todo)} meshes in {time.perf_counter() - t0:.0f} s wall clock ({total:.0f} s of work)")
 
 
