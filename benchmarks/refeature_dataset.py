@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import copy
+import json
 import os
 import sys
 import time
@@ -25,7 +26,9 @@ import numpy as np
 
 
 def replay(args):
-    """Features of one mesh's stored trajectory at ``features`` -> dict of arrays (a shard)."""
+    """``(mesh path, shard path, dataset settings, raster, grid)`` -> ``(shard arrays, seconds)``:
+    the stored shard with ``grid`` (N, 11, grid, grid) float16 and ``empty`` (N, 2) float32
+    recomputed at the given sizes along the stored trajectory (one per mesh)."""
     path, shard, settings, raster, grid = args
     import torch
 
@@ -38,8 +41,6 @@ def replay(args):
 
     t = time.perf_counter()
     data_cfg, scene_cfg = stored_configs({"settings": settings})
-    if data_cfg.trajectories != 1:
-        raise SystemExit("refeature_dataset.py replays one trajectory per mesh; this dataset has more")
     stored = dict(np.load(shard))
     mesh = load_mesh(path)
     scene = Scene(mesh, scene_cfg)
@@ -52,7 +53,7 @@ def replay(args):
         rows = stored["group"] == g
         keep = stored["candidate"][rows].astype(np.int64)
         if not np.array_equal(keep, np.flatnonzero(~state.visited)):
-            raise SystemExit(f"{path}: stage {i} of the replay does not match the stored trajectory")
+            raise RuntimeError(f"{path}: stage {i} of the replay does not match the stored trajectory")
         feats = candidate_features(state, config)
         out["grid"].append(feats.grid[keep].astype(np.float16))
         out["empty"].append(feats.empty[keep])
@@ -60,7 +61,7 @@ def replay(args):
             nxt = set(stored["candidate"][stored["group"] == groups[i + 1]].tolist())
             chosen = [int(c) for c in keep if int(c) not in nxt]
             if len(chosen) != 1:
-                raise SystemExit(f"{path}: stage {i + 1} does not drop exactly one candidate")
+                raise RuntimeError(f"{path}: stage {i + 1} does not drop exactly one candidate")
             state.add_view(chosen[0])
     new = dict(stored)
     new["grid"] = np.concatenate(out["grid"])
@@ -79,12 +80,14 @@ def main() -> None:
     a = ap.parse_args()
     from nbvplan.io import write_json_atomic
     from nbvplan.parallel import run_tasks
-    from nbvplan.training import read_manifest
+    from nbvplan.training import read_manifest, stored_configs
 
     if a.raster % a.grid:
         sys.exit(f"--grid {a.grid} must divide --raster {a.raster}")
     manifest = read_manifest(a.dataset)
     settings = manifest["settings"]
+    if stored_configs(manifest)[0].trajectories != 1:
+        sys.exit("refeature_dataset.py replays one trajectory per mesh; this dataset has more")
     keys = sorted(manifest["meshes"])
     if a.check:
         f = settings["data"]["features"]
@@ -100,6 +103,14 @@ def main() -> None:
     out_manifest = copy.deepcopy(manifest)
     out_manifest["settings"]["data"]["features"] = {"raster": a.raster, "grid": a.grid}
     out_manifest["refeatured_from"] = str(a.dataset)
+    # The sizes are recorded first so that a rerun into the same --out resumes only a copy at the
+    # same sizes; manifest.json comes last, so an interrupted copy does not read as a dataset.
+    started, job = a.out / "refeature.json", {"source": str(a.dataset), "settings": out_manifest["settings"]}
+    if started.exists():
+        if json.loads(started.read_text()) != job:
+            sys.exit(f"'{a.out}' holds a copy of another dataset or at other sizes; give a new --out")
+    else:
+        write_json_atomic(started, job)
     todo = [k for k in keys if not (a.out / manifest["meshes"][k]["shard"]).exists()]
     args = [(k, a.dataset / manifest["meshes"][k]["shard"], settings, a.raster, a.grid) for k in todo]
     t0 = time.perf_counter()

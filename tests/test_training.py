@@ -302,3 +302,6 @@ def test_refeatured_dataset_replays_the_stored_states_and_fits_at_the_new_sizes(
         assert np.array_equal(new[k], stored[k])
     bundle = fit(tmp_path / "r", config=FitConfig(epochs=1))
     assert (bundle.features.raster, bundle.features.grid) == (64, 16)
+    monkeypatch.setattr(sys, "argv", ["refeature_dataset.py", str(out / "dataset"), "--out", str(tmp_path / "r"), "--raster", "128", "--grid", "32", "--workers", "1"])
+    with pytest.raises(SystemExit, match="holds a copy of another dataset or at other sizes"):
+        mod.main()
