@@ -187,6 +187,12 @@ def test_train_all_passes_stage_weights_to_its_fit(tmp_path):
     assert r.exit_code == 2 and "part '3=x'" in r.stderr and not (tmp_path / "x.safetensors").exists()
     r = runner.invoke(app, ["train", "all", "--quick", "--out", str(tmp_path / "t"), "--weights", str(tmp_path / "x.safetensors"), "--lr", "0"])
     assert r.exit_code == 2 and "--lr 0.0 is not a positive number" in r.stderr and not (tmp_path / "x.safetensors").exists()
+    for cmd in (["all", "--quick", "--out", str(tmp_path / "t2"), "--weights", str(tmp_path / "x.safetensors")], ["data", str(tmp_path), "--out", str(tmp_path / "d")]):
+        for opt, msg in ((["--p-vin", "0.25"], "needs the steering VIN; give --vin-weights"), (["--p-vin", "0.5", "--vin-weights", str(w)], "add up to at most 1"),
+                         (["--p-vin", "0.25", "--vin-weights", str(tmp_path / "none.safetensors")], "do not exist")):
+            r = runner.invoke(app, ["train", *cmd, *opt])
+            assert r.exit_code == 2 and msg in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
+            assert not (tmp_path / "x.safetensors").exists() and not (tmp_path / "t2").exists() and not (tmp_path / "d").exists()
 
 
 def test_train_all_fits_an_ensemble_member_per_process(tmp_path):

@@ -305,3 +305,59 @@ def test_refeatured_dataset_replays_the_stored_states_and_fits_at_the_new_sizes(
     monkeypatch.setattr(sys, "argv", ["refeature_dataset.py", str(out / "dataset"), "--out", str(tmp_path / "r"), "--raster", "128", "--grid", "32", "--workers", "1"])
     with pytest.raises(SystemExit, match="holds a copy of another dataset or at other sizes"):
         mod.main()
+
+
+def test_a_vin_steered_rollout_follows_the_vin_plan_with_oracle_labels(quick, tmp_path):
+    """``p_vin`` 1 (a DAgger round): every step is the steering VIN's pick from the same base views,
+    each stage still stores every unvisited candidate's oracle RRI, and the first stage (before any
+    step) is the unsteered dataset's bit for bit."""
+    from nbvplan.mesh import load_mesh
+    from nbvplan.policy import PlanState, base_views
+    from nbvplan.scene import Scene
+    from nbvplan.scoring import make_scorer
+    from nbvplan.scoring.vin import VINScorer
+    from nbvplan.training import _mesh_seed, rollout_mesh, steered_config
+
+    out, _ = quick
+    weights = out / "vin.safetensors"
+    manifest = read_manifest(out / "dataset")
+    path, entry = next(iter(manifest["meshes"].items()))
+    config = steered_config(QUICK.data_config(), weights, p_vin=1.0, p_oracle=0.0, p_coverage=0.0)
+    assert config.vin_sha256 and config.vin_weights == str(weights.resolve())
+    data = rollout_mesh(path, config, QUICK.scene_config())
+    stored = np.load(out / "dataset" / entry["shard"])
+    first = data["group"] == 0
+    for name in ("grid", "empty", "rri", "candidate"):
+        assert np.array_equal(data[name][first], stored[name][stored["group"] == 0]), name
+
+    scene = Scene(load_mesh(path), QUICK.scene_config())
+    rng = np.random.default_rng(_mesh_seed(load_mesh(path).name, config.seed))
+    state = PlanState.start(scene, base_views(scene, int(rng.integers(1 << 30))))
+    vin, oracle = VINScorer(weights, device="cpu"), make_scorer("oracle")
+    oracle.reset(scene, 0)
+    for stage in range(config.stages):
+        assert np.array_equal(data["rri"][data["group"] == stage], oracle.score(state)[~state.visited].astype(np.float32))
+        if stage + 1 < config.stages:
+            left = set(data["candidate"][data["group"] == stage]) - set(data["candidate"][data["group"] == stage + 1])
+            pick = int(np.argmax(np.where(state.visited, -np.inf, vin.score(state))))
+            assert left == {pick}
+            state.add_view(pick)
+
+
+def test_bad_steering_settings(quick, tmp_path):
+    from nbvplan.training import DataConfig, rollout_mesh, steered_config
+
+    out, _ = quick
+    with pytest.raises(InputError, match="--vin-weights"):
+        steered_config(DataConfig(), None, 0.5, 0.25, 0.125)
+    with pytest.raises(InputError, match="add up to at most 1"):
+        steered_config(DataConfig(), out / "vin.safetensors", 0.5, 0.5, 0.25)
+    with pytest.raises(InputError, match="at least 0"):
+        steered_config(DataConfig(), None, 0.0, -0.1, 0.25)
+    with pytest.raises(InputError, match="do not exist"):
+        steered_config(DataConfig(), tmp_path / "none.safetensors", 0.5, 0.25, 0.125)
+    assert steered_config(DataConfig(), None, 0.0, 0.5, 0.25) == DataConfig()  # the default mix: no VIN named
+    config = dataclasses.replace(steered_config(QUICK.data_config(), out / "vin.safetensors", 1.0, 0.0, 0.0), vin_sha256="0" * 64)
+    path = next(iter(read_manifest(out / "dataset")["meshes"]))
+    with pytest.raises(InputError, match="SHA-256 differs"):
+        rollout_mesh(path, config, QUICK.scene_config())

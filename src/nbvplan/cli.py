@@ -134,6 +134,10 @@ MembersOpt = Annotated[int, typer.Option("--members", help="An ensemble of this 
 LrOpt = Annotated[float, typer.Option("--lr", help="AdamW learning rate (cosine annealed).")]
 StageWeightOpt = Annotated[str, typer.Option("--stage-weight", help="Loss weights of capture stages, e.g. '3=3,4=3,5=3' (the shipped recipe's; stage = views before the decision; others 1).")]
 CategoryWeightOpt = Annotated[str, typer.Option("--category-weight", help="Loss weights of mesh categories of the dataset, e.g. 'buildings-flightgear=3' (others 1; on top of --stage-weight).")]
+POracleOpt = Annotated[float, typer.Option("--p-oracle", help="Share of the rollouts' steps that follow the oracle.")]
+PCoverageOpt = Annotated[float, typer.Option("--p-coverage", help="Share of the steps that follow coverage (the rest of oracle, coverage and --p-vin is random).")]
+PVinOpt = Annotated[float, typer.Option("--p-vin", help="Share of the steps that follow the VIN of --vin-weights (a DAgger round: states VIN meets itself, oracle labels).")]
+VinWeightsOpt = Annotated[Optional[Path], typer.Option("--vin-weights", help="Weights of the VIN that steers the --p-vin steps.")]
 
 
 def _shell_config(candidates, shells, radii, elevation):
@@ -603,23 +607,28 @@ def train_data(
     seed: Annotated[int, typer.Option("--seed", help="Seeds the trajectories.")] = 0,
     gt_max_points: Annotated[int, typer.Option("--gt-max-points", help="Ground-truth points per mesh for the labels.")] = 150_000,
     accuracy: AccuracyOpt = AccuracyChoice.surface,
+    p_oracle: POracleOpt = 0.5,
+    p_coverage: PCoverageOpt = 0.25,
+    p_vin: PVinOpt = 0.0,
+    vin_weights: VinWeightsOpt = None,
     ray: RayOpt = None,
 ) -> None:
     """Roll out oracle trajectories and store VIN features with exact oracle RRI labels."""
     from .errors import InputError
     from .evaluation import find_meshes_with_categories
     from .scene import SceneConfig
-    from .training import DataConfig, assign_splits, build_dataset
+    from .training import DataConfig, assign_splits, build_dataset, steered_config
 
     from .parallel import check_backend
 
     if workers < 1 or stages < 1 or val_every < 2:
         raise InputError("--workers and --stages must be at least 1 and --val-every at least 2")
     check_backend(workers, ray)
+    data = steered_config(DataConfig(stages=stages, seed=seed), vin_weights, p_vin, p_oracle, p_coverage)
     listed = assign_splits(find_meshes_with_categories(meshes), val_every)
     con = console()
     manifest = build_dataset(
-        listed, out, DataConfig(stages=stages, seed=seed), workers,
+        listed, out, data, workers,
         lambda e: con.print(f"{e['mesh']} ({e['split']}): {e['samples']} samples, {e['seconds']:.0f} s"),
         SceneConfig(gt_max_points=gt_max_points, accuracy=accuracy.value), ray_address=ray,
     )
@@ -751,20 +760,25 @@ def train_all_cmd(
     category_weight: CategoryWeightOpt = "",
     lr: LrOpt = 1e-3,
     accuracy: AccuracyOpt = AccuracyChoice.surface,
+    p_oracle: POracleOpt = 0.5,
+    p_coverage: PCoverageOpt = 0.25,
+    p_vin: PVinOpt = 0.0,
+    vin_weights: VinWeightsOpt = None,
     quick: Annotated[bool, typer.Option("--quick", help="2 meshes, 1 epoch: a smoke test of the recipe.")] = False,
     force: Annotated[bool, typer.Option("--force", help="Overwrite existing weights.")] = False,
 ) -> None:
     """Generate houses, roll out oracle data and fit VIN: the recipe of the shipped weights."""
     from .errors import OutputExistsError
     from .model import VINConfig
-    from .training import DataConfig, FitConfig, TrainAllConfig, train_all
+    from .training import DataConfig, FitConfig, TrainAllConfig, steered_config, train_all
 
     if weights.exists() and not force:
         raise OutputExistsError(f"weights '{weights}' exist; pass --force to overwrite them or give another --weights")
     _check_fit_settings(epochs, hidden, members, lr)
+    data = steered_config(DataConfig(), vin_weights, p_vin, p_oracle, p_coverage)
     cfg = TrainAllConfig(
         houses=houses, real_root=str(real) if real else None, real_count=real_count, workers=workers,
-        accuracy=accuracy.value, data=DataConfig(), fit=FitConfig(
+        accuracy=accuracy.value, data=data, fit=FitConfig(
             epochs=epochs, lr=lr, stage_weights=_stage_weights(stage_weight), category_weights=_category_weights(category_weight),
         ),
         quick=quick,

@@ -43,6 +43,14 @@ class DataConfig:
     p_coverage: float = 0.25
     features: FeatureConfig = field(default_factory=FeatureConfig)
     seed: int = 0
+    p_vin: float = 0.0
+    """Probability that a step follows a trained VIN (``vin_weights``; a DAgger round: the states a
+    VIN meets when it plans itself, labelled by the oracle); taken after oracle and coverage, so a
+    step is random with probability ``1 - p_oracle - p_coverage - p_vin``."""
+    vin_weights: str | None = None
+    """Weights file of the steering VIN (needed when ``p_vin > 0``)."""
+    vin_sha256: str | None = None
+    """SHA-256 of ``vin_weights``: the dataset's settings name the steering VIN by content."""
 
 
 @dataclass
@@ -149,6 +157,7 @@ def rollout_mesh(path: str, config: DataConfig, scene_config=None) -> dict[str, 
     oracle, coverage = make_scorer("oracle"), make_scorer("coverage")
     oracle.reset(scene, 0)
     coverage.reset(scene, 0)
+    steer = _steering_vin(config)
     rng = np.random.default_rng(_mesh_seed(mesh.name, config.seed))
     out: dict[str, list] = {k: [] for k in ("grid", "empty", "base", "rri", "group", "candidate")}
     group = 0
@@ -171,11 +180,73 @@ def rollout_mesh(path: str, config: DataConfig, scene_config=None) -> dict[str, 
                 scores = rri
             elif u < config.p_oracle + config.p_coverage:
                 scores = coverage.score(state)
+            elif u < config.p_oracle + config.p_coverage + config.p_vin:
+                scores = _vin_scores(steer, state, feats, config.features)
             else:
                 scores = rng.random(n)
             scores = np.where(state.visited, -np.inf, scores)
             state.add_view(int(np.argmax(scores)))
     return {k: np.concatenate(v) for k, v in out.items()}
+
+
+def _steering_vin(config: DataConfig):
+    """The VIN bundle that steers a ``p_vin`` share of the steps, on the CPU; None when ``p_vin`` is 0.
+
+    Raises :class:`InputError` when the weights are missing or are not the file the settings name."""
+    if config.p_vin <= 0:
+        return None
+    import torch
+
+    from .model import load_weights
+
+    if not config.vin_weights:
+        raise InputError("p_vin > 0 needs the steering VIN's weights; give --vin-weights")
+    if config.vin_sha256 is not None and file_sha256(config.vin_weights) != config.vin_sha256:
+        raise InputError(f"'{config.vin_weights}' is not the steering VIN this dataset was made with (SHA-256 differs); give that file or a new --out")
+    return load_weights(config.vin_weights, torch.device("cpu"))
+
+
+def _vin_scores(bundle, state, feats, features: FeatureConfig) -> np.ndarray:
+    """``(N,) float`` expected rank of the steering VIN for every candidate; reuses the rollout's
+    features when the VIN was trained on the same feature settings."""
+    import torch
+
+    from .model import score_features
+
+    if bundle.features != features:
+        feats = candidate_features(state, bundle.features)
+    return score_features(bundle, feats.grid, feats.empty, feats.base, torch.device("cpu"))
+
+
+def file_sha256(path: str | Path) -> str:
+    """Hex SHA-256 of a file's bytes."""
+    import hashlib
+
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def steered_config(config: DataConfig, vin_weights: str | Path | None, p_vin: float, p_oracle: float, p_coverage: float) -> DataConfig:
+    """``config`` with its step mix set and the steering VIN named by path and SHA-256.
+
+    Raises :class:`InputError` for a mix that does not add up to at most 1 or a VIN share without weights."""
+    probs = (p_vin, p_oracle, p_coverage)
+    if min(probs) < 0 or sum(probs) > 1 + 1e-9:
+        raise InputError(f"step shares --p-oracle {p_oracle}, --p-coverage {p_coverage}, --p-vin {p_vin} must be at least 0 and add up to at most 1")
+    if p_vin > 0 and vin_weights is None:
+        raise InputError("--p-vin above 0 needs the steering VIN; give --vin-weights PATH")
+    if p_vin == 0:
+        return dataclasses.replace(config, p_oracle=p_oracle, p_coverage=p_coverage, p_vin=0.0, vin_weights=None, vin_sha256=None)
+    from .model import load_weights
+
+    load_weights(vin_weights)  # a clear error now for a missing, corrupt or mismatched file
+    return dataclasses.replace(
+        config, p_oracle=p_oracle, p_coverage=p_coverage, p_vin=p_vin,
+        vin_weights=str(Path(vin_weights).resolve()), vin_sha256=file_sha256(vin_weights),
+    )
 
 
 def _dataset_worker(args) -> dict:
