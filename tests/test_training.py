@@ -78,6 +78,30 @@ def test_an_ensemble_is_independent_single_fits_of_successive_seeds(quick, tmp_p
     back = load_weights(tmp_path / "ens.safetensors")
     assert back.config.members == 2
     assert all(torch.equal(v, back.model.state_dict()[k]) for k, v in two.model.state_dict().items())
+    # benchmarks/stack_weights.py: the two single fits stacked are that ensemble's networks, bit
+    # for bit; a single and a pair stacked score as the mean over the three members.
+    from nbvplan.model import build_model, score_features
+
+    from .conftest import benchmark_module
+
+    stacker = benchmark_module("stack_weights")
+    for i, single in enumerate(singles):
+        save_weights(single, tmp_path / f"s{i}.safetensors")
+    assert stacker.main([str(tmp_path / "s0.safetensors"), str(tmp_path / "s1.safetensors"), "--out", str(tmp_path / "st.safetensors")]) == 0
+    stacked = load_weights(tmp_path / "st.safetensors")
+    assert stacked.config.members == 2 and len(stacked.meta["stacked_from"]) == 2
+    assert all(torch.equal(v, stacked.model.state_dict()[k]) for k, v in two.model.state_dict().items())
+    assert stacker.main([str(tmp_path / "s0.safetensors"), str(tmp_path / "ens.safetensors"), "--out", str(tmp_path / "st.safetensors")]) == 2  # exists
+    assert stacker.main([str(tmp_path / "s0.safetensors"), str(tmp_path / "ens.safetensors"), "--out", str(tmp_path / "st.safetensors"), "--force"]) == 0
+    three = load_weights(tmp_path / "st.safetensors")
+    d = np.load(out / "dataset" / next(iter(read_manifest(out / "dataset")["meshes"].values()))["shard"])
+    grid, empty = d["grid"][:20].astype(np.float32), d["empty"][:20]
+    want = (score_features(load_weights(tmp_path / "s0.safetensors"), grid, empty, 3) + 2 * score_features(back, grid, empty, 3)) / 3
+    assert three.config.members == 3 and np.allclose(score_features(three, grid, empty, 3), want, atol=1e-5)
+    other = dataclasses.replace(singles[0], model=build_model(VINConfig(hidden=16)), config=VINConfig(hidden=16))
+    save_weights(other, tmp_path / "h16.safetensors")
+    assert stacker.main([str(tmp_path / "s0.safetensors"), str(tmp_path / "h16.safetensors"), "--out", str(tmp_path / "bad.safetensors")]) == 2
+    assert not (tmp_path / "bad.safetensors").exists()
 
 
 def test_mirror_augmentation_changes_the_fit_and_is_recorded(quick):

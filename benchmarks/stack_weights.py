@@ -1,0 +1,69 @@
+"""Stack the members of several VIN weights files into one ensemble file.
+
+Usage: python benchmarks/stack_weights.py A.safetensors B.safetensors [...] --out AB.safetensors [--force]
+
+Every source must have the same network sizes and feature settings (each member keeps its own input
+normalisation, so members fitted on different datasets stack too). The ensemble's score is the mean
+expected rank over all its members: a source of two members weighs twice one of one. The JSON beside
+the output is the first source's with ``model.members`` set to the total, plus ``stacked_from``
+(each source's path, SHA-256 and member count); its validation figures are the first source's, not
+the ensemble's. Exit 2 with one line for a missing or mismatched source or an existing output.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+from pathlib import Path
+
+
+def stack(sources: list[Path], out: Path) -> int:
+    """Write the ensemble of ``sources``' members to ``out``; returns its member count.
+
+    Raises :class:`nbvplan.errors.InputError` for a source that does not load or does not match the first."""
+    import torch
+
+    from nbvplan.errors import InputError
+    from nbvplan.model import VINBundle, build_model, load_weights, networks, save_weights
+    from nbvplan.training import file_sha256
+
+    bundles = [load_weights(p, torch.device("cpu")) for p in sources]
+    first = bundles[0]
+    shape = dataclasses.replace(first.config, members=1)
+    for p, b in zip(sources, bundles):
+        if dataclasses.replace(b.config, members=1) != shape or b.features != first.features:
+            raise InputError(f"'{p}' has other network sizes or feature settings than '{sources[0]}'; stack weights of one kind")
+    members = [net for b in bundles for net in networks(b.model)]
+    cfg = dataclasses.replace(first.config, members=len(members))
+    model = build_model(cfg)
+    for dst, src in zip(networks(model), members):
+        dst.load_state_dict(src.state_dict(), strict=True)
+    meta = dict(first.meta)
+    meta["stacked_from"] = [{"path": str(p), "sha256": file_sha256(p), "members": b.config.members} for p, b in zip(sources, bundles)]
+    save_weights(VINBundle(model, cfg, first.features, meta), out)
+    return len(members)
+
+
+def main(argv: list[str] | None = None) -> int:
+    from nbvplan.errors import InputError
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("sources", type=Path, nargs="+")
+    ap.add_argument("--out", type=Path, required=True)
+    ap.add_argument("--force", action="store_true", help="overwrite an existing output")
+    args = ap.parse_args(argv)
+    if args.out.exists() and not args.force:
+        print(f"error: '{args.out}' exists; pass --force to overwrite it or give another --out", file=sys.stderr)
+        return 2
+    try:
+        n = stack(args.sources, args.out)
+    except InputError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(f"{n} members -> {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
