@@ -376,8 +376,9 @@ def test_bad_steering_settings(quick, tmp_path):
         steered_config(DataConfig(), None, 0.5, 0.25, 0.125)
     with pytest.raises(InputError, match="add up to at most 1"):
         steered_config(DataConfig(), out / "vin.safetensors", 0.5, 0.5, 0.25)
-    with pytest.raises(InputError, match="at least 0"):
-        steered_config(DataConfig(), None, 0.0, -0.1, 0.25)
+    for bad in (-0.1, float("nan")):
+        with pytest.raises(InputError, match="at least 0"):
+            steered_config(DataConfig(), out / "vin.safetensors", bad, 0.25, 0.25)
     with pytest.raises(InputError, match="do not exist"):
         steered_config(DataConfig(), tmp_path / "none.safetensors", 0.5, 0.25, 0.125)
     assert steered_config(DataConfig(), None, 0.0, 0.5, 0.25) == DataConfig()  # the default mix: no VIN named
@@ -385,3 +386,27 @@ def test_bad_steering_settings(quick, tmp_path):
     path = next(iter(read_manifest(out / "dataset")["meshes"]))
     with pytest.raises(InputError, match="SHA-256 differs"):
         rollout_mesh(path, config, QUICK.scene_config())
+
+
+def test_a_steered_dataset_resumes_from_a_moved_copy_of_its_vin_and_refuses_another(quick, tmp_path):
+    """The steering VIN is part of the dataset's settings by content: a copy elsewhere resumes
+    without redoing a mesh, other weights are refused."""
+    import shutil
+
+    from nbvplan.training import steered_config
+
+    out, _ = quick
+    listed = [(k, v["category"], v["split"]) for k, v in read_manifest(out / "dataset")["meshes"].items()][:1]
+    config = steered_config(QUICK.data_config(), out / "vin.safetensors", 0.5, 0.25, 0.125)
+    first = build_dataset(listed, tmp_path / "ds", config, 1, scene_config=QUICK.scene_config())
+    for name in ("vin.safetensors", "vin.json"):
+        shutil.copy(out / name, tmp_path / name)
+    moved = steered_config(QUICK.data_config(), tmp_path / "vin.safetensors", 0.5, 0.25, 0.125)
+    again = build_dataset(listed, tmp_path / "ds", moved, 1, scene_config=QUICK.scene_config())
+    assert again["meshes"] == first["meshes"] and again["settings"]["data"]["vin_weights"] == str((tmp_path / "vin.safetensors").resolve())
+    from nbvplan.model import save_weights
+    from nbvplan.training import FitConfig
+
+    save_weights(fit(out / "dataset", config=FitConfig(epochs=1, seed=3)), tmp_path / "other.safetensors")
+    with pytest.raises(InputError, match="other settings"):
+        build_dataset(listed, tmp_path / "ds", steered_config(QUICK.data_config(), tmp_path / "other.safetensors", 0.5, 0.25, 0.125), 1, scene_config=QUICK.scene_config())

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import os
 import time
 import zlib
@@ -234,7 +235,7 @@ def steered_config(config: DataConfig, vin_weights: str | Path | None, p_vin: fl
 
     Raises :class:`InputError` for a mix that does not add up to at most 1 or a VIN share without weights."""
     probs = (p_vin, p_oracle, p_coverage)
-    if min(probs) < 0 or sum(probs) > 1 + 1e-9:
+    if not all(math.isfinite(x) and x >= 0 for x in probs) or sum(probs) > 1 + 1e-9:
         raise InputError(f"step shares --p-oracle {p_oracle}, --p-coverage {p_coverage}, --p-vin {p_vin} must be at least 0 and add up to at most 1")
     if p_vin > 0 and vin_weights is None:
         raise InputError("--p-vin above 0 needs the steering VIN; give --vin-weights PATH")
@@ -282,6 +283,12 @@ def _with_defaults(stored: dict) -> dict:
     return out
 
 
+def _identity(settings: dict) -> dict:
+    """Dataset settings as compared on resume: the steering VIN counts by its SHA-256, not its path
+    (a moved copy of the same file resumes the dataset)."""
+    return {**settings, "data": {k: v for k, v in settings["data"].items() if k != "vin_weights"}}
+
+
 def stored_configs(manifest: dict):
     """``(DataConfig, SceneConfig)`` a dataset was made with, from its manifest's settings (fields
     added since at their defaults): rolling its meshes out again with them gives the same shards."""
@@ -318,7 +325,7 @@ def build_dataset(
     manifest_path = out / "manifest.json"
     if manifest_path.exists():
         manifest = read_manifest(out)
-        if _with_defaults(manifest["settings"]) != json.loads(json.dumps(settings)):
+        if _identity(_with_defaults(manifest["settings"])) != _identity(json.loads(json.dumps(settings))):
             raise InputError(f"dataset '{out}' was made with other settings; give a new --out or the same settings")
         manifest["settings"] = json.loads(json.dumps(settings))
     else:
