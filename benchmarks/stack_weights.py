@@ -6,7 +6,7 @@ Every source must have the same network sizes and feature settings (each member 
 normalisation, so members fitted on different datasets stack too). The ensemble's score is the mean
 expected rank over all its members: a source of two members weighs twice one of one. The JSON beside
 the output is the first source's with ``model.members`` set to the total, plus ``stacked_from``
-(each source's path, SHA-256 and member count); its validation figures are the first source's, not
+(each source's path, :func:`nbvplan.model.weights_sha256` and member count); its validation figures are the first source's, not
 the ensemble's. Exit 2 with one line for a missing or mismatched source or an existing output.
 """
 
@@ -25,8 +25,7 @@ def stack(sources: list[Path], out: Path) -> int:
     import torch
 
     from nbvplan.errors import InputError
-    from nbvplan.model import VINBundle, build_model, load_weights, networks, save_weights
-    from nbvplan.training import file_sha256
+    from nbvplan.model import VINBundle, build_model, load_weights, networks, save_weights, weights_sha256
 
     bundles = [load_weights(p, torch.device("cpu")) for p in sources]
     first = bundles[0]
@@ -40,7 +39,7 @@ def stack(sources: list[Path], out: Path) -> int:
     for dst, src in zip(networks(model), members):
         dst.load_state_dict(src.state_dict(), strict=True)
     meta = dict(first.meta)
-    meta["stacked_from"] = [{"path": str(p), "sha256": file_sha256(p), "members": b.config.members} for p, b in zip(sources, bundles)]
+    meta["stacked_from"] = [{"path": str(p), "sha256": weights_sha256(p), "members": b.config.members} for p, b in zip(sources, bundles)]
     save_weights(VINBundle(model, cfg, first.features, meta), out)
     return len(members)
 

@@ -404,6 +404,10 @@ def test_a_steered_dataset_resumes_from_a_moved_copy_of_its_vin_and_refuses_anot
     moved = steered_config(QUICK.data_config(), tmp_path / "vin.safetensors", 0.5, 0.25, 0.125)
     again = build_dataset(listed, tmp_path / "ds", moved, 1, scene_config=QUICK.scene_config())
     assert again["meshes"] == first["meshes"] and again["settings"]["data"]["vin_weights"] == str((tmp_path / "vin.safetensors").resolve())
+    meta = json.loads((tmp_path / "vin.json").read_text())
+    (tmp_path / "vin.json").write_text(json.dumps({**meta, "command": "edited"}))  # the JSON counts too
+    with pytest.raises(InputError, match="other settings"):
+        build_dataset(listed, tmp_path / "ds", steered_config(QUICK.data_config(), tmp_path / "vin.safetensors", 0.5, 0.25, 0.125), 1, scene_config=QUICK.scene_config())
     from nbvplan.model import save_weights
     from nbvplan.training import FitConfig
 

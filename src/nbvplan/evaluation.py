@@ -194,10 +194,10 @@ def evaluate_mesh(task: tuple[str, str, EvaluateConfig]) -> dict:
 
 
 def _file_digest(path: str | Path) -> bytes:
-    import hashlib
+    from .io import file_digest
 
     try:
-        return hashlib.sha256(Path(path).read_bytes()).digest()
+        return file_digest(path)
     except OSError:
         return b"missing"
 

@@ -1,4 +1,5 @@
-"""Atomic writes: outputs appear complete or not at all, and results are never overwritten unasked."""
+"""Atomic writes: outputs appear complete or not at all, and results are never overwritten unasked;
+and file digests, to know an input again by its content."""
 
 from __future__ import annotations
 
@@ -11,6 +12,17 @@ from pathlib import Path
 from typing import Iterator
 
 from .errors import OutputExistsError
+
+
+def file_digest(path: str | Path) -> bytes:
+    """``(32,) bytes`` SHA-256 of a file's bytes, read in 1 MiB blocks. OSError if it cannot be read."""
+    import hashlib
+
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.digest()
 
 
 def _umask() -> int:

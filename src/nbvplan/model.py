@@ -183,6 +183,17 @@ def _meta_path(path: Path) -> Path:
     return path.with_suffix(".json")
 
 
+def weights_sha256(path: str | Path) -> str:
+    """Hex SHA-256 over the SHA-256 digests of a weights file and the JSON beside it: what scores
+    with them (the tensors, and the model and feature config). OSError if either cannot be read."""
+    import hashlib
+
+    from .io import file_digest
+
+    path = Path(path)
+    return hashlib.sha256(file_digest(path) + file_digest(_meta_path(path))).hexdigest()
+
+
 def load_weights(path: str | Path, device=None) -> VINBundle:
     """Load and check a VIN; a clear :class:`InputError` for a missing, corrupt or mismatched file."""
     from safetensors import SafetensorError

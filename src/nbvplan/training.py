@@ -51,7 +51,8 @@ class DataConfig:
     vin_weights: str | None = None
     """Weights file of the steering VIN (needed when ``p_vin > 0``)."""
     vin_sha256: str | None = None
-    """SHA-256 of ``vin_weights``: the dataset's settings name the steering VIN by content."""
+    """:func:`nbvplan.model.weights_sha256` of ``vin_weights`` (the tensors and the JSON beside
+    them): the dataset's settings name the steering VIN by content."""
 
 
 @dataclass
@@ -198,11 +199,11 @@ def _steering_vin(config: DataConfig):
         return None
     import torch
 
-    from .model import load_weights
+    from .model import load_weights, weights_sha256
 
     if not config.vin_weights:
         raise InputError("p_vin > 0 needs the steering VIN's weights; give --vin-weights")
-    if config.vin_sha256 is not None and file_sha256(config.vin_weights) != config.vin_sha256:
+    if config.vin_sha256 is not None and weights_sha256(config.vin_weights) != config.vin_sha256:
         raise InputError(f"'{config.vin_weights}' is not the steering VIN this dataset was made with (SHA-256 differs); give that file or a new --out")
     return load_weights(config.vin_weights, torch.device("cpu"))
 
@@ -219,17 +220,6 @@ def _vin_scores(bundle, state, feats, features: FeatureConfig) -> np.ndarray:
     return score_features(bundle, feats.grid, feats.empty, feats.base, torch.device("cpu"))
 
 
-def file_sha256(path: str | Path) -> str:
-    """Hex SHA-256 of a file's bytes."""
-    import hashlib
-
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
-
-
 def steered_config(config: DataConfig, vin_weights: str | Path | None, p_vin: float, p_oracle: float, p_coverage: float) -> DataConfig:
     """``config`` with its step mix set and the steering VIN named by path and SHA-256.
 
@@ -241,12 +231,12 @@ def steered_config(config: DataConfig, vin_weights: str | Path | None, p_vin: fl
         raise InputError("--p-vin above 0 needs the steering VIN; give --vin-weights PATH")
     if p_vin == 0:
         return dataclasses.replace(config, p_oracle=p_oracle, p_coverage=p_coverage, p_vin=0.0, vin_weights=None, vin_sha256=None)
-    from .model import load_weights
+    from .model import load_weights, weights_sha256
 
     load_weights(vin_weights)  # a clear error now for a missing, corrupt or mismatched file
     return dataclasses.replace(
         config, p_oracle=p_oracle, p_coverage=p_coverage, p_vin=p_vin,
-        vin_weights=str(Path(vin_weights).resolve()), vin_sha256=file_sha256(vin_weights),
+        vin_weights=str(Path(vin_weights).resolve()), vin_sha256=weights_sha256(vin_weights),
     )
 
 
