@@ -1,5 +1,6 @@
 import dataclasses
 import json
+import re
 
 import numpy as np
 import pytest
@@ -414,3 +415,57 @@ def test_a_steered_dataset_resumes_from_a_moved_copy_of_its_vin_and_refuses_anot
     save_weights(fit(out / "dataset", config=FitConfig(epochs=1, seed=3)), tmp_path / "other.safetensors")
     with pytest.raises(InputError, match="other settings"):
         build_dataset(listed, tmp_path / "ds", steered_config(QUICK.data_config(), tmp_path / "other.safetensors", 0.5, 0.25, 0.125), 1, scene_config=QUICK.scene_config())
+
+
+def _sub_dataset(src, dst, keep=lambda key, entry: True, edit=lambda manifest: None):
+    """A copy of dataset ``src`` at ``dst`` with only the meshes ``keep`` passes; ``edit`` may change
+    the copy's manifest in place."""
+    import shutil
+
+    manifest = read_manifest(src)
+    manifest["meshes"] = {k: e for k, e in manifest["meshes"].items() if keep(k, e)}
+    (dst / "shards").mkdir(parents=True)
+    for e in manifest["meshes"].values():
+        shutil.copy(src / e["shard"], dst / e["shard"])
+    edit(manifest)
+    (dst / "manifest.json").write_text(json.dumps(manifest))
+    return dst
+
+
+def test_several_datasets_fit_as_one(quick, tmp_path):
+    """train fit A B pools the groups of A and B in that order: the dataset cut in two (its training
+    mesh, its validation mesh) fits to the same weights as the whole, bit for bit; datasets that do
+    not fit together are refused with the reason."""
+    import torch
+
+    from nbvplan.cli import app
+    from nbvplan.training import FitConfig
+
+    from .test_cli import runner
+
+    out, _ = quick
+    whole = out / "dataset"
+    a = _sub_dataset(whole, tmp_path / "a", lambda k, e: e["split"] == "train")
+    b = _sub_dataset(whole, tmp_path / "b", lambda k, e: e["split"] == "val")
+    cfg = FitConfig(epochs=1)
+    one, two = fit(whole, config=cfg), fit([a, b], config=cfg)
+    assert all(torch.equal(v, two.model.state_dict()[k]) for k, v in one.model.state_dict().items())
+    assert two.meta["labels"] == one.meta["labels"] and two.meta["validation"] == one.meta["validation"]
+    assert [d["path"] for d in two.meta["data"]["datasets"]] == [str(a), str(b)] and "settings" not in two.meta["data"]
+    assert {k: two.meta["data"][k] for k in ("train_samples", "val_samples", "train_meshes", "val_meshes")} == {
+        k: one.meta["data"][k] for k in ("train_samples", "val_samples", "train_meshes", "val_meshes")}
+    # The same mesh in two datasets counts twice (DAgger's aggregate): twice the training groups.
+    twice = fit([whole, a], config=cfg)
+    assert twice.meta["data"]["train_samples"] == 2 * one.meta["data"]["train_samples"] and twice.meta["data"]["train_meshes"] == 1
+    # Refused: a mesh validated in one dataset and trained on in the other, other feature settings,
+    # a dataset named twice.
+    flipped = _sub_dataset(whole, tmp_path / "flip", edit=lambda m: [e.update(split="train") for e in m["meshes"].values()])
+    coarse = _sub_dataset(whole, tmp_path / "coarse", edit=lambda m: m["settings"]["data"]["features"].update(grid=16))
+    for datasets, msg in (([whole, flipped], "is train (houses) in dataset"), ([whole, coarse], "other feature settings"), ([a, a], "named twice")):
+        with pytest.raises(InputError, match=re.escape(msg)):
+            fit(datasets, config=cfg)
+        r = runner.invoke(app, ["train", "fit", *map(str, datasets), "--epochs", "1", "--out", str(tmp_path / "w.safetensors")])
+        assert r.exit_code == 2 and msg in r.stderr and len(r.stderr.strip().splitlines()) == 1 and not (tmp_path / "w.safetensors").exists()
+    r = runner.invoke(app, ["train", "fit", str(a), str(b), "--epochs", "1", "--out", str(tmp_path / "w.safetensors")])
+    assert r.exit_code == 0, r.output
+    assert json.loads((tmp_path / "w.json").read_text())["data"]["datasets"][1]["path"] == str(b)

@@ -638,7 +638,7 @@ def train_data(
 @train_app.command("fit")
 @handle_errors
 def train_fit(
-    dataset: Annotated[Path, typer.Argument(help="A dataset folder made by 'nbvplan train data'.")],
+    dataset: Annotated[list[Path], typer.Argument(help="Dataset folders made by 'nbvplan train data'; several are fitted as one (e.g. a DAgger round: the base dataset and one made with --p-vin).")],
     out: Annotated[Path, typer.Option("--out", help="Weights file (.safetensors; a .json is written beside it).")] = Path("weights/vin.safetensors"),
     epochs: EpochsOpt = 14,
     lr: LrOpt = 1e-3,
@@ -681,7 +681,7 @@ def train_fit(
         mirror_augment=mirror_augment, stage_weights=_stage_weights(stage_weight),
         category_weights=_category_weights(category_weight),
     )
-    bundle = fit(dataset, VINConfig(hidden=hidden, members=members), fit_cfg, show, workers)
+    bundle = fit(dataset[0] if len(dataset) == 1 else dataset, VINConfig(hidden=hidden, members=members), fit_cfg, show, workers)
     bundle.meta["command"] = "nbvplan train fit " + " ".join(sys.argv[3:])
     if os.environ.get("RANK", "0") == "0":  # under torchrun, rank 0 writes
         save_weights(bundle, out)

@@ -365,6 +365,62 @@ def read_manifest(path: str | Path) -> dict:
     return manifest
 
 
+def open_datasets(paths: str | Path | list) -> list[tuple[Path, dict]]:
+    """``[(path, manifest)]`` of one dataset or of several fitted together.
+
+    Several datasets (e.g. a DAgger round's aggregate: the base rollouts and those steered by a
+    trained VIN, Ross et al. 2011) must share the scene and feature settings, since their labels
+    and features are pooled; a mesh in more than one of them must have the same split and category
+    in each, so that no validation mesh is trained on. Any of these, an empty list or a dataset named
+    twice is an :class:`InputError` naming it.
+    """
+    listed = [Path(paths)] if isinstance(paths, (str, Path)) else [Path(p) for p in paths]
+    if not listed:
+        raise InputError("no dataset given; name one or more folders made by 'nbvplan train data'")
+    seen: set[Path] = set()
+    for p in listed:
+        if p.resolve() in seen:
+            raise InputError(f"dataset '{p}' is named twice; name each dataset once")
+        seen.add(p.resolve())
+    opened = [(p, read_manifest(p)) for p in listed]
+    first_path, first = opened[0]
+    base = _with_defaults(first["settings"])
+    meshes = {k: (e, first_path) for k, e in first["meshes"].items()}
+    for p, manifest in opened[1:]:
+        other = _with_defaults(manifest["settings"])
+        for part, what in ((other["data"]["features"] != base["data"]["features"], "feature"), (other["scene"] != base["scene"], "scene")):
+            if part:
+                raise InputError(
+                    f"dataset '{p}' has other {what} settings than '{first_path}'; fit together only datasets "
+                    "made with the same --raster/--grid, scene and --accuracy"
+                )
+        for key, entry in manifest["meshes"].items():
+            if key in meshes:
+                e, where = meshes[key]
+                if (e["split"], e["category"]) != (entry["split"], entry["category"]):
+                    raise InputError(
+                        f"mesh '{key}' is {entry['split']} ({entry['category']}) in dataset '{p}' but {e['split']} "
+                        f"({e['category']}) in '{where}'; build the datasets with the same meshes and --val-every"
+                    )
+            else:
+                meshes[key] = (entry, p)
+    return opened
+
+
+def dataset_meshes(opened: list[tuple[Path, dict]]) -> dict[str, dict]:
+    """Every mesh of :func:`open_datasets`' datasets: ``{key: manifest entry}`` (its first dataset's)."""
+    out: dict[str, dict] = {}
+    for _, manifest in opened:
+        for key, entry in manifest["meshes"].items():
+            out.setdefault(key, entry)
+    return out
+
+
+def load_groups(opened: list[tuple[Path, dict]], split: str) -> list[dict]:
+    """:func:`load_split` of every dataset of :func:`open_datasets`, in the order they were named."""
+    return [g for path, manifest in opened for g in load_split(path, manifest, split)]
+
+
 def load_split(path: str | Path, manifest: dict, split: str) -> list[dict]:
     """Groups ``[{grid, empty, base, rri, mesh}]`` (one per mesh and stage) of one split."""
     path = Path(path)
@@ -450,13 +506,17 @@ def spearman(a: np.ndarray, b: np.ndarray) -> float:
 
 
 def fit(
-    dataset: str | Path,
+    dataset: str | Path | list,
     model_config=None,
     config: FitConfig = FitConfig(),
     on_epoch: Callable[[dict], None] | None = None,
     workers: int = 1,
 ):
     """Train VIN on ``dataset``; returns a :class:`nbvplan.model.VINBundle` with its training log.
+
+    ``dataset``: one dataset folder, or a list of them fitted as one (see :func:`open_datasets`):
+    their (mesh, stage) groups are pooled, in the order named, for the label bins, the channel
+    statistics and the batches of every epoch, and their validation groups for the validation.
 
     Under ``torchrun`` (``WORLD_SIZE`` > 1) it trains data-parallel with torch DDP, on one or many
     machines: every rank takes its share of each epoch's (mesh, stage) batches, gradients are
@@ -480,7 +540,8 @@ def fit(
     from .parallel import run_tasks
 
     single = dataclasses.replace(cfg, members=1)
-    tasks = [(str(dataset), single, dataclasses.replace(config, seed=config.seed + k)) for k in range(cfg.members)]
+    sources = [str(dataset)] if isinstance(dataset, (str, Path)) else [str(d) for d in dataset]
+    tasks = [(sources, single, dataclasses.replace(config, seed=config.seed + k)) for k in range(cfg.members)]
     parts: list = [None] * cfg.members
     ddp = int(os.environ.get("WORLD_SIZE", "1")) > 1
     if ddp or workers == 1:  # in this process, one after another, logged live
@@ -508,18 +569,18 @@ def fit(
     meta = dict(first)
     meta["fit"] = first["fit"] | {"seed": config.seed, "member_seeds": [t[2].seed for t in tasks]}
     meta["log"] = [e for _, m in parts for e in m["log"]]
+    opened = open_datasets(dataset)
     if first["data"]["val_samples"]:
         dev = torch.device(("cuda" if torch.cuda.is_available() else "cpu") if config.device == "auto" else config.device)
-        manifest = read_manifest(dataset)
         binning = LabelBinning.from_dict(first["labels"])
-        val = load_split(dataset, manifest, "val")
+        val = load_groups(opened, "val")
         for g in val:
             g["label"] = binning.labels(g["rri"], g["base"])
             if config.listwise > 0:
                 g["z"] = decision_zscore(g["rri"]).astype(np.float32)
         meta["validation"] = _validate(model.to(dev), val, config, dev, 1.0 / cfg.members)
         model.cpu()
-    features = FeatureConfig(**read_manifest(dataset)["settings"]["data"]["features"])
+    features = FeatureConfig(**opened[0][1]["settings"]["data"]["features"])
     return VINBundle(model, cfg, features, meta)
 
 
@@ -605,19 +666,21 @@ def _fit_one(dataset, cfg, config: FitConfig, on_epoch, keep_group: bool = False
     from .features import mirror_grid
     from .model import VINBundle, build_model, networks
 
-    manifest = read_manifest(dataset)
+    opened = open_datasets(dataset)
+    named = ", ".join(f"'{p}'" for p, _ in opened)
+    meshes = dataset_meshes(opened)
     category_weight = {str(k): float(w) for k, w in config.category_weights}
-    category_of = {key: entry["category"] for key, entry in manifest["meshes"].items()}
+    category_of = {key: entry["category"] for key, entry in meshes.items()}
     unknown = sorted(set(category_weight) - set(category_of.values()))
     if unknown:
         raise InputError(
-            f"category {unknown[0]!r} (--category-weight) is not in dataset '{dataset}' "
+            f"category {unknown[0]!r} (--category-weight) is not in dataset {named} "
             f"(it has {', '.join(sorted(set(category_of.values())))}); name one of those"
         )
-    train = load_split(dataset, manifest, "train")
-    val = load_split(dataset, manifest, "val")
+    train = load_groups(opened, "train")
+    val = load_groups(opened, "val")
     if not train:
-        raise InputError(f"dataset '{dataset}' has no training samples; run 'nbvplan train data' on some meshes first")
+        raise InputError(f"dataset {named} has no training samples; run 'nbvplan train data' on some meshes first")
     binning = LabelBinning.fit(
         np.concatenate([g["rri"] for g in train]), np.concatenate([g["base"] for g in train]), cfg.classes,
         config.labels, np.concatenate([np.full(len(g["rri"]), i) for i, g in enumerate(train)]),
@@ -701,13 +764,17 @@ def _fit_one(dataset, cfg, config: FitConfig, on_epoch, keep_group: bool = False
         dist.barrier()
         if not keep_group:
             dist.destroy_process_group()
-    splits = {s: sorted(k for k, e in manifest["meshes"].items() if e["split"] == s) for s in ("train", "val")}
+    splits = {s: sorted(k for k, e in meshes.items() if e["split"] == s) for s in ("train", "val")}
+    if len(opened) == 1:
+        sources: dict = {"settings": opened[0][1]["settings"]}
+    else:  # each dataset's settings, e.g. a base dataset and one steered by a VIN
+        sources = {"datasets": [{"path": str(p), "meshes": len(m["meshes"]), "settings": m["settings"]} for p, m in opened]}
     meta = {
         "nbvplan_version": __version__,
         "labels": binning.to_dict(),
         "fit": dataclasses.asdict(config) | {"world_size": world},
         "data": {
-            "settings": manifest["settings"],
+            **sources,
             "train_meshes": len(splits["train"]),
             "val_meshes": len(splits["val"]),
             "train_samples": int(sum(len(g["rri"]) for g in train)),
@@ -717,7 +784,7 @@ def _fit_one(dataset, cfg, config: FitConfig, on_epoch, keep_group: bool = False
         "log": log,
         "validation": log[-1]["val"] if log else None,
     }
-    feats = FeatureConfig(**manifest["settings"]["data"]["features"])
+    feats = FeatureConfig(**opened[0][1]["settings"]["data"]["features"])
     return VINBundle(model, cfg, feats, meta)
 
 
