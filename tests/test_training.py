@@ -454,6 +454,10 @@ def test_several_datasets_fit_as_one(quick, tmp_path):
     assert [d["path"] for d in two.meta["data"]["datasets"]] == [str(a), str(b)] and "settings" not in two.meta["data"]
     assert {k: two.meta["data"][k] for k in ("train_samples", "val_samples", "train_meshes", "val_meshes")} == {
         k: one.meta["data"][k] for k in ("train_samples", "val_samples", "train_meshes", "val_meshes")}
+    from nbvplan.model import VINConfig
+
+    pair = fit([a, b], VINConfig(members=2), cfg)  # an ensemble too: each member's fit pools the datasets
+    assert all(torch.equal(v, pair.model.state_dict()[k]) for k, v in fit(whole, VINConfig(members=2), cfg).model.state_dict().items())
     # The same mesh in two datasets counts twice (DAgger's aggregate): twice the training groups.
     twice = fit([whole, a], config=cfg)
     assert twice.meta["data"]["train_samples"] == 2 * one.meta["data"]["train_samples"] and twice.meta["data"]["train_meshes"] == 1
@@ -461,7 +465,9 @@ def test_several_datasets_fit_as_one(quick, tmp_path):
     # a dataset named twice.
     flipped = _sub_dataset(whole, tmp_path / "flip", edit=lambda m: [e.update(split="train") for e in m["meshes"].values()])
     coarse = _sub_dataset(whole, tmp_path / "coarse", edit=lambda m: m["settings"]["data"]["features"].update(grid=16))
-    for datasets, msg in (([whole, flipped], "is train (houses) in dataset"), ([whole, coarse], "other feature settings"), ([a, a], "named twice")):
+    other_gt = _sub_dataset(whole, tmp_path / "gt", edit=lambda m: m["settings"]["scene"].update(gt_max_points=1000))
+    for datasets, msg in (([whole, flipped], "is train (houses) in dataset"), ([whole, coarse], "other feature settings"),
+                          ([whole, other_gt], "other scene settings"), ([a, a], "named twice")):
         with pytest.raises(InputError, match=re.escape(msg)):
             fit(datasets, config=cfg)
         r = runner.invoke(app, ["train", "fit", *map(str, datasets), "--epochs", "1", "--out", str(tmp_path / "w.safetensors")])
