@@ -681,7 +681,7 @@ def train_fit(
         mirror_augment=mirror_augment, stage_weights=_stage_weights(stage_weight),
         category_weights=_category_weights(category_weight),
     )
-    bundle = fit(dataset[0] if len(dataset) == 1 else dataset, VINConfig(hidden=hidden, members=members), fit_cfg, show, workers)
+    bundle = fit(dataset, VINConfig(hidden=hidden, members=members), fit_cfg, show, workers)
     bundle.meta["command"] = "nbvplan train fit " + " ".join(sys.argv[3:])
     if os.environ.get("RANK", "0") == "0":  # under torchrun, rank 0 writes
         save_weights(bundle, out)

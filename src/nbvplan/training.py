@@ -385,7 +385,7 @@ def open_datasets(paths: str | Path | list) -> list[tuple[Path, dict]]:
     opened = [(p, read_manifest(p)) for p in listed]
     first_path, first = opened[0]
     base = _with_defaults(first["settings"])
-    meshes = {k: (e, first_path) for k, e in first["meshes"].items()}
+    meshes = dataset_meshes(opened)
     for p, manifest in opened[1:]:
         other = _with_defaults(manifest["settings"])
         for part, what in ((other["data"]["features"] != base["data"]["features"], "feature"), (other["scene"] != base["scene"], "scene")):
@@ -395,15 +395,13 @@ def open_datasets(paths: str | Path | list) -> list[tuple[Path, dict]]:
                     "made with the same --raster/--grid, scene and --accuracy"
                 )
         for key, entry in manifest["meshes"].items():
-            if key in meshes:
-                e, where = meshes[key]
-                if (e["split"], e["category"]) != (entry["split"], entry["category"]):
-                    raise InputError(
-                        f"mesh '{key}' is {entry['split']} ({entry['category']}) in dataset '{p}' but {e['split']} "
-                        f"({e['category']}) in '{where}'; build the datasets with the same meshes and --val-every"
-                    )
-            else:
-                meshes[key] = (entry, p)
+            e = meshes[key]
+            if (e["split"], e["category"]) != (entry["split"], entry["category"]):
+                where = next(q for q, m in opened if key in m["meshes"])
+                raise InputError(
+                    f"mesh '{key}' is {entry['split']} ({entry['category']}) in dataset '{p}' but {e['split']} "
+                    f"({e['category']}) in '{where}'; build the datasets with the same meshes and --val-every"
+                )
     return opened
 
 
@@ -539,8 +537,9 @@ def fit(
     from .model import VINBundle, build_model, networks
     from .parallel import run_tasks
 
+    opened = open_datasets(dataset)  # refused here, before any member starts
     single = dataclasses.replace(cfg, members=1)
-    sources = [str(dataset)] if isinstance(dataset, (str, Path)) else [str(d) for d in dataset]
+    sources = [str(p) for p, _ in opened]
     tasks = [(sources, single, dataclasses.replace(config, seed=config.seed + k)) for k in range(cfg.members)]
     parts: list = [None] * cfg.members
     ddp = int(os.environ.get("WORLD_SIZE", "1")) > 1
@@ -569,7 +568,6 @@ def fit(
     meta = dict(first)
     meta["fit"] = first["fit"] | {"seed": config.seed, "member_seeds": [t[2].seed for t in tasks]}
     meta["log"] = [e for _, m in parts for e in m["log"]]
-    opened = open_datasets(dataset)
     if first["data"]["val_samples"]:
         dev = torch.device(("cuda" if torch.cuda.is_available() else "cpu") if config.device == "auto" else config.device)
         binning = LabelBinning.from_dict(first["labels"])
