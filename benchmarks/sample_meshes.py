@@ -1,23 +1,76 @@
 """Print a deterministic, category-balanced sample of mesh paths from a mesh folder.
 
 Usage: python benchmarks/sample_meshes.py ../shared/meshes --count 10 [--offset 0]
+       python benchmarks/sample_meshes.py ../shared/meshes --per-folder buildings-flightgear=25,...
+           [--offset 3] [--exclude weights/vin.json] [--exclude runs/valset.txt]
 
 The picks come from :func:`nbvplan.evaluation.sample_meshes` (round-robin over the sub-folders,
 evenly spaced through each sorted file list; ``--offset`` shifts them for a disjoint sample). The
 README's evaluation commands use it so anyone can rerun them on the same meshes.
+
+``--per-folder`` names how many meshes to take from each sub-folder instead (the same even
+spacing and offset within each), and ``--exclude`` (repeatable) skips meshes already used: the
+meshes of a weights JSON (its ``data.meshes``) or the paths of a text file (whitespace-separated,
+as ``validation_set.py`` prints them). A pick that is excluded, or already taken, moves on to the
+next file of its folder. Used for the extra real training meshes of the README's "more real
+meshes" trial.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 from pathlib import Path
 
 from nbvplan.evaluation import sample_meshes
+from nbvplan.mesh import MESH_SUFFIXES
+
+
+def excluded(paths: list[Path]) -> set[str]:
+    """Resolved mesh paths named by weights JSONs (``data.meshes``) or whitespace-separated lists."""
+    seen: set[str] = set()
+    for p in paths:
+        text = p.read_text()
+        names = json.loads(text)["data"]["meshes"] if p.suffix == ".json" else text.split()
+        seen |= {str(Path(n).resolve()) for n in names}
+    return seen
+
+
+def per_folder_sample(root: Path, counts: dict[str, int], offset: int, seen: set[str]) -> list[Path]:
+    """``counts[folder]`` evenly spaced meshes of each named sub-folder of ``root``, shifted by
+    ``offset``; an excluded or repeated pick moves on to the folder's next file."""
+    out: list[Path] = []
+    for name, n in counts.items():
+        folder = root / name
+        if not folder.is_dir():
+            raise SystemExit(f"'{folder}' is not a folder; --per-folder names sub-folders of {root}")
+        fs = sorted(q for q in folder.iterdir() if q.suffix.lower() in MESH_SUFFIXES)
+        free = [q for q in fs if str(q.resolve()) not in seen]
+        if n > len(free):
+            raise SystemExit(f"'{folder}' has only {len(free)} meshes not excluded; ask for fewer")
+        picks: list[Path] = []
+        for i in range(n):
+            j = (int(i * len(fs) / n) + offset) % len(fs)
+            while str(fs[j].resolve()) in seen or fs[j] in picks:
+                j = (j + 1) % len(fs)
+            picks.append(fs[j])
+        out += picks
+    return out
+
 
 if __name__ == "__main__":
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("root", type=Path)
     ap.add_argument("--count", type=int, default=10)
     ap.add_argument("--offset", type=int, default=0)
+    ap.add_argument("--per-folder", default=None, help="FOLDER=N,... instead of --count")
+    ap.add_argument("--exclude", type=Path, action="append", default=[])
     a = ap.parse_args()
-    print(" ".join(str(p) for p in sample_meshes(a.root, a.count, a.offset)))
+    if a.per_folder is None:
+        if a.exclude:
+            raise SystemExit("--exclude needs --per-folder")
+        picks = sample_meshes(a.root, a.count, a.offset)
+    else:
+        counts = {k.strip(): int(v) for k, v in (kv.split("=") for kv in a.per_folder.split(","))}
+        picks = per_folder_sample(a.root, counts, a.offset, excluded(a.exclude))
+    print(" ".join(str(p) for p in picks))
