@@ -31,7 +31,12 @@ def excluded(paths: list[Path]) -> set[str]:
     seen: set[str] = set()
     for p in paths:
         text = p.read_text()
-        names = json.loads(text)["data"]["meshes"] if p.suffix == ".json" else text.split()
+        if p.suffix == ".json":
+            names = json.loads(text).get("data", {}).get("meshes")
+            if names is None:
+                raise SystemExit(f"'{p}' has no data.meshes; --exclude takes a weights JSON or a path list")
+        else:
+            names = text.split()
         seen |= {str(Path(n).resolve()) for n in names}
     return seen
 
@@ -71,6 +76,9 @@ if __name__ == "__main__":
             raise SystemExit("--exclude needs --per-folder")
         picks = sample_meshes(a.root, a.count, a.offset)
     else:
-        counts = {k.strip(): int(v) for k, v in (kv.split("=") for kv in a.per_folder.split(","))}
+        try:
+            counts = {k.strip(): int(v) for k, v in (kv.split("=") for kv in a.per_folder.split(","))}
+        except ValueError:
+            raise SystemExit(f"--per-folder '{a.per_folder}': give FOLDER=N,... such as furniture-cc0=25")
         picks = per_folder_sample(a.root, counts, a.offset, excluded(a.exclude))
     print(" ".join(str(p) for p in picks))
