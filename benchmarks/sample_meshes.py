@@ -32,7 +32,9 @@ def excluded(paths: list[Path]) -> set[str]:
     for p in paths:
         text = p.read_text()
         if p.suffix == ".json":
-            names = json.loads(text).get("data", {}).get("meshes")
+            data = json.loads(text)
+            data = data.get("data") if isinstance(data, dict) else None
+            names = data.get("meshes") if isinstance(data, dict) else None
             if names is None:
                 raise SystemExit(f"'{p}' has no data.meshes; --exclude takes a weights JSON or a path list")
         else:
