@@ -532,8 +532,6 @@ def fit(
     cfg = model_config or VINConfig()
     if cfg.members == 1:
         return _fit_one(dataset, cfg, config, on_epoch)
-    import torch
-
     from .model import VINBundle, build_model, networks
     from .parallel import run_tasks
 
@@ -569,17 +567,32 @@ def fit(
     meta["fit"] = first["fit"] | {"seed": config.seed, "member_seeds": [t[2].seed for t in tasks]}
     meta["log"] = [e for _, m in parts for e in m["log"]]
     if first["data"]["val_samples"]:
-        dev = torch.device(("cuda" if torch.cuda.is_available() else "cpu") if config.device == "auto" else config.device)
-        binning = LabelBinning.from_dict(first["labels"])
-        val = load_groups(opened, "val")
-        for g in val:
-            g["label"] = binning.labels(g["rri"], g["base"])
-            if config.listwise > 0:
-                g["z"] = decision_zscore(g["rri"]).astype(np.float32)
+        dev = _fit_device(config)
+        val = _labelled(load_groups(opened, "val"), LabelBinning.from_dict(first["labels"]), config)
         meta["validation"] = _validate(model.to(dev), val, config, dev, 1.0 / cfg.members)
         model.cpu()
     features = FeatureConfig(**opened[0][1]["settings"]["data"]["features"])
     return VINBundle(model, cfg, features, meta)
+
+
+def _fit_device(config: FitConfig):
+    """The torch device of ``config.device``: ``"auto"`` is CUDA when torch sees it, else the CPU."""
+    import torch
+
+    from .scoring.raster import default_device
+
+    return default_device() if config.device == "auto" else torch.device(config.device)
+
+
+def _labelled(groups: list[dict], binning: LabelBinning, config: FitConfig) -> list[dict]:
+    """``groups`` with each one's ordinal ``label`` (int64, (n,)) from ``binning`` and, for the listwise
+    term, its decision z-score ``z`` (float32, (n,)); each group is one (mesh, stage) decision (one
+    z-score group for labels by view)."""
+    for g in groups:
+        g["label"] = binning.labels(g["rri"], g["base"])
+        if config.listwise > 0:
+            g["z"] = decision_zscore(g["rri"]).astype(np.float32)
+    return groups
 
 
 def _fit_member(args, on_epoch: Callable[[dict], None] | None = None):
@@ -683,11 +696,8 @@ def _fit_one(dataset, cfg, config: FitConfig, on_epoch, keep_group: bool = False
         np.concatenate([g["rri"] for g in train]), np.concatenate([g["base"] for g in train]), cfg.classes,
         config.labels, np.concatenate([np.full(len(g["rri"]), i) for i, g in enumerate(train)]),
     )
-    for g in train + val:  # each g is one (mesh, stage) decision: one group for by="view"
-        g["label"] = binning.labels(g["rri"], g["base"])
-        if config.listwise > 0:
-            g["z"] = decision_zscore(g["rri"]).astype(np.float32)
-    device = torch.device(("cuda" if torch.cuda.is_available() else "cpu") if config.device == "auto" else config.device)
+    _labelled(train + val, binning, config)
+    device = _fit_device(config)
     world = int(os.environ.get("WORLD_SIZE", "1"))
     rank = 0
     if world > 1:
