@@ -193,6 +193,9 @@ def test_train_all_passes_stage_weights_to_its_fit(tmp_path):
             r = runner.invoke(app, ["train", *cmd, *opt])
             assert r.exit_code == 2 and msg in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
             assert not (tmp_path / "x.safetensors").exists() and not (tmp_path / "t2").exists() and not (tmp_path / "d").exists()
+        r = runner.invoke(app, ["train", *cmd, "--trajectories", "0"])
+        assert r.exit_code == 2 and "--trajectories" in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
+        assert not (tmp_path / "x.safetensors").exists() and not (tmp_path / "t2").exists() and not (tmp_path / "d").exists()
 
 
 def test_train_all_fits_an_ensemble_member_per_process(tmp_path):

@@ -369,6 +369,28 @@ def test_a_vin_steered_rollout_follows_the_vin_plan_with_oracle_labels(quick, tm
             state.add_view(pick)
 
 
+def test_a_second_trajectory_extends_the_first_from_other_base_views(quick):
+    """``trajectories`` 2: the first trajectory's stages are the one-trajectory dataset's bit for
+    bit (the same random stream), the second adds as many stages from other base views."""
+    out, _ = quick
+    from nbvplan.training import rollout_mesh
+
+    manifest = read_manifest(out / "dataset")
+    path, entry = next(iter(manifest["meshes"].items()))
+    config = QUICK.data_config()
+    data = rollout_mesh(path, dataclasses.replace(config, trajectories=2), QUICK.scene_config())
+    stored = np.load(out / "dataset" / entry["shard"])
+    first = data["group"] < config.stages
+    assert np.unique(data["group"]).tolist() == list(range(2 * config.stages))
+    for name in ("grid", "empty", "base", "rri", "group", "candidate"):
+        assert np.array_equal(data[name][first], stored[name]), name
+    second = data["group"] == config.stages
+    # Each trajectory starts from 2 base views; the second's are not the first's.
+    assert set(data["base"][second]) == {2}
+    start = set(range(QUICK.scene_config().shells.count))
+    assert start - set(data["candidate"][second]) != start - set(stored["candidate"][stored["group"] == 0])
+
+
 def test_bad_steering_settings(quick, tmp_path):
     from nbvplan.training import DataConfig, rollout_mesh, steered_config
 

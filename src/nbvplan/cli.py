@@ -137,6 +137,7 @@ CategoryWeightOpt = Annotated[str, typer.Option("--category-weight", help="Loss 
 POracleOpt = Annotated[float, typer.Option("--p-oracle", help="Share of the rollouts' steps that follow the oracle.")]
 PCoverageOpt = Annotated[float, typer.Option("--p-coverage", help="Share of the steps that follow coverage (the rest of oracle, coverage and --p-vin is random).")]
 PVinOpt = Annotated[float, typer.Option("--p-vin", help="Share of the steps that follow the VIN of --vin-weights (a DAgger round: states VIN meets itself, oracle labels).")]
+TrajectoriesOpt = Annotated[int, typer.Option("--trajectories", help="Capture trajectories per mesh, each from its own random base views; they share the per-mesh oracle set-up.")]
 VinWeightsOpt = Annotated[Optional[Path], typer.Option("--vin-weights", help="Weights of the VIN that steers the --p-vin steps.")]
 
 
@@ -603,6 +604,7 @@ def train_data(
     out: Annotated[Path, typer.Option("--out", help="Dataset folder (shards and manifest.json); reruns resume.")] = Path("runs/dataset"),
     workers: Annotated[int, typer.Option("--workers", help="Parallel processes.")] = 2,
     stages: Annotated[int, typer.Option("--stages", help="Capture stages recorded per trajectory.")] = 9,
+    trajectories: TrajectoriesOpt = 1,
     val_every: Annotated[int, typer.Option("--val-every", help="Every n-th mesh goes to the validation split.")] = 5,
     seed: Annotated[int, typer.Option("--seed", help="Seeds the trajectories.")] = 0,
     gt_max_points: Annotated[int, typer.Option("--gt-max-points", help="Ground-truth points per mesh for the labels.")] = 150_000,
@@ -621,10 +623,10 @@ def train_data(
 
     from .parallel import check_backend
 
-    if workers < 1 or stages < 1 or val_every < 2:
-        raise InputError("--workers and --stages must be at least 1 and --val-every at least 2")
+    if workers < 1 or stages < 1 or trajectories < 1 or val_every < 2:
+        raise InputError("--workers, --stages and --trajectories must be at least 1 and --val-every at least 2")
     check_backend(workers, ray)
-    data = steered_config(DataConfig(stages=stages, seed=seed), vin_weights, p_vin, p_oracle, p_coverage)
+    data = steered_config(DataConfig(stages=stages, trajectories=trajectories, seed=seed), vin_weights, p_vin, p_oracle, p_coverage)
     listed = assign_splits(find_meshes_with_categories(meshes), val_every)
     con = console()
     manifest = build_dataset(
@@ -760,6 +762,7 @@ def train_all_cmd(
     category_weight: CategoryWeightOpt = "",
     lr: LrOpt = 1e-3,
     accuracy: AccuracyOpt = AccuracyChoice.surface,
+    trajectories: TrajectoriesOpt = 1,
     p_oracle: POracleOpt = 0.5,
     p_coverage: PCoverageOpt = 0.25,
     p_vin: PVinOpt = 0.0,
@@ -768,14 +771,16 @@ def train_all_cmd(
     force: Annotated[bool, typer.Option("--force", help="Overwrite existing weights.")] = False,
 ) -> None:
     """Generate houses, roll out oracle data and fit VIN: the recipe of the shipped weights."""
-    from .errors import OutputExistsError
+    from .errors import InputError, OutputExistsError
     from .model import VINConfig
     from .training import DataConfig, FitConfig, TrainAllConfig, steered_config, train_all
 
     if weights.exists() and not force:
         raise OutputExistsError(f"weights '{weights}' exist; pass --force to overwrite them or give another --weights")
     _check_fit_settings(epochs, hidden, members, lr)
-    data = steered_config(DataConfig(), vin_weights, p_vin, p_oracle, p_coverage)
+    if trajectories < 1:
+        raise InputError(f"--trajectories {trajectories} is below 1; give at least one trajectory per mesh")
+    data = steered_config(DataConfig(trajectories=trajectories), vin_weights, p_vin, p_oracle, p_coverage)
     cfg = TrainAllConfig(
         houses=houses, real_root=str(real) if real else None, real_count=real_count, workers=workers,
         accuracy=accuracy.value, data=data, fit=FitConfig(
