@@ -372,9 +372,9 @@ def test_a_vin_steered_rollout_follows_the_vin_plan_with_oracle_labels(quick, tm
 def test_a_second_trajectory_extends_the_first_from_other_base_views(quick):
     """``trajectories`` 2: the first trajectory's stages are the one-trajectory dataset's bit for
     bit (the same random stream), the second adds as many stages from other base views."""
-    out, _ = quick
     from nbvplan.training import rollout_mesh
 
+    out, _ = quick
     manifest = read_manifest(out / "dataset")
     path, entry = next(iter(manifest["meshes"].items()))
     config = QUICK.data_config()
