@@ -22,8 +22,7 @@ import argparse
 import json
 from pathlib import Path
 
-from nbvplan.evaluation import sample_meshes
-from nbvplan.mesh import MESH_SUFFIXES
+from nbvplan.evaluation import folder_meshes, sample_meshes, spaced_indices
 
 
 def excluded(paths: list[Path]) -> set[str]:
@@ -51,13 +50,12 @@ def per_folder_sample(root: Path, counts: dict[str, int], offset: int, seen: set
         folder = root / name
         if not folder.is_dir():
             raise SystemExit(f"'{folder}' is not a folder; --per-folder names sub-folders of {root}")
-        fs = sorted(q for q in folder.iterdir() if q.suffix.lower() in MESH_SUFFIXES)
+        fs = folder_meshes(folder)
         free = [q for q in fs if str(q.resolve()) not in seen]
         if n > len(free):
             raise SystemExit(f"'{folder}' has only {len(free)} meshes not excluded; ask for fewer")
         picks: list[Path] = []
-        for i in range(n):
-            j = (int(i * len(fs) / n) + offset) % len(fs)
+        for j in spaced_indices(len(fs), n, offset):
             while str(fs[j].resolve()) in seen or fs[j] in picks:
                 j = (j + 1) % len(fs)
             picks.append(fs[j])

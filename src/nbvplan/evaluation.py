@@ -82,12 +82,25 @@ def sample_meshes(root: Path, count: int, offset: int = 0) -> list[Path]:
     per = [count // len(folders) + (1 if i < count % len(folders) else 0) for i in range(len(folders))]
     out: list[Path] = []
     for f, n in zip(folders, per):
-        fs = sorted(q for q in f.iterdir() if q.suffix.lower() in MESH_SUFFIXES)
+        fs = folder_meshes(f)
         if n == 0 or not fs:
             continue
-        step = len(fs) / n
-        out.extend(fs[(int(i * step) + offset) % len(fs)] for i in range(n))
+        out.extend(fs[j] for j in spaced_indices(len(fs), n, offset))
     return out
+
+
+def folder_meshes(folder: Path) -> list[Path]:
+    """The mesh files directly in ``folder`` (by suffix), sorted by path."""
+    return sorted(q for q in Path(folder).iterdir() if q.suffix.lower() in MESH_SUFFIXES)
+
+
+def spaced_indices(length: int, n: int, offset: int = 0) -> list[int]:
+    """``n`` indices evenly spaced through ``range(length)``, shifted by ``offset`` (modulo
+    ``length``): the picks of :func:`sample_meshes` within one folder."""
+    if n <= 0:
+        return []
+    step = length / n
+    return [(int(i * step) + offset) % length for i in range(n)]
 
 
 def parse_policies(text: str) -> tuple[str, ...]:
