@@ -405,6 +405,9 @@ def test_bad_steering_settings(quick, tmp_path):
     with pytest.raises(InputError, match="do not exist"):
         steered_config(DataConfig(), tmp_path / "none.safetensors", 0.5, 0.25, 0.125)
     assert steered_config(DataConfig(), None, 0.0, 0.5, 0.25) == DataConfig()  # the default mix: no VIN named
+    for key in ("stages", "trajectories"):
+        with pytest.raises(InputError, match=f"--{key} 0: must be at least 1"):
+            DataConfig(**{key: 0})
     config = dataclasses.replace(steered_config(QUICK.data_config(), out / "vin.safetensors", 1.0, 0.0, 0.0), vin_sha256="0" * 64)
     path = next(iter(read_manifest(out / "dataset")["meshes"]))
     with pytest.raises(InputError, match="SHA-256 differs"):

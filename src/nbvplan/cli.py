@@ -623,8 +623,8 @@ def train_data(
 
     from .parallel import check_backend
 
-    if workers < 1 or stages < 1 or trajectories < 1 or val_every < 2:
-        raise InputError("--workers, --stages and --trajectories must be at least 1 and --val-every at least 2")
+    if workers < 1 or val_every < 2:
+        raise InputError("--workers must be at least 1 and --val-every at least 2")
     check_backend(workers, ray)
     data = steered_config(DataConfig(stages=stages, trajectories=trajectories, seed=seed), vin_weights, p_vin, p_oracle, p_coverage)
     listed = assign_splits(find_meshes_with_categories(meshes), val_every)
@@ -771,15 +771,13 @@ def train_all_cmd(
     force: Annotated[bool, typer.Option("--force", help="Overwrite existing weights.")] = False,
 ) -> None:
     """Generate houses, roll out oracle data and fit VIN: the recipe of the shipped weights."""
-    from .errors import InputError, OutputExistsError
+    from .errors import OutputExistsError
     from .model import VINConfig
     from .training import DataConfig, FitConfig, TrainAllConfig, steered_config, train_all
 
     if weights.exists() and not force:
         raise OutputExistsError(f"weights '{weights}' exist; pass --force to overwrite them or give another --weights")
     _check_fit_settings(epochs, hidden, members, lr)
-    if trajectories < 1:
-        raise InputError(f"--trajectories {trajectories} is below 1; give at least one trajectory per mesh")
     data = steered_config(DataConfig(trajectories=trajectories), vin_weights, p_vin, p_oracle, p_coverage)
     cfg = TrainAllConfig(
         houses=houses, real_root=str(real) if real else None, real_count=real_count, workers=workers,

@@ -54,6 +54,11 @@ class DataConfig:
     """:func:`nbvplan.model.weights_sha256` of ``vin_weights`` (the tensors and the JSON beside
     them): the dataset's settings name the steering VIN by content."""
 
+    def __post_init__(self):
+        low = [f"--{k} {v}" for k, v in (("stages", self.stages), ("trajectories", self.trajectories)) if v < 1]
+        if low:
+            raise InputError(f"{' and '.join(low)}: must be at least 1; record at least one stage of one trajectory per mesh")
+
 
 @dataclass
 class LabelBinning:
