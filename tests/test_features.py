@@ -3,7 +3,9 @@ import pytest
 
 from nbvplan.camera import Intrinsics, look_at
 from nbvplan.errors import InputError
-from nbvplan.features import CHANNELS, FeatureConfig, hull_counts, mirror_grid, raster_intrinsics, view_features
+from nbvplan.features import (
+    CHANNELS, POSE_FEATURES, FeatureConfig, hull_counts, mirror_grid, pose_features, raster_intrinsics, view_features,
+)
 
 
 def test_hull_counts_tell_holes_from_unseen_space():
@@ -88,3 +90,27 @@ def test_mirrored_features_are_the_features_of_the_mirrored_scene():
 
     assert np.array_equal(mirror_grid(torch.as_tensor(f.grid)).numpy(), mirror_grid(f.grid))
     assert np.array_equal(mirror_grid(mirror_grid(f.grid)), f.grid)
+
+
+def test_pose_features_by_hand():
+    """F_pose of four candidates on a sphere of radius 4 around a scene of radius 2."""
+    center, radius = np.array([1.0, 1.0, 0.0]), 2.0
+    cand = center + np.array([[4.0, 0, 0], [-4.0, 0, 0], [0, 0, 4.0], [0, 4.0, 0]])
+    none = pose_features(cand, np.zeros((0, 3)), center, radius)
+    assert none.shape == (4, POSE_FEATURES) and none.dtype == np.float32
+    assert (none[:, :3] == -1).all() and (none[:, 3] == 0).all() and (none[:, 6] == 4).all()
+    # One capture at half the distance in candidate 0's direction: cosines 1, -1, 0, 0; the
+    # second and third largest are padding; radius 2 (4 / 2); elevation 1 only straight up.
+    one = pose_features(cand, center + np.array([[2.0, 0, 0]]), center, radius)
+    assert np.allclose(one[:, 0], [1, -1, 0, 0], atol=1e-6) and (one[:, 1:3] == -1).all()
+    assert np.allclose(one[:, 3], one[:, 0]) and np.allclose(one[:, 4], 2.0) and np.allclose(one[:, 5], [0, 0, 1, 0])
+    assert np.allclose(one[:, 6], [1.0, 3.0, np.sqrt(20.0) / 2, np.sqrt(20.0) / 2])
+    # Two captures: sorted cosines and their mean; the order of the captures does not matter.
+    caps = center + np.array([[0, 0, 3.0], [3.0, 0, 0]])
+    two = pose_features(cand, caps, center, radius)
+    assert np.allclose(two[:, :2], [[1, 0], [0, -1], [1, 0], [0, 0]], atol=1e-6) and (two[:, 2] == -1).all()
+    assert np.allclose(two[:, 3], [0.5, -0.5, 0.5, 0.0], atol=1e-6)
+    assert np.allclose(pose_features(cand, caps[::-1], center, radius), two)
+    # Mirrored through the vertical plane x = 1 (through the centre), nothing changes.
+    flip = np.array([-1.0, 1.0, 1.0])
+    assert np.allclose(pose_features((cand - center) * flip + center, (caps - center) * flip + center, center, radius), two, atol=1e-6)

@@ -173,3 +173,33 @@ def test_the_mirror_pass_averages_a_view_and_its_mirror_image():
     assert np.allclose(both, 0.5 * (plain + mirrored), atol=1e-6)
     # With the mirror pass a view and its mirror image score alike.
     assert np.allclose(score_features(b, mirror_grid(grid), empty, 3.0, mirror=True), both, atol=1e-6)
+
+
+def test_a_pose_vin_reads_f_pose_and_round_trips(tmp_path):
+    from nbvplan.features import POSE_FEATURES
+
+    cfg = dataclasses.replace(SMALL, pose=POSE_FEATURES)
+    torch.manual_seed(0)
+    b = VINBundle(build_model(cfg), cfg, FeatureConfig(32, 8), {})
+    b.model.eval()
+    rng = np.random.default_rng(4)
+    grid = rng.normal(size=(6, 11, 8, 8)).astype(np.float32)
+    empty = rng.uniform(size=(6, 2)).astype(np.float32)
+    pose = rng.uniform(-1, 1, size=(6, POSE_FEATURES)).astype(np.float32)
+    with torch.no_grad():  # the pose input reaches the score
+        b.model.mlp[0].weight[:, -POSE_FEATURES:] = 1.0
+    a = score_features(b, grid, empty, 3.0, pose=pose)
+    assert not np.allclose(a, score_features(b, grid, empty, 3.0, pose=pose[::-1].copy()))
+    with pytest.raises(ValueError, match="F_pose"):
+        score_features(b, grid, empty, 3.0)
+    # The mirror pass gives both images the same F_pose.
+    assert np.allclose(score_features(b, grid, empty, 3.0, mirror=True, pose=pose), 0.5 * (a + score_features(b, mirror_grid(grid), empty, 3.0, pose=pose)))
+    p = tmp_path / "vin.safetensors"
+    save_weights(b, p)
+    back = load_weights(p)
+    assert back.config.pose == POSE_FEATURES and np.allclose(score_features(back, grid, empty, 3.0, pose=pose), a)
+    meta = json.loads((tmp_path / "vin.json").read_text())
+    meta["model"]["pose"] = 5
+    (tmp_path / "vin.json").write_text(json.dumps(meta))
+    with pytest.raises(InputError, match="expect 5 pose features"):
+        load_weights(p)

@@ -500,3 +500,57 @@ def test_several_datasets_fit_as_one(quick, tmp_path):
     r = runner.invoke(app, ["train", "fit", str(a), str(b), "--epochs", "1", "--out", str(tmp_path / "w.safetensors")])
     assert r.exit_code == 0, r.output
     assert json.loads((tmp_path / "w.json").read_text())["data"]["datasets"][1]["path"] == str(b)
+
+
+def test_shards_store_f_pose_of_each_stage(quick):
+    """Each stage's F_pose is that of its unvisited candidates against the views captured so far."""
+    from nbvplan.features import pose_features
+    from nbvplan.mesh import load_mesh
+    from nbvplan.scene import Scene
+
+    out, _ = quick
+    manifest = read_manifest(out / "dataset")
+    path, entry = next(iter(manifest["meshes"].items()))
+    stored = np.load(out / "dataset" / entry["shard"])
+    scene = Scene(load_mesh(path), QUICK.scene_config())
+    pos = scene.candidates.positions
+    for g in np.unique(stored["group"]):
+        rows = stored["group"] == g
+        keep = stored["candidate"][rows].astype(np.int64)
+        visited = np.setdiff1d(np.arange(len(pos)), keep)
+        assert len(visited) == stored["base"][rows][0]
+        assert np.allclose(stored["pose"][rows], pose_features(pos[keep], pos[visited], scene.center, scene.radius), atol=1e-6)
+
+
+def test_a_pose_fit_plans_and_needs_a_dataset_with_f_pose(quick, tmp_path):
+    """``train fit --pose`` records F_pose in the model config and ``plan`` scores with it; a
+    dataset from before shards stored F_pose is refused for it in one line, and still fits without."""
+    import shutil
+
+    from typer.testing import CliRunner
+
+    from nbvplan.cli import app
+    from nbvplan.features import POSE_FEATURES
+
+    out, _ = quick
+    runner = CliRunner()
+    w = tmp_path / "pose.safetensors"
+    r = runner.invoke(app, ["train", "fit", str(out / "dataset"), "--out", str(w), "--epochs", "1", "--pose"])
+    assert r.exit_code == 0, r.output
+    assert json.loads(w.with_suffix(".json").read_text())["model"]["pose"] == POSE_FEATURES
+    mesh = next(iter(read_manifest(out / "dataset")["meshes"]))
+    small = ["--width", "64", "--height", "64", "--candidates", "24", "--quiet"]
+    r = runner.invoke(app, ["plan", mesh, "--weights", str(w), "--max-views", "4", "--out", str(tmp_path / "plan"), *small])
+    assert r.exit_code == 0, r.output
+    assert len(json.loads((tmp_path / "plan" / "report.json").read_text())["steps"]) == 4
+    old = tmp_path / "old"
+    shutil.copytree(out / "dataset", old)
+    for shard in (old / "shards").glob("*.npz"):
+        data = dict(np.load(shard))
+        del data["pose"]
+        np.savez_compressed(shard, **data)
+    r = runner.invoke(app, ["train", "fit", str(old), "--out", str(tmp_path / "x.safetensors"), "--pose"])
+    assert r.exit_code == 2 and "no pose features" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "x.safetensors").exists()
+    r = runner.invoke(app, ["train", "fit", str(old), "--out", str(tmp_path / "x.safetensors"), "--epochs", "1"])
+    assert r.exit_code == 0, r.output

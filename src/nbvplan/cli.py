@@ -130,6 +130,7 @@ WeightsOpt = Annotated[Optional[Path], typer.Option("--weights", help="VIN weigh
 MirrorOpt = Annotated[bool, typer.Option("--vin-mirror", help="VIN scores each view as the mean over it and its mirror image (one network batch of twice the candidates; off: the view alone, as the paper).")]
 EpochsOpt = Annotated[int, typer.Option("--epochs", help="Training epochs.")]
 HiddenOpt = Annotated[int, typer.Option("--hidden", help="Encoder channels (paper 256).")]
+PoseOpt = Annotated[bool, typer.Option("--pose/--no-pose", help="VIN's MLP also reads F_pose, each candidate's place against the captures so far (off: the paper's input).")]
 MembersOpt = Annotated[int, typer.Option("--members", help="An ensemble of this many VINs, member k fitted on its own at one thread with the fit's seed + k (train all: seed 0); the policy averages their scores (1: one VIN, as the paper).")]
 LrOpt = Annotated[float, typer.Option("--lr", help="AdamW learning rate (cosine annealed).")]
 StageWeightOpt = Annotated[str, typer.Option("--stage-weight", help="Loss weights of capture stages, e.g. '3=3,4=3,5=3' (the shipped recipe's; stage = views before the decision; others 1).")]
@@ -646,6 +647,7 @@ def train_fit(
     lr: LrOpt = 1e-3,
     hidden: HiddenOpt = 32,
     members: MembersOpt = 1,
+    pose: PoseOpt = False,
     workers: Annotated[int, typer.Option("--workers", help="Ensemble members fitted side by side in this many processes.")] = 1,
     device: Annotated[str, typer.Option("--device", help="auto, cpu or cuda.")] = "auto",
     labels: Annotated[str, typer.Option("--labels", help="Label z-score over each capture 'stage' (the paper, the shipped weights) or each decision's candidates ('view').")] = "stage",
@@ -664,7 +666,7 @@ def train_fit(
     for several machines).
     """
     from .errors import InputError, OutputExistsError
-    from .model import VINConfig, save_weights
+    from .model import save_weights
     from .parallel import check_backend
     from .training import FitConfig, fit
 
@@ -683,11 +685,18 @@ def train_fit(
         mirror_augment=mirror_augment, stage_weights=_stage_weights(stage_weight),
         category_weights=_category_weights(category_weight),
     )
-    bundle = fit(dataset, VINConfig(hidden=hidden, members=members), fit_cfg, show, workers)
+    bundle = fit(dataset, _vin_config(hidden, members, pose), fit_cfg, show, workers)
     bundle.meta["command"] = "nbvplan train fit " + " ".join(sys.argv[3:])
     if os.environ.get("RANK", "0") == "0":  # under torchrun, rank 0 writes
         save_weights(bundle, out)
         con.print(f"-> {out}")
+
+
+def _vin_config(hidden: int, members: int, pose: bool):
+    from .features import POSE_FEATURES
+    from .model import VINConfig
+
+    return VINConfig(hidden=hidden, members=members, pose=POSE_FEATURES if pose else 0)
 
 
 def _stage_weights(text: str) -> tuple[tuple[int, float], ...]:
@@ -758,6 +767,7 @@ def train_all_cmd(
     epochs: EpochsOpt = 14,
     hidden: HiddenOpt = 32,
     members: MembersOpt = 1,
+    pose: PoseOpt = False,
     stage_weight: StageWeightOpt = "",
     category_weight: CategoryWeightOpt = "",
     lr: LrOpt = 1e-3,
@@ -772,7 +782,6 @@ def train_all_cmd(
 ) -> None:
     """Generate houses, roll out oracle data and fit VIN: the recipe of the shipped weights."""
     from .errors import OutputExistsError
-    from .model import VINConfig
     from .training import DataConfig, FitConfig, TrainAllConfig, steered_config, train_all
 
     if weights.exists() and not force:
@@ -787,7 +796,7 @@ def train_all_cmd(
         quick=quick,
     )
     con = console()
-    bundle = train_all(cfg, out, weights, VINConfig(hidden=hidden, members=members), "nbvplan train " + " ".join(sys.argv[2:]), _epoch_printer(con))
+    bundle = train_all(cfg, out, weights, _vin_config(hidden, members, pose), "nbvplan train " + " ".join(sys.argv[2:]), _epoch_printer(con))
     sec = bundle.meta["seconds"]
     con.print(f"-> {weights} (generate {sec['generate']:.0f} s, data {sec['data']:.0f} s, fit {sec['fit']:.0f} s)")
 

@@ -11,6 +11,12 @@ each feature. F_empty counts empty pixels inside and outside the convex hull of 
 pixels (holes against unseen space; SciPy's Qhull), as shares of the image. F_base is the number
 of views captured so far. The paper rasterises at 512 and pools to 256; the sizes are settings
 with CPU defaults (128 and 32).
+
+Beyond the paper, F_pose (:func:`pose_features`) places each candidate against the views captured
+so far: how close its direction from the scene centre is to theirs, its shell and elevation, and
+its distance to the nearest capture. The image features see only what was reconstructed; F_pose
+says where the candidate stands relative to where the camera has been (a VIN uses it when its
+config asks for it, see :class:`nbvplan.model.VINConfig`).
 """
 
 from __future__ import annotations
@@ -23,6 +29,8 @@ from .camera import Intrinsics
 
 CHANNELS = 11
 """F_p (5 means + covered share) and F_v (5 variances)."""
+POSE_FEATURES = 7
+"""F_pose: the 3 largest cosines to captured directions, their mean cosine, radius, elevation, nearest capture."""
 
 
 @dataclass(frozen=True)
@@ -48,6 +56,8 @@ class ViewFeatures:
     """(C, 2) float32: F_empty, empty shares inside and outside the hull."""
     base: float
     """F_base: number of views captured so far."""
+    pose: np.ndarray | None = None
+    """(C, 7) float32 F_pose (:func:`pose_features`), or None where not computed."""
 
 
 def mirror_grid(grid):
@@ -66,6 +76,38 @@ def mirror_grid(grid):
     import torch
 
     return grid.flip(-1) * torch.as_tensor(sign, device=grid.device)
+
+
+def pose_features(positions: np.ndarray, captured: np.ndarray, center: np.ndarray, radius: float) -> np.ndarray:
+    """F_pose: each candidate's place against the captures so far.
+
+    positions (C, 3) float candidate camera centres, captured (V, 3) float camera centres of the
+    views so far, center (3,) the scene centre, radius the scene radius (metres) -> (C, 7) float32:
+    the 3 largest cosines between the candidate's direction from the centre and the captures'
+    (padded with -1 where fewer than 3 views), the mean of all those cosines (0 with no views),
+    the candidate's distance from the centre over ``radius``, its elevation (the z of its unit
+    direction; Z up) and the distance to the nearest capture over ``radius`` (4 with no views).
+    Unchanged when the scene is mirrored through a vertical plane through the centre.
+    """
+    pos = np.asarray(positions, dtype=np.float64) - np.asarray(center, dtype=np.float64)
+    cap = np.asarray(captured, dtype=np.float64).reshape(-1, 3)
+    r = np.linalg.norm(pos, axis=1)
+    u = pos / np.maximum(r, 1e-12)[:, None]
+    out = np.empty((len(pos), POSE_FEATURES), dtype=np.float64)
+    out[:, :3] = -1.0
+    out[:, 3] = 0.0
+    out[:, 6] = 4.0
+    if len(cap):
+        rel = cap - np.asarray(center, dtype=np.float64)
+        v = rel / np.maximum(np.linalg.norm(rel, axis=1), 1e-12)[:, None]
+        cos = u @ v.T  # CxV
+        k = min(3, cap.shape[0])
+        out[:, :k] = -np.sort(-cos, axis=1)[:, :k]
+        out[:, 3] = cos.mean(axis=1)
+        out[:, 6] = np.linalg.norm(pos[:, None, :] - rel[None, :, :], axis=2).min(axis=1) / radius
+    out[:, 4] = r / radius
+    out[:, 5] = u[:, 2]
+    return out.astype(np.float32)
 
 
 def raster_intrinsics(intrinsics: Intrinsics, raster: int) -> Intrinsics:

@@ -1,8 +1,10 @@
 """The View Introspection Network: a small CNN with a CORAL ordinal head (paper section 3.3, appendix).
 
-VIN(q) = MLP(Encoder(F_v + F_p) + F_empty + F_base), ending in a CORAL layer: one shared weight
+VIN(q) = MLP(Encoder(F_v + F_p) + F_empty + F_base [+ F_pose]), ending in a CORAL layer: one shared weight
 vector and K-1 ordered biases, so that the K-1 logits are "class > k" decisions. The policy's
-score is the expected rank, the sum of the K-1 sigmoids (0..K-1). With ``members`` > 1 the model
+score is the expected rank, the sum of the K-1 sigmoids (0..K-1). With ``pose`` > 0 the MLP also
+reads F_pose (:func:`nbvplan.features.pose_features`), the candidate's place against the captures
+so far; 0 is the paper's input. With ``members`` > 1 the model
 is a deep ensemble: that many VINs trained side by side from different initial weights on the same
 batches, whose expected ranks are averaged (Lakshminarayanan et al. 2017). With ``mirror``,
 :func:`score_features` gives a view the mean over its features and their mirror image
@@ -22,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import InputError
-from .features import CHANNELS, FeatureConfig
+from .features import CHANNELS, POSE_FEATURES, FeatureConfig
 
 FORMAT = "nbvplan-vin-1"
 
@@ -44,12 +46,15 @@ class VINConfig:
     in_channels: int = CHANNELS
     members: int = 1
     """Networks in the ensemble; the score is the mean of their expected ranks (1: one VIN, as the paper)."""
+    pose: int = 0
+    """F_pose inputs of the MLP: 0 (the paper's VIN) or :data:`nbvplan.features.POSE_FEATURES`."""
 
 
 def build_model(cfg: VINConfig):
     """A VIN, or with ``cfg.members`` > 1 an ensemble of that many, initialised from torch's RNG.
 
-    A VIN's ``forward(grid, empty, base)`` gives ``(B, K-1)`` CORAL logits, an ensemble's
+    A VIN's ``forward(grid, empty, base, pose=None)`` gives ``(B, K-1)`` CORAL logits (``pose``
+    (B, cfg.pose) float, needed when ``cfg.pose`` > 0, ignored otherwise), an ensemble's
     ``(M, B, K-1)`` (its first member is the VIN a single-model build would give: same RNG draws).
     """
     import torch
@@ -75,7 +80,7 @@ def build_model(cfg: VINConfig):
                 ch = cfg.hidden
             self.encoder = nn.Sequential(*layers, nn.AdaptiveAvgPool2d(1), nn.Flatten(), nn.Linear(cfg.hidden, cfg.embed), nn.ReLU())
             self.mlp = nn.Sequential(
-                nn.Linear(cfg.embed + 3, cfg.mlp_hidden), nn.ReLU(),
+                nn.Linear(cfg.embed + 3 + cfg.pose, cfg.mlp_hidden), nn.ReLU(),
                 nn.Linear(cfg.mlp_hidden, cfg.mlp_hidden), nn.ReLU(),
                 nn.Linear(cfg.mlp_hidden, cfg.mlp_hidden), nn.ReLU(),
             )
@@ -83,21 +88,23 @@ def build_model(cfg: VINConfig):
             self.register_buffer("grid_mean", torch.zeros(cfg.in_channels))
             self.register_buffer("grid_std", torch.ones(cfg.in_channels))
 
-        def forward(self, grid, empty, base):
-            """grid (B, C, G, G), empty (B, 2), base (B,) -> logits (B, K-1)."""
+        def forward(self, grid, empty, base, pose=None):
+            """grid (B, C, G, G), empty (B, 2), base (B,), pose (B, P) or None -> logits (B, K-1)."""
             x = (grid - self.grid_mean[None, :, None, None]) / self.grid_std[None, :, None, None]
             v = self.encoder(x)
-            extra = torch.cat([empty * 4.0 - 1.0, (torch.log1p(base) / 3.0)[:, None]], dim=1)
-            return self.coral(self.mlp(torch.cat([v, extra], dim=1)))
+            extra = [v, empty * 4.0 - 1.0, (torch.log1p(base) / 3.0)[:, None]]
+            if cfg.pose:
+                extra.append(pose)
+            return self.coral(self.mlp(torch.cat(extra, dim=1)))
 
     class Ensemble(nn.Module):
         def __init__(self) -> None:
             super().__init__()
             self.members = nn.ModuleList([VIN() for _ in range(cfg.members)])
 
-        def forward(self, grid, empty, base):
-            """grid (B, C, G, G), empty (B, 2), base (B,) -> logits (M, B, K-1)."""
-            return torch.stack([m(grid, empty, base) for m in self.members])
+        def forward(self, grid, empty, base, pose=None):
+            """grid (B, C, G, G), empty (B, 2), base (B,), pose (B, P) or None -> logits (M, B, K-1)."""
+            return torch.stack([m(grid, empty, base, pose) for m in self.members])
 
     return VIN() if cfg.members == 1 else Ensemble()
 
@@ -218,6 +225,11 @@ def load_weights(path: str | Path, device=None) -> VINBundle:
         raise InputError(f"'{meta_path}' has an incomplete model or feature config ({exc}); retrain or restore it") from None
     if cfg.members < 1:
         raise InputError(f"'{meta_path}' has {cfg.members} ensemble members; restore it from the weights' source or retrain")
+    if cfg.pose not in (0, POSE_FEATURES):
+        raise InputError(
+            f"VIN weights '{path}' expect {cfg.pose} pose features, this nbvplan makes {POSE_FEATURES}; "
+            "retrain them with 'nbvplan train all'"
+        )
     if cfg.in_channels != CHANNELS:
         raise InputError(
             f"VIN weights '{path}' expect {cfg.in_channels} feature channels, this nbvplan makes {CHANNELS}; "
@@ -241,10 +253,12 @@ def load_weights(path: str | Path, device=None) -> VINBundle:
 
 def score_features(
     bundle: VINBundle, grid: np.ndarray, empty: np.ndarray, base: float, device=None, mirror: bool = False,
+    pose: np.ndarray | None = None,
 ) -> np.ndarray:
     """``(C,) float64`` expected rank of each candidate from its features.
 
-    grid (C, 11, G, G) float32, empty (C, 2) float32, base: views so far. With ``mirror`` the
+    grid (C, 11, G, G) float32, empty (C, 2) float32, base: views so far, pose (C, 7) float32
+    F_pose (needed when the VIN reads it, ``bundle.config.pose`` > 0). With ``mirror`` the
     features and their mirror image go through the network as one batch of 2C and each
     candidate's two expected ranks are averaged.
     """
@@ -254,13 +268,17 @@ def score_features(
 
     device = device or next(bundle.model.parameters()).device
     c = len(grid)
+    if bundle.config.pose and pose is None:
+        raise ValueError("this VIN reads F_pose; pass pose=")
     with torch.no_grad():
         g = torch.as_tensor(grid, device=device)
         e = torch.as_tensor(empty, device=device)
-        if mirror:
+        q = None if not bundle.config.pose else torch.as_tensor(np.asarray(pose, dtype=np.float32), device=device)
+        if mirror:  # F_empty and F_pose are the same for the mirror image
             g, e = torch.cat([g, mirror_grid(g)]), torch.cat([e, e])
+            q = None if q is None else torch.cat([q, q])
         b = torch.full((len(g),), float(base), device=device)
-        rank = expected_rank(bundle.model(g, e, b)).double()
+        rank = expected_rank(bundle.model(g, e, b, q)).double()
         if mirror:
             rank = 0.5 * (rank[:c] + rank[c:])
         return rank.cpu().numpy()

@@ -25,7 +25,7 @@ import numpy as np
 
 from . import __version__
 from .errors import InputError
-from .features import FeatureConfig, view_features
+from .features import FeatureConfig, pose_features, view_features
 from .io import write_json_atomic
 
 DATASET_FORMAT = "nbvplan-dataset-1"
@@ -139,13 +139,16 @@ def assign_splits(meshes: list[tuple[Path, str]], val_every: int) -> list[tuple[
 
 
 def candidate_features(state, config: FeatureConfig, device=None):
-    """VIN features of every candidate at a plan state, from its planning cloud (``state.score_recon``)."""
+    """VIN features of every candidate at a plan state, from its planning cloud (``state.score_recon``),
+    with F_pose from the capture positions (:func:`nbvplan.features.pose_features`)."""
     scene, recon = state.scene, state.score_recon
     cs = scene.candidates
-    return view_features(
+    feats = view_features(
         recon.points, recon.normals, recon.visibility, state.views, scene.score_voxel_size,
         cs.poses, cs.targets, cs.intrinsics, config, device,
     )
+    feats.pose = pose_features(cs.positions, state.captured_positions, scene.center, scene.radius)
+    return feats
 
 
 def _mesh_seed(name: str, seed: int) -> int:
@@ -166,7 +169,7 @@ def rollout_mesh(path: str, config: DataConfig, scene_config=None) -> dict[str, 
     coverage.reset(scene, 0)
     steer = _steering_vin(config)
     rng = np.random.default_rng(_mesh_seed(mesh.name, config.seed))
-    out: dict[str, list] = {k: [] for k in ("grid", "empty", "base", "rri", "group", "candidate")}
+    out: dict[str, list] = {k: [] for k in ("grid", "empty", "pose", "base", "rri", "group", "candidate")}
     group = 0
     n = len(scene.candidates)
     for t in range(config.trajectories):
@@ -177,6 +180,7 @@ def rollout_mesh(path: str, config: DataConfig, scene_config=None) -> dict[str, 
             keep = np.flatnonzero(~state.visited)
             out["grid"].append(feats.grid[keep].astype(np.float16))
             out["empty"].append(feats.empty[keep])
+            out["pose"].append(feats.pose[keep])
             out["base"].append(np.full(len(keep), len(state.order), dtype=np.int16))
             out["rri"].append(rri[keep].astype(np.float32))
             out["group"].append(np.full(len(keep), group, dtype=np.int32))
@@ -222,7 +226,7 @@ def _vin_scores(bundle, state, feats, features: FeatureConfig) -> np.ndarray:
 
     if bundle.features != features:
         feats = candidate_features(state, bundle.features)
-    return score_features(bundle, feats.grid, feats.empty, feats.base, torch.device("cpu"))
+    return score_features(bundle, feats.grid, feats.empty, feats.base, torch.device("cpu"), pose=feats.pose)
 
 
 def steered_config(config: DataConfig, vin_weights: str | Path | None, p_vin: float, p_oracle: float, p_coverage: float) -> DataConfig:
@@ -425,7 +429,8 @@ def load_groups(opened: list[tuple[Path, dict]], split: str) -> list[dict]:
 
 
 def load_split(path: str | Path, manifest: dict, split: str) -> list[dict]:
-    """Groups ``[{grid, empty, base, rri, mesh}]`` (one per mesh and stage) of one split."""
+    """Groups ``[{grid, empty, base, rri, mesh}]`` (one per mesh and stage) of one split, with
+    ``pose`` where the shard has F_pose (datasets made before nbvplan stored it do not)."""
     path = Path(path)
     groups = []
     for key, entry in sorted(manifest["meshes"].items()):
@@ -435,7 +440,7 @@ def load_split(path: str | Path, manifest: dict, split: str) -> list[dict]:
             data = {k: d[k] for k in d.files}
         for gid in np.unique(data["group"]):
             m = data["group"] == gid
-            groups.append({k: data[k][m] for k in ("grid", "empty", "base", "rri")} | {"mesh": key})
+            groups.append({k: data[k][m] for k in ("grid", "empty", "pose", "base", "rri") if k in data} | {"mesh": key})
     return groups
 
 
@@ -627,12 +632,14 @@ def _loss(logits, g, label, config: FitConfig, device):
 
 
 def _tensors(g, device):
+    """``(grid, empty, base, pose, label)`` of one group on ``device``; pose None where the group has none."""
     import torch
 
     return (
         torch.as_tensor(g["grid"].astype(np.float32), device=device),
         torch.as_tensor(g["empty"], device=device),
         torch.as_tensor(g["base"].astype(np.float32), device=device),
+        torch.as_tensor(g["pose"], device=device) if "pose" in g else None,
         torch.as_tensor(g["label"], device=device),
     )
 
@@ -652,8 +659,8 @@ def _validate(model, groups: list[dict], config: FitConfig, device, per_member: 
     share_by_stage: dict[int, list[float]] = {}
     with torch.no_grad():
         for g in groups:
-            grid, empty, base, label = _tensors(g, device)
-            logits = model(grid, empty, base)
+            grid, empty, base, pose, label = _tensors(g, device)
+            logits = model(grid, empty, base, pose)
             losses.append(float(_loss(logits, g, label, config, device)) * per_member)
             score = expected_rank(logits).cpu().numpy()
             rho = spearman(score, g["rri"])
@@ -697,6 +704,11 @@ def _fit_one(dataset, cfg, config: FitConfig, on_epoch, keep_group: bool = False
     val = load_groups(opened, "val")
     if not train:
         raise InputError(f"dataset {named} has no training samples; run 'nbvplan train data' on some meshes first")
+    if cfg.pose and any("pose" not in g for g in train + val):
+        raise InputError(
+            f"dataset {named} has no pose features (made by an nbvplan before they were stored); "
+            "rerun 'nbvplan train data' into a new --out, or fit without --pose"
+        )
     binning = LabelBinning.fit(
         np.concatenate([g["rri"] for g in train]), np.concatenate([g["base"] for g in train]), cfg.classes,
         config.labels, np.concatenate([np.full(len(g["rri"]), i) for i, g in enumerate(train)]),
@@ -741,10 +753,10 @@ def _fit_one(dataset, cfg, config: FitConfig, on_epoch, keep_group: bool = False
             order = order[rank::world][:steps]
         batch_losses = []
         for i in order:
-            grid, empty, base, label = _tensors(train[i], device)
+            grid, empty, base, pose, label = _tensors(train[i], device)
             if config.mirror_augment and flips.random() < 0.5:
                 grid = mirror_grid(grid)
-            loss = _loss(net(grid, empty, base), train[i], label, config, device)
+            loss = _loss(net(grid, empty, base, pose), train[i], label, config, device)
             opt.zero_grad()
             weight = stage_weight.get(int(train[i]["base"][0]), 1.0) * category_weight.get(category_of[train[i]["mesh"]], 1.0)
             (loss * weight).backward()

@@ -41,4 +41,4 @@ class VINScorer(Scorer):
         from ..training import candidate_features
 
         feats = candidate_features(state, self.bundle.features, self.device)
-        return score_features(self.bundle, feats.grid, feats.empty, feats.base, self.device, self.mirror)
+        return score_features(self.bundle, feats.grid, feats.empty, feats.base, self.device, self.mirror, feats.pose)
