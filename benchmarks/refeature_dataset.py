@@ -2,10 +2,13 @@
 
     python benchmarks/refeature_dataset.py runs/train/dataset --out runs/train256 --raster 256 --grid 32
 
+At the stored sizes it brings a dataset made before shards stored F_pose up to date for
+``nbvplan train fit --pose``, the same shards as the data step makes now but for the new field.
+
 A feature-size ablation without the oracle: each mesh's trajectory is replayed from its shard (the
 base views from the mesh's seed as ``nbvplan train data`` draws them, then at each stage the one
 candidate that left the stored unvisited set), the planning cloud is rebuilt view by view and the
-features are computed at the new ``--raster`` / ``--grid``; the RRI labels, groups, stages and
+features are computed at the new ``--raster`` / ``--grid``, with F_pose; the RRI labels, groups, stages and
 candidate indices are copied. The replayed unvisited sets are checked against the stored ones, and
 ``--check`` recomputes the features at the stored sizes for the first meshes and compares them bit
 for bit with the stored ones. The copy's manifest has the new feature sizes (a fit of it writes
@@ -27,8 +30,8 @@ import numpy as np
 
 def replay(args):
     """``(mesh path, shard path, dataset settings, raster, grid)`` -> ``(shard arrays, seconds)``:
-    the stored shard with ``grid`` (N, 11, grid, grid) float16 and ``empty`` (N, 2) float32
-    recomputed at the given sizes along the stored trajectory (one per mesh)."""
+    the stored shard with ``grid`` (N, 11, grid, grid) float16, ``empty`` (N, 2) float32 and
+    ``pose`` (N, 7) float32 recomputed at the given sizes along the stored trajectory (one per mesh)."""
     path, shard, settings, raster, grid = args
     import torch
 
@@ -48,7 +51,7 @@ def replay(args):
     state = PlanState.start(scene, base_views(scene, int(rng.integers(1 << 30))), track_metrics=False)
     config = FeatureConfig(raster=raster, grid=grid)
     groups = np.unique(stored["group"])
-    out = {"grid": [], "empty": []}
+    out = {"grid": [], "empty": [], "pose": []}
     for i, g in enumerate(groups):
         rows = stored["group"] == g
         keep = stored["candidate"][rows].astype(np.int64)
@@ -57,6 +60,7 @@ def replay(args):
         feats = candidate_features(state, config)
         out["grid"].append(feats.grid[keep].astype(np.float16))
         out["empty"].append(feats.empty[keep])
+        out["pose"].append(feats.pose[keep])
         if i + 1 < len(groups):
             nxt = set(stored["candidate"][stored["group"] == groups[i + 1]].tolist())
             chosen = [int(c) for c in keep if int(c) not in nxt]
@@ -66,6 +70,7 @@ def replay(args):
     new = dict(stored)
     new["grid"] = np.concatenate(out["grid"])
     new["empty"] = np.concatenate(out["empty"])
+    new["pose"] = np.concatenate(out["pose"])
     return new, time.perf_counter() - t
 
 
@@ -95,7 +100,7 @@ def main() -> None:
             shard = a.dataset / manifest["meshes"][key]["shard"]
             new, _ = replay((key, shard, settings, f["raster"], f["grid"]))
             old = np.load(shard)
-            same = all(np.array_equal(new[k], old[k]) for k in ("grid", "empty"))
+            same = all(np.array_equal(new[k], old[k]) for k in ("grid", "empty", "pose") if k in old)
             print(f"check {Path(key).name}: features at the stored sizes {'identical' if same else 'DIFFER'}")
             if not same:
                 sys.exit(1)

@@ -301,7 +301,7 @@ def test_channel_stats_are_those_of_the_concatenated_set_bit_for_bit():
 
 def test_refeatured_dataset_replays_the_stored_states_and_fits_at_the_new_sizes(quick, tmp_path, monkeypatch):
     """benchmarks/refeature_dataset.py: the replay at the stored sizes gives the stored features bit
-    for bit; at other sizes the labels are copied, the features are new, and a fit records them."""
+    for bit (F_pose too, also for a shard without it); at other sizes the labels are copied, the features are new, and a fit records them."""
     import sys
 
     from nbvplan.training import FitConfig
@@ -316,6 +316,10 @@ def test_refeatured_dataset_replays_the_stored_states_and_fits_at_the_new_sizes(
     same, _ = mod.replay((key, shard, manifest["settings"], 128, 32))
     stored = dict(np.load(shard))
     assert all(np.array_equal(same[k], stored[k]) for k in stored)
+    # A shard from before the data step stored F_pose gets the data step's F_pose bit for bit.
+    old = tmp_path / "old.npz"
+    np.savez_compressed(old, **{k: v for k, v in stored.items() if k != "pose"})
+    assert np.array_equal(mod.replay((key, old, manifest["settings"], 128, 32))[0]["pose"], stored["pose"])
     monkeypatch.setattr(sys, "argv", ["refeature_dataset.py", str(out / "dataset"), "--out", str(tmp_path / "r"), "--raster", "64", "--grid", "16", "--workers", "1"])
     mod.main()
     copy = read_manifest(tmp_path / "r")
