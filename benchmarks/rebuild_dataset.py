@@ -5,7 +5,9 @@ Usage: python benchmarks/rebuild_dataset.py DATASET --out FRESH [--workers 2] [M
 
 Uses the settings stored in ``DATASET/manifest.json`` (so the shards must match) and the meshes
 given (keys as listed in the manifest; default: all of them). Prints the wall time, the sum of
-the per-mesh times, the same sum from the stored manifest, and how many shards are identical.
+the per-mesh times, the same sum from the stored manifest, and how many shards are identical
+(in every array the stored shard has: a shard made before the data step stored F_pose is
+compared without it; the count of such shards is printed).
 For example, to time the first 30 houses and 18 real meshes of ``nbvplan train all``'s dataset again:
 
     python benchmarks/rebuild_dataset.py runs/train/dataset --out runs/retime runs/train/houses/house_00[0-2]?.obj $(python benchmarks/sample_meshes.py ../shared/meshes --count 18)
@@ -41,12 +43,14 @@ def main() -> None:
     t = time.perf_counter()
     fresh = build_dataset([(k, stored[k]["category"], stored[k]["split"]) for k in keys], a.out, data, a.workers, scene_config=scene)
     wall = time.perf_counter() - t
-    same = 0
+    same = older = 0
     for k in keys:
         x, y = np.load(a.dataset / stored[k]["shard"]), np.load(a.out / fresh["meshes"][k]["shard"])
-        same += sorted(x.files) == sorted(y.files) and all(np.array_equal(x[n], y[n]) for n in x.files)
+        older += "pose" in y.files and "pose" not in x.files
+        same += set(x.files) <= set(y.files) and set(y.files) - set(x.files) <= {"pose"} and all(np.array_equal(x[n], y[n]) for n in x.files)
     print(f"{len(keys)} meshes, {a.workers} workers: wall {wall:.0f} s; sum of per-mesh times {sum(fresh['meshes'][k]['seconds'] for k in keys):.0f} s "
-          f"(stored manifest {sum(stored[k]['seconds'] for k in keys):.0f} s); identical shards {same}/{len(keys)}")
+          f"(stored manifest {sum(stored[k]['seconds'] for k in keys):.0f} s); identical shards {same}/{len(keys)}"
+          + (f" ({older} stored without F_pose, compared without it)" if older else ""))
 
 
 if __name__ == "__main__":

@@ -558,3 +558,31 @@ def test_a_pose_fit_plans_and_needs_a_dataset_with_f_pose(quick, tmp_path):
     assert not (tmp_path / "x.safetensors").exists()
     r = runner.invoke(app, ["train", "fit", str(old), "--out", str(tmp_path / "x.safetensors"), "--epochs", "1"])
     assert r.exit_code == 0, r.output
+
+
+def test_rebuild_compares_a_shard_from_before_f_pose_without_it(quick, tmp_path, monkeypatch, capsys):
+    """benchmarks/rebuild_dataset.py: a shard stored without F_pose counts as identical when every
+    array it has is, and is reported as such; a changed array is still caught."""
+    import shutil
+    import sys
+
+    from .conftest import benchmark_module
+
+    mod = benchmark_module("rebuild_dataset")
+    out, _ = quick
+    old = tmp_path / "old"
+    shutil.copytree(out / "dataset", old)
+    manifest = read_manifest(old)
+    key = sorted(manifest["meshes"])[0]
+    shard = old / manifest["meshes"][key]["shard"]
+    data = dict(np.load(shard))
+    del data["pose"]
+    np.savez_compressed(shard, **data)
+    monkeypatch.setattr(sys, "argv", ["rebuild_dataset.py", str(old), "--out", str(tmp_path / "a"), "--workers", "1", key])
+    mod.main()
+    assert "identical shards 1/1 (1 stored without F_pose, compared without it)" in capsys.readouterr().out
+    data["rri"] = data["rri"] + 1.0
+    np.savez_compressed(shard, **data)
+    monkeypatch.setattr(sys, "argv", ["rebuild_dataset.py", str(old), "--out", str(tmp_path / "b"), "--workers", "1", key])
+    mod.main()
+    assert "identical shards 0/1" in capsys.readouterr().out
