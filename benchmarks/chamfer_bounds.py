@@ -111,6 +111,23 @@ def bounds_of(task: tuple[str, int, bool, int, int]) -> dict:
     return row
 
 
+KEYS = ("greedy4_cm", "best4_cm", "all_cm", "all_accuracy_cm", "all_completeness_cm")
+CURVES = ("greedy_cm", "lookahead_cm")
+
+
+def summarize(rows: list[dict]) -> dict[str, dict]:
+    """``{"overall": {...}, category: {...}}``: the mesh count and the mean of each figure of
+    :func:`bounds_of`'s rows (cm; the curves element-wise), over all rows and per category."""
+    groups: dict[str, list[dict]] = {"overall": rows}
+    for r in rows:
+        groups.setdefault(r["category"], []).append(r)
+    return {
+        name: {"meshes": len(rs), **{k: sum(r[k] for r in rs) / len(rs) for k in KEYS if k in rows[0]},
+               **{k: np.mean([r[k] for r in rs], axis=0).tolist() for k in CURVES if k in rows[0]}}
+        for name, rs in groups.items()
+    }
+
+
 def main() -> None:
     from nbvplan.parallel import run_tasks
 
@@ -137,16 +154,9 @@ def main() -> None:
             line += " lookahead / greedy oracle at 3.." + f"{a.views} views " + " ".join(
                 f"{x / y:.2f}" for x, y in zip(r["lookahead_cm"], r["greedy_cm"]))
         print(line, flush=True)
-    groups: dict[str, list[dict]] = {"overall": rows}
-    for r in rows:
-        groups.setdefault(r["category"], []).append(r)
-    keys = [k for k in ("greedy4_cm", "best4_cm", "all_cm", "all_accuracy_cm", "all_completeness_cm") if k in rows[0]]
-    curves = [k for k in ("greedy_cm", "lookahead_cm") if k in rows[0]]
-    summary = {
-        name: {"meshes": len(rs), **{k: sum(r[k] for r in rs) / len(rs) for k in keys},
-               **{k: np.mean([r[k] for r in rs], axis=0).tolist() for k in curves}}
-        for name, rs in groups.items()
-    }
+    summary = summarize(rows)
+    keys = [k for k in KEYS if k in rows[0]]
+    curves = [k for k in CURVES if k in rows[0]]
     if keys:
         print("\n| group (meshes) | oracle, 4 views | best 4-view plan | all views | accuracy, all | completeness, all |")
         print("|---|---:|---:|---:|---:|---:|")

@@ -11,7 +11,8 @@ how much), and, with ``--bounds`` (the JSON of
 views against the best 4-view plan of all, at 5 and 6 views against what completeness can still
 give when every candidate is captured, and (bounds made with ``--lookahead``) the greedy and the
 two-step lookahead oracle over coverage; all against the run's figures for that seed alone where
-the run has several. The README's VIN tables are this script's output.
+the run has several. With a bounds file for every seed of the run, also the target on the means
+over all seeds (the target's own figures) against the mean of the best 4-view plans. The README's VIN tables are this script's output.
 
 ``--vin-from RUN`` takes VIN's plans from another run (``evaluate --policies vin`` of the same
 meshes and seeds, e.g. with other ``--weights`` or ``--vin-mirror``, often to fewer views) and the
@@ -146,8 +147,12 @@ def main() -> None:
             best = min(at(s, "coverage", v), at(s, "random", v))
             r = at(s, "vin", v) / best
             print(f"- {v} views, {name}: vin / best(coverage, random) {r:.3f} ({'met' if r <= 1.0 else f'missed by {100 * (r - 1):.1f} %'})")
-    for path in a.bounds:
-        print_bounds(doc, json.loads(path.read_text()), path)
+    bounds_docs = [json.loads(path.read_text()) for path in a.bounds]
+    for path, b in zip(a.bounds, bounds_docs):
+        print_bounds(doc, b, path)
+    best4_seeds = {b["seed"]: b for b in bounds_docs if "best4_cm" in b["summary"]["overall"]}
+    if len(seeds) > 1 and sorted(best4_seeds) == seeds:
+        print_bounds_over_seeds(doc, [best4_seeds[sd] for sd in seeds])
 
 
 def print_gap(groups: dict) -> None:
@@ -160,6 +165,52 @@ def print_gap(groups: dict) -> None:
         for name, s in groups.items():
             parts.append(f"{name} {s['vin']['runs'] * (at(s, 'vin', v) - 0.8 * at(s, 'coverage', v)) / n:+.3f}")
         print(f"- {v} views: " + ", ".join(parts))
+
+
+def bounds_over_seeds(doc: dict, bounds_docs: list[dict]) -> dict[str, dict]:
+    """The target at 4 to 6 views, on the run's means over all its seeds, against bounds that hold
+    for any policy keeping the paper's base views: one ``chamfer_bounds.py`` JSON (with the best
+    4-view plan) per seed of the run, on the run's meshes.
+
+    Returns ``{group: {"need": {4: cm, 5: cm, 6: cm}, "best4": cm, "all": cm, "all_completeness": cm,
+    "vin": {4: cm, 5: cm, 6: cm}}}`` for the groups the bounds have. ``best4`` is the mean over
+    (mesh, seed) of the best 4-view plan of all, so no policy's 4-view mean is below it; ``all``
+    and ``all_completeness`` are the means with every candidate captured (completeness only falls
+    as views are added, so 2 x need - all_completeness is the mean accuracy a plan at the target
+    would need).
+    """
+    seeds = sorted({r["seed"] for r in doc["runs"]})
+    if sorted(b["seed"] for b in bounds_docs) != seeds:
+        raise SystemExit(f"error: the bounds are for seeds {sorted(b['seed'] for b in bounds_docs)}, the run has {seeds}; "
+                         "run chamfer_bounds.py once per seed of the run")
+    groups = {"overall": doc["summary"], **doc["by_category"]}
+    out = {}
+    for name, s in groups.items():
+        rows = [b["summary"].get(name) for b in bounds_docs]
+        if any(r is None or "best4_cm" not in r for r in rows):
+            continue
+        if any(r["meshes"] * len(seeds) != s["coverage"]["runs"] for r in rows):
+            raise SystemExit(f"error: the bounds of '{name}' are on other meshes than the run's; run chamfer_bounds.py on the run's meshes")
+        mean = lambda k: sum(r[k] for r in rows) / len(rows)  # noqa: E731  (every seed has the same meshes)
+        out[name] = {"need": {v: 0.8 * at(s, "coverage", v) for v in NEAR}, "vin": {v: at(s, "vin", v) for v in NEAR},
+                     "best4": mean("best4_cm"), "greedy4": mean("greedy4_cm"), "all": mean("all_cm"),
+                     "all_completeness": mean("all_completeness_cm")}
+    return out
+
+
+def print_bounds_over_seeds(doc: dict, bounds_docs: list[dict]) -> None:
+    """:func:`bounds_over_seeds` as the target's own figures: the means over every seed of the run."""
+    seeds = sorted(b["seed"] for b in bounds_docs)
+    print(f"\nWhat the target asks on the means over seeds {', '.join(map(str, seeds))} (the target's own figures; "
+          "best 4-view plan of all per mesh and seed, benchmarks/chamfer_bounds.py):\n")
+    print("| group | target @4 | best 4-view plan | greedy oracle @4 | vin @4 | @4 | target @5 | target @6 | all views | "
+          "accuracy needed @5 / @6 |")
+    print("|---|---:|---:|---:|---:|---|---:|---:|---:|---:|")
+    for name, g in bounds_over_seeds(doc, bounds_docs).items():
+        acc = " / ".join(f"{2 * g['need'][v] - g['all_completeness']:.2f}" for v in (5, 6))
+        print(f"| {name} | {g['need'][4]:.2f} | {g['best4']:.2f} | {g['greedy4']:.2f} | {g['vin'][4]:.2f} | "
+              f"{'reachable' if g['best4'] <= g['need'][4] else 'out of reach of any policy'} | {g['need'][5]:.2f} | "
+              f"{g['need'][6]:.2f} | {g['all']:.2f} | {acc} |")
 
 
 def print_bounds(doc: dict, bounds_doc: dict, source: Path) -> None:

@@ -110,3 +110,42 @@ def test_a_run_without_random_plans_gives_the_near_targets_only(run_dir, tmp_pat
     assert "- 10 and 20 views: the run has no random plans" in r.stdout
     assert "- 10 views, overall: vin / best(coverage, random)" in subprocess.run(
         [sys.executable, str(SCRIPT), str(run_dir)], capture_output=True, text=True, check=True).stdout
+
+
+def _bounds_doc(run_dir, seed: int) -> dict:
+    """chamfer_bounds.py's JSON for the fixture's meshes and scene, one seed."""
+    from nbvplan.mesh import load_mesh
+    from nbvplan.scene import Scene
+
+    mod = benchmark_module("chamfer_bounds")
+    rows = []
+    for path in sorted((run_dir.parent / "m").glob("*/*.ply")):
+        b = mod.scene_bounds(Scene(load_mesh(path), SMALL), seed)
+        rows.append({"mesh": str(path), "category": path.parent.name, **{f"{k}_cm": 100 * v for k, v in b.items()}})
+    return {"seed": seed, "lookahead": 0, "views": 6, "summary": mod.summarize(rows), "meshes": rows}
+
+
+def test_bounds_over_all_seeds_hold_for_every_policy(run_dir, tmp_path):
+    doc = json.loads((run_dir / "evaluate.json").read_text())
+    mod = benchmark_module("vin_target")
+    docs = [_bounds_doc(run_dir, s) for s in (0, 1)]
+    got = mod.bounds_over_seeds(doc, docs)
+    assert set(got) == {"overall", "rocks", "blocks"}
+    for name, g in got.items():
+        s = doc["summary"] if name == "overall" else doc["by_category"][name]
+        # the mean of the best 4-view plans is a floor for every policy's 4-view mean over the seeds
+        for p in ("vin", "coverage", "random"):
+            assert g["best4"] <= mod.at(s, p, 4) + 1e-9
+        assert g["need"][5] == pytest.approx(0.8 * mod.at(s, "coverage", 5), rel=1e-12)
+        assert g["best4"] <= g["greedy4"] + 1e-9
+    with pytest.raises(SystemExit, match="seeds"):
+        mod.bounds_over_seeds(doc, docs[:1])
+    one_mesh = docs[0] | {"summary": docs[0]["summary"] | {"rocks": docs[0]["summary"]["rocks"] | {"meshes": 2}}}
+    with pytest.raises(SystemExit, match="other meshes"):
+        mod.bounds_over_seeds(doc, [one_mesh, docs[1]])
+    paths = []
+    for d in docs:
+        paths += ["--bounds", str(tmp_path / f"b{d['seed']}.json")]
+        (tmp_path / f"b{d['seed']}.json").write_text(json.dumps(d))
+    r = subprocess.run([sys.executable, str(SCRIPT), str(run_dir), *paths], capture_output=True, text=True, check=True)
+    assert "on the means over seeds 0, 1" in r.stdout and r.stdout.count("| rocks |") >= 2
