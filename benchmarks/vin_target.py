@@ -203,14 +203,14 @@ def print_bounds_over_seeds(doc: dict, bounds_docs: list[dict]) -> None:
     seeds = sorted(b["seed"] for b in bounds_docs)
     print(f"\nWhat the target asks on the means over seeds {', '.join(map(str, seeds))} (the target's own figures; "
           "best 4-view plan of all per mesh and seed, benchmarks/chamfer_bounds.py):\n")
-    print("| group | target @4 | best 4-view plan | greedy oracle @4 | vin @4 | @4 | target @5 | target @6 | all views | "
-          "accuracy needed @5 / @6 |")
-    print("|---|---:|---:|---:|---:|---|---:|---:|---:|---:|")
+    print("| group | target @4 | best 4-view plan | best / coverage @4 | greedy oracle @4 | vin @4 | @4 | target @5 | "
+          "target @6 | all views | accuracy needed @5 / @6 |")
+    print("|---|---:|---:|---:|---:|---:|---|---:|---:|---:|---:|")
     for name, g in bounds_over_seeds(doc, bounds_docs).items():
-        acc = " / ".join(f"{2 * g['need'][v] - g['all_completeness']:.2f}" for v in (5, 6))
-        print(f"| {name} | {g['need'][4]:.2f} | {g['best4']:.2f} | {g['greedy4']:.2f} | {g['vin'][4]:.2f} | "
-              f"{'reachable' if g['best4'] <= g['need'][4] else 'out of reach of any policy'} | {g['need'][5]:.2f} | "
-              f"{g['need'][6]:.2f} | {g['all']:.2f} | {acc} |")
+        acc = " / ".join(f"{2 * g['need'][v] - g['all_completeness']:.3f}" for v in (5, 6))
+        print(f"| {name} | {g['need'][4]:.3f} | {g['best4']:.3f} | {0.8 * g['best4'] / g['need'][4]:.3f} | {g['greedy4']:.3f} | "
+              f"{g['vin'][4]:.3f} | {'reachable' if g['best4'] <= g['need'][4] else 'out of reach of any policy'} | "
+              f"{g['need'][5]:.3f} | {g['need'][6]:.3f} | {g['all']:.3f} | {acc} |")
 
 
 def print_bounds(doc: dict, bounds_doc: dict, source: Path) -> None:
