@@ -12,7 +12,8 @@ views against the best 4-view plan of all, at 5 and 6 views against what complet
 give when every candidate is captured, and (bounds made with ``--lookahead``) the greedy and the
 two-step lookahead oracle over coverage; all against the run's figures for that seed alone where
 the run has several. With a bounds file for every seed of the run, also the target on the means
-over all seeds (the target's own figures) against the mean of the best 4-view plans. The README's VIN tables are this script's output.
+over all seeds (the target's own figures) against the mean of the best 4-view plans. The README's
+VIN tables are this script's output.
 
 ``--vin-from RUN`` takes VIN's plans from another run (``evaluate --policies vin`` of the same
 meshes and seeds, e.g. with other ``--weights`` or ``--vin-mirror``, often to fewer views) and the
@@ -172,8 +173,8 @@ def bounds_over_seeds(doc: dict, bounds_docs: list[dict]) -> dict[str, dict]:
     for any policy keeping the paper's base views: one ``chamfer_bounds.py`` JSON (with the best
     4-view plan) per seed of the run, on the run's meshes.
 
-    Returns ``{group: {"need": {4: cm, 5: cm, 6: cm}, "best4": cm, "all": cm, "all_completeness": cm,
-    "vin": {4: cm, 5: cm, 6: cm}}}`` for the groups the bounds have. ``best4`` is the mean over
+    Returns ``{group: {"need": {4: cm, 5: cm, 6: cm}, "vin": {4: cm, 5: cm, 6: cm}, "best4": cm,
+    "greedy4": cm, "all": cm, "all_completeness": cm}}`` for the groups the bounds have (floats). ``best4`` is the mean over
     (mesh, seed) of the best 4-view plan of all, so no policy's 4-view mean is below it; ``all``
     and ``all_completeness`` are the means with every candidate captured (completeness only falls
     as views are added, so 2 x need - all_completeness is the mean accuracy a plan at the target
