@@ -2,6 +2,7 @@
 and no worse than the better of Cov-NBV and random at 10 and 20 views, overall and per category.
 
 Usage: python benchmarks/vin_target.py runs/validation [--bounds runs/bounds.json ...] [--vin-from RUN]
+           [--bootstrap 10000]
 
 Prints the mean Chamfer distance (cm) per policy, VIN / coverage per category, the greedy oracle /
 coverage where the run has the oracle, VIN / coverage for each seed alone where the run has
@@ -12,8 +13,11 @@ views against the best 4-view plan of all, at 5 and 6 views against what complet
 give when every candidate is captured, and (bounds made with ``--lookahead``) the greedy and the
 two-step lookahead oracle over coverage; all against the run's figures for that seed alone where
 the run has several. With a bounds file for every seed of the run, also the target on the means
-over all seeds (the target's own figures) against the mean of the best 4-view plans. The README's
-VIN tables are this script's output.
+over all seeds (the target's own figures) against the mean of the best 4-view plans. With
+``--bootstrap N``, VIN / coverage at 4 to 6 views with a 95 % interval from N resamples of the
+meshes (each keeps its seeds; the overall figure resamples within each category), and the share of
+resamples at or below 0.8: how much the verdict on 30 meshes owes to which meshes were drawn. The
+README's VIN tables are this script's output.
 
 ``--vin-from RUN`` takes VIN's plans from another run (``evaluate --policies vin`` of the same
 meshes and seeds, e.g. with other ``--weights`` or ``--vin-mirror``, often to fewer views) and the
@@ -26,6 +30,8 @@ from __future__ import annotations
 import argparse
 import json
 from pathlib import Path
+
+import numpy as np
 
 NEAR, FAR = (4, 5, 6), (10, 20)
 
@@ -85,6 +91,9 @@ def main() -> None:
     ap.add_argument("--bounds", type=Path, action="append", default=[], help="chamfer_bounds.py JSON (repeatable)")
     ap.add_argument("--views", default="2,3,4,5,6,8,10,15,20")
     ap.add_argument("--vin-from", type=Path, help="take VIN's plans from this run (same meshes and seeds)")
+    ap.add_argument("--bootstrap", type=int, default=0, metavar="N",
+                    help="also print 95 %% intervals of VIN / coverage at 4 to 6 views from N resamples of the meshes")
+    ap.add_argument("--bootstrap-seed", type=int, default=0)
     a = ap.parse_args()
     doc = json.loads((a.run / "evaluate.json").read_text())
     if a.vin_from is not None:
@@ -154,6 +163,8 @@ def main() -> None:
     best4_seeds = {b["seed"]: b for b in bounds_docs if "best4_cm" in b["summary"]["overall"]}
     if len(seeds) > 1 and sorted(best4_seeds) == seeds:
         print_bounds_over_seeds(doc, [best4_seeds[sd] for sd in seeds])
+    if a.bootstrap:
+        print_bootstrap(doc, a.bootstrap, a.bootstrap_seed)
 
 
 def print_gap(groups: dict) -> None:
@@ -212,6 +223,73 @@ def print_bounds_over_seeds(doc: dict, bounds_docs: list[dict]) -> None:
         print(f"| {name} | {g['need'][4]:.3f} | {g['best4']:.3f} | {0.8 * g['best4'] / g['need'][4]:.3f} | {g['greedy4']:.3f} | "
               f"{g['vin'][4]:.3f} | {'reachable' if g['best4'] <= g['need'][4] else 'out of reach of any policy'} | "
               f"{g['need'][5]:.3f} | {g['need'][6]:.3f} | {g['all']:.3f} | {acc} |")
+
+
+def mesh_means(doc: dict, views: tuple[int, ...] = NEAR, policies: tuple[str, ...] = ("vin", "coverage")
+               ) -> tuple[list[str], list[str], dict[str, np.ndarray]]:
+    """Each mesh's Chamfer distance (cm) after each of ``views`` for each of ``policies``, the
+    mean over its seeds: ``(meshes, categories, {policy: (M, V) float64})``, meshes in sorted
+    order. Every mesh has the run's seeds, so the mean of the rows of a group is that group's mean
+    over its (mesh, seed) plans, the figure the target is set on."""
+    from nbvplan.evaluation import _series
+
+    top = max(views)
+    rows: dict[str, dict[str, list[np.ndarray]]] = {}
+    category: dict[str, str] = {}
+    for r in doc["runs"]:
+        if r["policy"] in policies:
+            rows.setdefault(r["mesh"], {p: [] for p in policies})[r["policy"]].append(_series(r, "chamfer_cm", top))
+            category[r["mesh"]] = r["category"]
+    meshes = sorted(rows)
+    cols = [v - 1 for v in views]
+    table = {p: np.stack([np.mean(rows[m][p], axis=0)[cols] for m in meshes]) for p in policies}
+    return meshes, [category[m] for m in meshes], table
+
+
+def bootstrap_ratios(doc: dict, n: int, seed: int = 0, views: tuple[int, ...] = NEAR, policy: str = "vin") -> dict[str, dict]:
+    """How far ``policy`` / coverage moves with the draw of validation meshes: ``n`` resamples of
+    the meshes with replacement (a mesh keeps all its seeds; the overall group resamples within
+    each category, keeping the set's make-up), the ratio of the group's means in each. The draws
+    depend on ``seed`` and the run's meshes only, so two policies are compared on the same ones.
+
+    Returns ``{group: {"ratio": (V,), "low": (V,), "high": (V,), "met": (V,)}}`` (float64, one
+    entry per view of ``views``): the run's own ratio, the 2.5 and 97.5 percentiles of the
+    resampled ratios and the share of resamples at or below 0.8. These are intervals over the
+    meshes for one set of weights; a refit moves the figures too (the README's fits table).
+    """
+    meshes, cats, t = mesh_means(doc, views, (policy, "coverage"))
+    cats = np.asarray(cats)
+    rng = np.random.default_rng(seed)
+    names = sorted(set(cats))
+    members = {c: np.flatnonzero(cats == c) for c in names}
+    draws = {c: members[c][rng.integers(0, len(members[c]), size=(n, len(members[c])))] for c in names}  # (n, m_c)
+    out = {}
+    for name in ("overall", *names) if len(names) > 1 else ("overall",):
+        idx = np.concatenate([draws[c] for c in names], axis=1) if name == "overall" else draws[name]
+        keep = np.arange(len(meshes)) if name == "overall" else members[name]
+        ratios = t[policy][idx].mean(axis=1) / t["coverage"][idx].mean(axis=1)  # (n, V)
+        out[name] = {"ratio": t[policy][keep].mean(axis=0) / t["coverage"][keep].mean(axis=0),
+                     "low": np.percentile(ratios, 2.5, axis=0), "high": np.percentile(ratios, 97.5, axis=0),
+                     "met": (ratios <= 0.8).mean(axis=0)}
+    return out
+
+
+def print_bootstrap(doc: dict, n: int, seed: int) -> None:
+    """:func:`bootstrap_ratios` as a table, for VIN and (where the run has it) the greedy oracle."""
+    cats = mesh_means(doc)[1]
+    counts = {c: cats.count(c) for c in set(cats)}
+    policies = [p for p in ("vin", "oracle") if p in doc["summary"]]
+    print(f"\nOver coverage with a 95 % interval over the draw of meshes ({n} resamples, seed {seed}; "
+          "share of resamples at or below 0.8 in brackets):\n")
+    print("| group (meshes) | policy | " + " | ".join(f"{v} views" for v in NEAR) + " |")
+    print("|---|---|" + "---:|" * len(NEAR))
+    res = {p: bootstrap_ratios(doc, n, seed, policy=p) for p in policies}
+    for name in res["vin"]:
+        size = sum(counts.values()) if name == "overall" else counts[name]
+        for p in policies:
+            g = res[p][name]
+            cells = [f"{g['ratio'][i]:.2f} ({g['low'][i]:.2f} to {g['high'][i]:.2f}) [{100 * g['met'][i]:.0f} %]" for i in range(len(NEAR))]
+            print(f"| {name} ({size}) | {p} | " + " | ".join(cells) + " |")
 
 
 def print_bounds(doc: dict, bounds_doc: dict, source: Path) -> None:

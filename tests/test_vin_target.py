@@ -149,3 +149,55 @@ def test_bounds_over_all_seeds_hold_for_every_policy(run_dir, tmp_path):
         (tmp_path / f"b{d['seed']}.json").write_text(json.dumps(d))
     r = subprocess.run([sys.executable, str(SCRIPT), str(run_dir), *paths], capture_output=True, text=True, check=True)
     assert "on the means over seeds 0, 1" in r.stdout and r.stdout.count("| rocks |") >= 2
+
+
+def _ratio_doc(ratios: dict[str, tuple[str, float, float]], seeds=(0, 1)) -> dict:
+    """A run of VIN and coverage to 6 views: mesh -> (category, VIN / coverage, coverage's scale);
+    coverage's distance after v views is scale * (10 - v) (+ the seed), VIN's that times the ratio."""
+    runs = []
+    for mesh, (cat, ratio, scale) in ratios.items():
+        for sd in seeds:
+            cov = [scale * (10 - v) + sd for v in range(1, 7)]
+            for policy, series in (("coverage", cov), ("vin", [ratio * c for c in cov])):
+                runs.append({"policy": policy, "mesh": mesh, "seed": sd, "category": cat,
+                             "steps": [{"step": k, "chamfer_cm": x} for k, x in enumerate(series, 1)]})
+    return {"runs": runs}
+
+
+def test_bootstrap_interval_holds_the_run_ratio_within_the_meshes_range():
+    mod = benchmark_module("vin_target")
+    doc = _ratio_doc({"a0": ("a", 0.6, 1.0), "a1": ("a", 0.9, 3.0), "a2": ("a", 0.75, 0.5), "a3": ("a", 1.1, 2.0),
+                      "b0": ("b", 0.7, 1.0), "b1": ("b", 0.85, 4.0)})
+    got = mod.bootstrap_ratios(doc, 2000, seed=3)
+    assert set(got) == {"overall", "a", "b"}
+    for name, g in got.items():
+        keep = [r for r in doc["runs"] if name == "overall" or r["category"] == name]
+        mean = lambda p: np.mean([[s["chamfer_cm"] for s in r["steps"]][3:6] for r in keep if r["policy"] == p], axis=0)  # noqa: E731
+        assert np.allclose(g["ratio"], mean("vin") / mean("coverage"), rtol=1e-12)
+        lo, hi = (0.6, 1.1) if name in ("overall", "a") else (0.7, 0.85)
+        assert np.all(lo - 1e-12 <= g["low"]) and np.all(g["low"] <= g["ratio"]) and np.all(g["ratio"] <= g["high"])
+        assert np.all(g["high"] <= hi + 1e-12) and np.all(g["low"] < g["high"])
+        assert np.all((0 < g["met"]) & (g["met"] < 1))
+    again = mod.bootstrap_ratios(doc, 2000, seed=3)
+    assert all(np.array_equal(got[k]["low"], again[k]["low"]) for k in got)
+    assert not np.array_equal(mod.bootstrap_ratios(doc, 2000, seed=4)["overall"]["met"], got["overall"]["met"])
+    same = mod.bootstrap_ratios(doc, 100, policy="coverage")["overall"]  # coverage over itself
+    assert np.allclose(same["low"], 1.0) and np.allclose(same["high"], 1.0) and np.all(same["met"] == 0)
+
+
+def test_bootstrap_keeps_each_categorys_share_of_the_overall_mean():
+    mod = benchmark_module("vin_target")
+    # one ratio per category, every mesh the same scale: any draw within the categories has the
+    # run's overall ratio, so the interval is a point; a draw over all meshes at once would not be
+    doc = _ratio_doc({f"a{i}": ("a", 0.5, 1.0) for i in range(4)} | {f"b{i}": ("b", 1.0, 1.0) for i in range(3)})
+    got = mod.bootstrap_ratios(doc, 500)
+    for g in got.values():
+        assert np.allclose(g["low"], g["ratio"], rtol=1e-12) and np.allclose(g["high"], g["ratio"], rtol=1e-12)
+    assert np.allclose(got["a"]["met"], 1.0) and np.allclose(got["b"]["met"], 0.0)
+
+
+def test_script_prints_the_bootstrap_table(run_dir):
+    r = subprocess.run([sys.executable, str(SCRIPT), str(run_dir), "--bootstrap", "200"], capture_output=True, text=True, check=True)
+    assert "Over coverage with a 95 % interval over the draw of meshes (200 resamples, seed 0" in r.stdout
+    rows = [line for line in r.stdout.splitlines() if line.startswith(("| overall (2) | vin |", "| rocks (1) | vin |", "| blocks (1) | vin |"))]
+    assert len(rows) == 3 and all(line.count(" to ") == 3 for line in rows)
