@@ -2,7 +2,7 @@
 and no worse than the better of Cov-NBV and random at 10 and 20 views, overall and per category.
 
 Usage: python benchmarks/vin_target.py runs/validation [--bounds runs/bounds.json ...] [--vin-from RUN]
-           [--bootstrap 10000]
+           [--merge RUN ...] [--bootstrap 10000]
 
 Prints the mean Chamfer distance (cm) per policy, VIN / coverage per category, the greedy oracle /
 coverage where the run has the oracle, VIN / coverage for each seed alone where the run has
@@ -18,6 +18,9 @@ over all seeds (the target's own figures) against the mean of the best 4-view pl
 meshes (each keeps its seeds; the overall figure resamples within each category), and the share of
 resamples at or below 0.8: how much the verdict on 30 meshes owes to which meshes were drawn. The
 README's VIN tables are this script's output.
+
+``--merge RUN`` counts another run of other meshes with the same seeds as part of this one (the
+policies and views the runs have in common), e.g. a second set of held-out meshes.
 
 ``--vin-from RUN`` takes VIN's plans from another run (``evaluate --policies vin`` of the same
 meshes and seeds, e.g. with other ``--weights`` or ``--vin-mirror``, often to fewer views) and the
@@ -73,6 +76,27 @@ def with_vin_from(doc: dict, other: dict, source: Path) -> dict:
     return doc | {"runs": runs, "settings": doc["settings"] | {"max_views": max_views}, "summary": summary, "by_category": by_category}
 
 
+def merged(doc: dict, other: dict, source: Path) -> dict:
+    """``doc`` and ``other``, runs of other meshes with the same seeds, as one run: the policies
+    both have, up to the views both have, every summary recomputed; SystemExit where the runs
+    share a mesh or have other seeds."""
+    seeds = lambda d: sorted({r["seed"] for r in d["runs"]})  # noqa: E731
+    if seeds(doc) != seeds(other):
+        raise SystemExit(f"error: '{source}' has seeds {seeds(other)}, the run {seeds(doc)}; evaluate with the same --seeds")
+    shared = {r["mesh"] for r in doc["runs"]} & {r["mesh"] for r in other["runs"]}
+    if shared:
+        raise SystemExit(f"error: '{source}' plans {len(shared)} of the run's meshes (e.g. '{min(shared)}'); merge runs of other meshes")
+    policies = tuple(p for p in doc["summary"] if p in other["summary"])
+    max_views = min(doc["settings"]["max_views"], other["settings"]["max_views"])
+    runs = [r for r in doc["runs"] + other["runs"] if r["policy"] in policies]
+    base = doc | {"summary": {p: doc["summary"][p] for p in policies},
+                  "by_category": dict.fromkeys(sorted({r["category"] for r in runs}))}
+    by_category = summaries(runs, base, max_views)
+    summary = by_category.pop("overall")
+    return doc | {"runs": runs, "meshes": len({r["mesh"] for r in runs}), "seconds": doc["seconds"] + other["seconds"],
+                  "settings": doc["settings"] | {"max_views": max_views}, "summary": summary, "by_category": by_category}
+
+
 def print_per_seed(doc: dict, seeds: list[int], shown: tuple[int, ...]) -> None:
     print("\nVIN / coverage for each seed alone (the means above are over all seeds):\n")
     print("| group | seed | " + " | ".join(map(str, shown)) + " |")
@@ -91,6 +115,8 @@ def main() -> None:
     ap.add_argument("--bounds", type=Path, action="append", default=[], help="chamfer_bounds.py JSON (repeatable)")
     ap.add_argument("--views", default="2,3,4,5,6,8,10,15,20")
     ap.add_argument("--vin-from", type=Path, help="take VIN's plans from this run (same meshes and seeds)")
+    ap.add_argument("--merge", type=Path, action="append", default=[],
+                    help="also count this run of other meshes with the same seeds (repeatable; its policies and views in common)")
     ap.add_argument("--bootstrap", type=int, default=0, metavar="N",
                     help="also print 95 %% intervals of VIN / coverage at 4 to 6 views from N resamples of the meshes")
     ap.add_argument("--bootstrap-seed", type=int, default=0)
@@ -99,6 +125,9 @@ def main() -> None:
     if a.vin_from is not None:
         doc = with_vin_from(doc, json.loads((a.vin_from / "evaluate.json").read_text()), a.vin_from)
         print(f"(VIN's plans from {a.vin_from})")
+    for other in a.merge:
+        doc = merged(doc, json.loads((other / "evaluate.json").read_text()), other)
+        print(f"(with the plans of {other})")
     summary, cats = doc["summary"], doc["by_category"]
     groups = {"overall": summary, **cats}
     for p in ("vin", "coverage"):

@@ -201,3 +201,37 @@ def test_script_prints_the_bootstrap_table(run_dir):
     assert "Over coverage with a 95 % interval over the draw of meshes (200 resamples, seed 0" in r.stdout
     rows = [line for line in r.stdout.splitlines() if line.startswith(("| overall (2) | vin |", "| rocks (1) | vin |", "| blocks (1) | vin |"))]
     assert len(rows) == 3 and all(line.count(" to ") == 3 for line in rows)
+
+
+def _half(doc: dict, mod, category: str) -> dict:
+    """``doc`` cut down to the meshes of one category, as an evaluate run of those meshes alone."""
+    runs = [r for r in doc["runs"] if r["category"] == category]
+    summary = mod.summaries(runs, doc | {"by_category": {}}, doc["settings"]["max_views"])["overall"]
+    return doc | {"runs": runs, "meshes": 1, "summary": summary, "by_category": {}}
+
+
+def test_merging_two_runs_of_other_meshes_gives_the_run_of_all(run_dir, tmp_path):
+    doc = json.loads((run_dir / "evaluate.json").read_text())
+    mod = benchmark_module("vin_target")
+    rocks, blocks = _half(doc, mod, "rocks"), _half(doc, mod, "blocks")
+    both = mod.merged(rocks, blocks, Path("b"))
+    assert both["meshes"] == 2 and sorted(both["by_category"]) == ["blocks", "rocks"]
+    for p in ("vin", "coverage", "random"):
+        assert np.allclose(both["summary"][p]["chamfer_cm"], doc["summary"][p]["chamfer_cm"], rtol=1e-12, atol=0)
+        for c in ("blocks", "rocks"):
+            assert np.allclose(both["by_category"][c][p]["chamfer_cm"], doc["by_category"][c][p]["chamfer_cm"], rtol=1e-12, atol=0)
+    # only the policies and views both runs have
+    slim = blocks | {"runs": [r for r in blocks["runs"] if r["policy"] != "random"],
+                     "summary": {p: s for p, s in blocks["summary"].items() if p != "random"},
+                     "settings": blocks["settings"] | {"max_views": 6}}
+    part = mod.merged(rocks, slim, Path("b"))
+    assert list(part["summary"]) == ["vin", "coverage"] and part["summary"]["vin"]["views"][-1] == 6
+    with pytest.raises(SystemExit, match="of the run's meshes"):
+        mod.merged(rocks, rocks, Path("b"))
+    with pytest.raises(SystemExit, match="seeds"):
+        mod.merged(rocks, blocks | {"runs": [r for r in blocks["runs"] if r["seed"] == 0]}, Path("b"))
+    for name, d in (("r", rocks), ("b", blocks)):
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "evaluate.json").write_text(json.dumps(d, default=lambda a: a.tolist()))
+    r = subprocess.run([sys.executable, str(SCRIPT), str(tmp_path / "r"), "--merge", str(tmp_path / "b")], capture_output=True, text=True, check=True)
+    assert "(with the plans of" in r.stdout and "2 meshes" in r.stdout and "| blocks (1) |" in r.stdout
