@@ -2,7 +2,7 @@
 and no worse than the better of Cov-NBV and random at 10 and 20 views, overall and per category.
 
 Usage: python benchmarks/vin_target.py runs/validation [--bounds runs/bounds.json ...] [--vin-from RUN]
-           [--merge RUN ...] [--bootstrap 10000]
+           [--merge RUN ...] [--category OLD=NEW ...] [--bootstrap 10000]
 
 Prints the mean Chamfer distance (cm) per policy, VIN / coverage per category, the greedy oracle /
 coverage where the run has the oracle, VIN / coverage for each seed alone where the run has
@@ -20,7 +20,9 @@ resamples at or below 0.8: how much the verdict on 30 meshes owes to which meshe
 README's VIN tables are this script's output.
 
 ``--merge RUN`` counts another run of other meshes with the same seeds as part of this one (the
-policies and views the runs have in common), e.g. a second set of held-out meshes.
+policies and views the runs have in common), e.g. a second set of held-out meshes;
+``--category val_houses=houses --category test_houses=houses`` then counts both sets' houses as
+one category.
 
 ``--vin-from RUN`` takes VIN's plans from another run (``evaluate --policies vin`` of the same
 meshes and seeds, e.g. with other ``--weights`` or ``--vin-mirror``, often to fewer views) and the
@@ -97,6 +99,17 @@ def merged(doc: dict, other: dict, source: Path) -> dict:
                   "settings": doc["settings"] | {"max_views": max_views}, "summary": summary, "by_category": by_category}
 
 
+def renamed(doc: dict, names: dict[str, str]) -> dict:
+    """``doc`` with the categories named in ``names`` (old -> new) renamed in every run and every
+    summary recomputed: two categories given one name are counted as one (e.g. the houses of two
+    held-out sets)."""
+    runs = [r | {"category": names.get(r["category"], r["category"])} for r in doc["runs"]]
+    base = doc | {"by_category": dict.fromkeys(sorted({r["category"] for r in runs}))}
+    by_category = summaries(runs, base, doc["settings"]["max_views"])
+    summary = by_category.pop("overall")
+    return doc | {"runs": runs, "summary": summary, "by_category": by_category if len(by_category) > 1 else {}}
+
+
 def print_per_seed(doc: dict, seeds: list[int], shown: tuple[int, ...]) -> None:
     print("\nVIN / coverage for each seed alone (the means above are over all seeds):\n")
     print("| group | seed | " + " | ".join(map(str, shown)) + " |")
@@ -117,6 +130,8 @@ def main() -> None:
     ap.add_argument("--vin-from", type=Path, help="take VIN's plans from this run (same meshes and seeds)")
     ap.add_argument("--merge", type=Path, action="append", default=[],
                     help="also count this run of other meshes with the same seeds (repeatable; its policies and views in common)")
+    ap.add_argument("--category", action="append", default=[], metavar="OLD=NEW",
+                    help="count category OLD as NEW (repeatable; two categories renamed alike count as one)")
     ap.add_argument("--bootstrap", type=int, default=0, metavar="N",
                     help="also print 95 %% intervals of VIN / coverage at 4 to 6 views from N resamples of the meshes")
     ap.add_argument("--bootstrap-seed", type=int, default=0)
@@ -128,6 +143,11 @@ def main() -> None:
     for other in a.merge:
         doc = merged(doc, json.loads((other / "evaluate.json").read_text()), other)
         print(f"(with the plans of {other})")
+    if a.category:
+        pairs = [c.split("=", 1) for c in a.category]
+        if any(len(p) != 2 or not all(p) for p in pairs):
+            raise SystemExit("error: --category takes OLD=NEW, e.g. val_houses=houses")
+        doc = renamed(doc, dict(pairs))
     summary, cats = doc["summary"], doc["by_category"]
     groups = {"overall": summary, **cats}
     for p in ("vin", "coverage"):

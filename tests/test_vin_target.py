@@ -235,3 +235,16 @@ def test_merging_two_runs_of_other_meshes_gives_the_run_of_all(run_dir, tmp_path
         (tmp_path / name / "evaluate.json").write_text(json.dumps(d, default=lambda a: a.tolist()))
     r = subprocess.run([sys.executable, str(SCRIPT), str(tmp_path / "r"), "--merge", str(tmp_path / "b")], capture_output=True, text=True, check=True)
     assert "(with the plans of" in r.stdout and "2 meshes" in r.stdout and "| blocks (1) |" in r.stdout
+
+
+def test_categories_renamed_alike_count_as_one(run_dir, tmp_path):
+    doc = json.loads((run_dir / "evaluate.json").read_text())
+    mod = benchmark_module("vin_target")
+    one = mod.renamed(doc, {"rocks": "all", "blocks": "all"})
+    assert one["by_category"] == {} and {r["category"] for r in one["runs"]} == {"all"}
+    assert np.allclose(one["summary"]["vin"]["chamfer_cm"], doc["summary"]["vin"]["chamfer_cm"], rtol=1e-12, atol=0)
+    same = mod.renamed(doc, {"rocks": "stones"})
+    assert sorted(same["by_category"]) == ["blocks", "stones"]
+    assert np.allclose(same["by_category"]["stones"]["coverage"]["chamfer_cm"], doc["by_category"]["rocks"]["coverage"]["chamfer_cm"], rtol=1e-12, atol=0)
+    r = subprocess.run([sys.executable, str(SCRIPT), str(run_dir), "--category", "rocks"], capture_output=True, text=True)
+    assert r.returncode != 0 and "OLD=NEW" in r.stderr
