@@ -72,10 +72,17 @@ def with_vin_from(doc: dict, other: dict, source: Path) -> dict:
     if sorted(key(r) for r in theirs) != mine:
         raise SystemExit(f"error: '{source}' has VIN plans of other meshes or seeds than the run; evaluate the same meshes with the same --seeds")
     max_views = min(doc["settings"]["max_views"], other["settings"]["max_views"])
-    runs = [r for r in doc["runs"] if r["policy"] != "vin"] + theirs
-    by_category = summaries(runs, doc, max_views)
+    return resummarized(doc, [r for r in doc["runs"] if r["policy"] != "vin"] + theirs, tuple(doc["summary"]), max_views)
+
+
+def resummarized(doc: dict, runs: list[dict], policies: tuple[str, ...], max_views: int) -> dict:
+    """``doc`` with ``runs`` of ``policies`` in place of its own and every summary recomputed from
+    them to ``max_views``, per category where the runs have several (as ``evaluate``'s)."""
+    base = doc | {"summary": dict.fromkeys(policies), "by_category": dict.fromkeys(sorted({r["category"] for r in runs}))}
+    by_category = summaries(runs, base, max_views)
     summary = by_category.pop("overall")
-    return doc | {"runs": runs, "settings": doc["settings"] | {"max_views": max_views}, "summary": summary, "by_category": by_category}
+    return doc | {"runs": runs, "meshes": len({r["mesh"] for r in runs}), "settings": doc["settings"] | {"max_views": max_views},
+                  "summary": summary, "by_category": by_category if len(by_category) > 1 else {}}
 
 
 def merged(doc: dict, other: dict, source: Path) -> dict:
@@ -91,12 +98,7 @@ def merged(doc: dict, other: dict, source: Path) -> dict:
     policies = tuple(p for p in doc["summary"] if p in other["summary"])
     max_views = min(doc["settings"]["max_views"], other["settings"]["max_views"])
     runs = [r for r in doc["runs"] + other["runs"] if r["policy"] in policies]
-    base = doc | {"summary": {p: doc["summary"][p] for p in policies},
-                  "by_category": dict.fromkeys(sorted({r["category"] for r in runs}))}
-    by_category = summaries(runs, base, max_views)
-    summary = by_category.pop("overall")
-    return doc | {"runs": runs, "meshes": len({r["mesh"] for r in runs}), "seconds": doc["seconds"] + other["seconds"],
-                  "settings": doc["settings"] | {"max_views": max_views}, "summary": summary, "by_category": by_category}
+    return resummarized(doc, runs, policies, max_views) | {"seconds": doc["seconds"] + other["seconds"]}
 
 
 def renamed(doc: dict, names: dict[str, str]) -> dict:
@@ -104,10 +106,7 @@ def renamed(doc: dict, names: dict[str, str]) -> dict:
     summary recomputed: two categories given one name are counted as one (e.g. the houses of two
     held-out sets)."""
     runs = [r | {"category": names.get(r["category"], r["category"])} for r in doc["runs"]]
-    base = doc | {"by_category": dict.fromkeys(sorted({r["category"] for r in runs}))}
-    by_category = summaries(runs, base, doc["settings"]["max_views"])
-    summary = by_category.pop("overall")
-    return doc | {"runs": runs, "summary": summary, "by_category": by_category if len(by_category) > 1 else {}}
+    return resummarized(doc, runs, tuple(doc["summary"]), doc["settings"]["max_views"])
 
 
 def print_per_seed(doc: dict, seeds: list[int], shown: tuple[int, ...]) -> None:
