@@ -46,21 +46,20 @@ def at(summary: dict, policy: str, views: int, key: str = "chamfer_cm") -> float
     return s[key][s["views"].index(views)]
 
 
-def summaries(runs: list[dict], doc: dict, max_views: int) -> dict[str, dict]:
-    """``{"overall": summary, category: summary, ...}`` of ``runs`` for ``doc``'s policies and
-    categories, to ``max_views`` (as ``evaluate``'s)."""
+def summaries(runs: list[dict], policies: tuple[str, ...], categories, max_views: int) -> dict[str, dict]:
+    """``{"overall": summary, category: summary, ...}`` of ``runs`` for ``policies`` and each of
+    ``categories`` (names), to ``max_views`` (as ``evaluate``'s)."""
     from nbvplan.evaluation import summarize
 
-    policies = tuple(doc["summary"])
     out = {"overall": summarize(runs, policies, max_views)}
-    for c in doc["by_category"]:
+    for c in categories:
         out[c] = summarize([r for r in runs if r["category"] == c], policies, max_views)
     return out
 
 
 def per_seed(doc: dict, seed: int) -> dict[str, dict]:
     """``{"overall": summary, category: summary, ...}`` of one seed's runs alone (as ``evaluate``'s)."""
-    return summaries([r for r in doc["runs"] if r["seed"] == seed], doc, doc["settings"]["max_views"])
+    return summaries([r for r in doc["runs"] if r["seed"] == seed], tuple(doc["summary"]), doc["by_category"], doc["settings"]["max_views"])
 
 
 def with_vin_from(doc: dict, other: dict, source: Path) -> dict:
@@ -78,8 +77,7 @@ def with_vin_from(doc: dict, other: dict, source: Path) -> dict:
 def resummarized(doc: dict, runs: list[dict], policies: tuple[str, ...], max_views: int) -> dict:
     """``doc`` with ``runs`` of ``policies`` in place of its own and every summary recomputed from
     them to ``max_views``, per category where the runs have several (as ``evaluate``'s)."""
-    base = doc | {"summary": dict.fromkeys(policies), "by_category": dict.fromkeys(sorted({r["category"] for r in runs}))}
-    by_category = summaries(runs, base, max_views)
+    by_category = summaries(runs, policies, sorted({r["category"] for r in runs}), max_views)
     summary = by_category.pop("overall")
     return doc | {"runs": runs, "meshes": len({r["mesh"] for r in runs}), "settings": doc["settings"] | {"max_views": max_views},
                   "summary": summary, "by_category": by_category if len(by_category) > 1 else {}}
@@ -300,8 +298,8 @@ def bootstrap_ratios(doc: dict, n: int, seed: int = 0, views: tuple[int, ...] = 
     each category, keeping the set's make-up), the ratio of the group's means in each. The draws
     depend on ``seed`` and the run's meshes only, so two policies are compared on the same ones.
 
-    Returns ``{group: {"ratio": (V,), "low": (V,), "high": (V,), "met": (V,)}}`` (float64, one
-    entry per view of ``views``): the run's own ratio, the 2.5 and 97.5 percentiles of the
+    Returns ``{group: {"meshes": int, "ratio": (V,), "low": (V,), "high": (V,), "met": (V,)}}``
+    (float64 arrays, one entry per view of ``views``): the group's mesh count, the run's own ratio, the 2.5 and 97.5 percentiles of the
     resampled ratios and the share of resamples at or below 0.8. These are intervals over the
     meshes for one set of weights; a refit moves the figures too (the README's fits table).
     """
@@ -316,7 +314,7 @@ def bootstrap_ratios(doc: dict, n: int, seed: int = 0, views: tuple[int, ...] = 
         idx = np.concatenate([draws[c] for c in names], axis=1) if name == "overall" else draws[name]
         keep = np.arange(len(meshes)) if name == "overall" else members[name]
         ratios = t[policy][idx].mean(axis=1) / t["coverage"][idx].mean(axis=1)  # (n, V)
-        out[name] = {"ratio": t[policy][keep].mean(axis=0) / t["coverage"][keep].mean(axis=0),
+        out[name] = {"meshes": len(keep), "ratio": t[policy][keep].mean(axis=0) / t["coverage"][keep].mean(axis=0),
                      "low": np.percentile(ratios, 2.5, axis=0), "high": np.percentile(ratios, 97.5, axis=0),
                      "met": (ratios <= 0.8).mean(axis=0)}
     return out
@@ -324,8 +322,6 @@ def bootstrap_ratios(doc: dict, n: int, seed: int = 0, views: tuple[int, ...] = 
 
 def print_bootstrap(doc: dict, n: int, seed: int) -> None:
     """:func:`bootstrap_ratios` as a table, for VIN and (where the run has it) the greedy oracle."""
-    cats = mesh_means(doc)[1]
-    counts = {c: cats.count(c) for c in set(cats)}
     policies = [p for p in ("vin", "oracle") if p in doc["summary"]]
     print(f"\nOver coverage with a 95 % interval over the draw of meshes ({n} resamples, seed {seed}; "
           "share of resamples at or below 0.8 in brackets):\n")
@@ -333,11 +329,10 @@ def print_bootstrap(doc: dict, n: int, seed: int) -> None:
     print("|---|---|" + "---:|" * len(NEAR))
     res = {p: bootstrap_ratios(doc, n, seed, policy=p) for p in policies}
     for name in res["vin"]:
-        size = sum(counts.values()) if name == "overall" else counts[name]
         for p in policies:
             g = res[p][name]
             cells = [f"{g['ratio'][i]:.2f} ({g['low'][i]:.2f} to {g['high'][i]:.2f}) [{100 * g['met'][i]:.0f} %]" for i in range(len(NEAR))]
-            print(f"| {name} ({size}) | {p} | " + " | ".join(cells) + " |")
+            print(f"| {name} ({g['meshes']}) | {p} | " + " | ".join(cells) + " |")
 
 
 def print_bounds(doc: dict, bounds_doc: dict, source: Path) -> None:

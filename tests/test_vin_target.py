@@ -206,7 +206,7 @@ def test_script_prints_the_bootstrap_table(run_dir):
 def _half(doc: dict, mod, category: str) -> dict:
     """``doc`` cut down to the meshes of one category, as an evaluate run of those meshes alone."""
     runs = [r for r in doc["runs"] if r["category"] == category]
-    summary = mod.summaries(runs, doc | {"by_category": {}}, doc["settings"]["max_views"])["overall"]
+    summary = mod.summaries(runs, tuple(doc["summary"]), (), doc["settings"]["max_views"])["overall"]
     return doc | {"runs": runs, "meshes": 1, "summary": summary, "by_category": {}}
 
 
