@@ -586,3 +586,37 @@ def test_rebuild_compares_a_shard_from_before_f_pose_without_it(quick, tmp_path,
     monkeypatch.setattr(sys, "argv", ["rebuild_dataset.py", str(old), "--out", str(tmp_path / "b"), "--workers", "1", key])
     mod.main()
     assert "identical shards 0/1" in capsys.readouterr().out
+
+
+def test_subset_keeps_every_nth_training_mesh_per_category_and_all_validation_meshes():
+    from .conftest import benchmark_module
+
+    sub = benchmark_module("subset_dataset")
+    meshes = {f"{c}/{i:02d}": {"category": c, "split": "val" if i % 5 == 4 else "train"} for c in ("a", "b") for i in range(10)}
+    kept = sub.subset_meshes(meshes, 2)
+    for c in ("a", "b"):
+        train = sorted(k for k, e in meshes.items() if e["category"] == c and e["split"] == "train")
+        assert sorted(k for k in kept if k in train) == train[::2]
+    assert all(k in kept for k, e in meshes.items() if e["split"] == "val")
+    assert sub.subset_meshes(meshes, 1) == meshes
+    with pytest.raises(ValueError):
+        sub.subset_meshes(meshes, 0)
+
+
+def test_a_subset_dataset_reads_as_its_kept_meshes_of_the_source(quick, tmp_path):
+    from .conftest import benchmark_module
+
+    out, _ = quick
+    source = out / "dataset"
+    sub = benchmark_module("subset_dataset")
+    manifest = read_manifest(source)
+    written = sub.write_subset(source, tmp_path / "sub", 1)
+    assert written["meshes"] == manifest["meshes"] and written["settings"] == manifest["settings"]
+    for split in ("train", "val"):
+        a, b = load_split(source, manifest, split), load_split(tmp_path / "sub", read_manifest(tmp_path / "sub"), split)
+        assert len(a) == len(b) > 0
+        assert all(np.array_equal(x["rri"], y["rri"]) and np.array_equal(x["grid"], y["grid"]) for x, y in zip(a, b))
+    assert sub.main([str(source), "--out", str(tmp_path / "sub"), "--keep-every", "2"]) == 2  # exists, no --force
+    assert sub.main([str(source), "--out", str(tmp_path / "sub"), "--keep-every", "0", "--force"]) == 2
+    assert sub.main([str(tmp_path / "none"), "--out", str(tmp_path / "other"), "--keep-every", "2"]) == 2
+    assert not (tmp_path / "other").exists()

@@ -1,0 +1,93 @@
+"""A dataset made of every n-th training mesh of another, for a learning curve of VIN's fit.
+
+Usage: python benchmarks/subset_dataset.py DATASET --out DIR --keep-every 2 [--force]
+
+Within each category (the manifest's), the training meshes in sorted order are kept at positions
+0, n, 2n, ...; every validation mesh is kept, so the fit's held-out figures are on the same meshes
+as the full dataset's. DIR gets a ``manifest.json`` (the source's settings and format, only the
+kept meshes' entries, unchanged) and ``shards``, a symbolic link to the source's shard folder, so
+``nbvplan train fit DIR`` reads the kept shards without copying them. Exit 2 with one line for a
+folder that is not a dataset, a bad ``--keep-every`` or an existing ``--out``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+
+
+def subset_meshes(meshes: dict[str, dict], keep_every: int) -> dict[str, dict]:
+    """The entries of ``meshes`` (a manifest's ``meshes``: ``{key: {"category", "split", ...}}``)
+    that a subset keeps: every validation mesh, and per category every ``keep_every``-th training
+    mesh in sorted key order, starting with the first."""
+    if keep_every < 1:
+        raise ValueError("keep_every must be >= 1")
+    kept: dict[str, dict] = {}
+    position: dict[str, int] = {}
+    for key in sorted(meshes):
+        entry = meshes[key]
+        if entry["split"] != "train":
+            kept[key] = entry
+            continue
+        i = position.get(entry["category"], 0)
+        position[entry["category"]] = i + 1
+        if i % keep_every == 0:
+            kept[key] = entry
+    return kept
+
+
+def write_subset(source: Path, out: Path, keep_every: int) -> dict:
+    """Write the subset of ``source`` to ``out`` (see the module doc); returns its manifest.
+
+    Raises :class:`nbvplan.errors.InputError` where ``source`` is not a dataset."""
+    from nbvplan.io import write_json_atomic
+    from nbvplan.training import read_manifest
+
+    manifest = read_manifest(source)
+    sub = dict(manifest)
+    sub["meshes"] = subset_meshes(manifest["meshes"], keep_every)
+    out.mkdir(parents=True, exist_ok=True)
+    link = out / "shards"
+    if link.is_symlink():
+        link.unlink()
+    os.symlink((source / "shards").resolve(), link, target_is_directory=True)
+    write_json_atomic(out / "manifest.json", sub)
+    return sub
+
+
+def main(argv: list[str] | None = None) -> int:
+    from nbvplan.errors import InputError
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("dataset", type=Path)
+    ap.add_argument("--out", type=Path, required=True)
+    ap.add_argument("--keep-every", type=int, required=True, help="keep every n-th training mesh of each category")
+    ap.add_argument("--force", action="store_true", help="replace an existing --out")
+    args = ap.parse_args(argv)
+    if args.keep_every < 1:
+        print(f"error: --keep-every must be at least 1, got {args.keep_every}", file=sys.stderr)
+        return 2
+    if (args.out / "manifest.json").exists() and not args.force:
+        print(f"error: '{args.out}' already holds a dataset; pass --force to replace it or give another --out", file=sys.stderr)
+        return 2
+    if (args.out / "shards").exists() and not (args.out / "shards").is_symlink():
+        print(f"error: '{args.out}/shards' is a real folder, not a link; give another --out", file=sys.stderr)
+        return 2
+    try:
+        sub = write_subset(args.dataset, args.out, args.keep_every)
+    except InputError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    counts: dict[tuple[str, str], int] = {}
+    for entry in sub["meshes"].values():
+        counts[(entry["split"], entry["category"])] = counts.get((entry["split"], entry["category"]), 0) + 1
+    for (split, category), n in sorted(counts.items()):
+        print(f"{split:5s} {category}: {n}")
+    print(f"{len(sub['meshes'])} meshes -> {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
