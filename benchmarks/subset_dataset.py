@@ -41,15 +41,19 @@ def subset_meshes(meshes: dict[str, dict], keep_every: int) -> dict[str, dict]:
 def write_subset(source: Path, out: Path, keep_every: int) -> dict:
     """Write the subset of ``source`` to ``out`` (see the module doc); returns its manifest.
 
-    Raises :class:`nbvplan.errors.InputError` where ``source`` is not a dataset."""
+    Raises :class:`nbvplan.errors.InputError` where ``source`` is not a dataset or ``out/shards`` is a
+    real folder."""
+    from nbvplan.errors import InputError
     from nbvplan.io import write_json_atomic
     from nbvplan.training import read_manifest
 
     manifest = read_manifest(source)
+    link = out / "shards"
+    if link.exists() and not link.is_symlink():
+        raise InputError(f"'{link}' is a real folder, not a link; give another --out")
     sub = dict(manifest)
     sub["meshes"] = subset_meshes(manifest["meshes"], keep_every)
     out.mkdir(parents=True, exist_ok=True)
-    link = out / "shards"
     if link.is_symlink():
         link.unlink()
     os.symlink((source / "shards").resolve(), link, target_is_directory=True)
@@ -71,9 +75,6 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     if (args.out / "manifest.json").exists() and not args.force:
         print(f"error: '{args.out}' already holds a dataset; pass --force to replace it or give another --out", file=sys.stderr)
-        return 2
-    if (args.out / "shards").exists() and not (args.out / "shards").is_symlink():
-        print(f"error: '{args.out}/shards' is a real folder, not a link; give another --out", file=sys.stderr)
         return 2
     try:
         sub = write_subset(args.dataset, args.out, args.keep_every)
