@@ -620,3 +620,6 @@ def test_a_subset_dataset_reads_as_its_kept_meshes_of_the_source(quick, tmp_path
     assert sub.main([str(source), "--out", str(tmp_path / "sub"), "--keep-every", "0", "--force"]) == 2
     assert sub.main([str(tmp_path / "none"), "--out", str(tmp_path / "other"), "--keep-every", "2"]) == 2
     assert not (tmp_path / "other").exists()
+    (tmp_path / "real" / "shards").mkdir(parents=True)
+    assert sub.main([str(source), "--out", str(tmp_path / "real"), "--keep-every", "2"]) == 2  # shards not a link
+    assert not (tmp_path / "real" / "manifest.json").exists()
