@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+from collections import Counter
 from pathlib import Path
 
 
@@ -81,9 +82,7 @@ def main(argv: list[str] | None = None) -> int:
     except InputError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    counts: dict[tuple[str, str], int] = {}
-    for entry in sub["meshes"].values():
-        counts[(entry["split"], entry["category"])] = counts.get((entry["split"], entry["category"]), 0) + 1
+    counts = Counter((entry["split"], entry["category"]) for entry in sub["meshes"].values())
     for (split, category), n in sorted(counts.items()):
         print(f"{split:5s} {category}: {n}")
     print(f"{len(sub['meshes'])} meshes -> {args.out}")
