@@ -623,3 +623,38 @@ def test_a_subset_dataset_reads_as_its_kept_meshes_of_the_source(quick, tmp_path
     (tmp_path / "real" / "shards").mkdir(parents=True)
     assert sub.main([str(source), "--out", str(tmp_path / "real"), "--keep-every", "2"]) == 2  # shards not a link
     assert not (tmp_path / "real" / "manifest.json").exists()
+
+
+def test_classes_sets_the_label_bins_and_the_coral_outputs_and_plans(quick, tmp_path):
+    """``train fit --classes K`` cuts the labels into K equal-frequency classes (K-1 edges), builds a
+    CORAL layer of K-1 logits, records K in the model config and plans with it; K < 2 is refused."""
+    from typer.testing import CliRunner
+
+    from nbvplan.cli import app
+    from nbvplan.model import load_weights
+    from nbvplan.training import LabelBinning, open_datasets, load_groups
+
+    out, _ = quick
+    runner = CliRunner()
+    w = tmp_path / "k30.safetensors"
+    r = runner.invoke(app, ["train", "fit", str(out / "dataset"), "--out", str(w), "--epochs", "1", "--classes", "30"])
+    assert r.exit_code == 0, r.output
+    meta = json.loads(w.with_suffix(".json").read_text())
+    assert meta["model"]["classes"] == 30 and len(meta["labels"]["edges"]) == 29
+    train = load_groups(open_datasets(out / "dataset"), "train")
+    rri = np.concatenate([g["rri"] for g in train])
+    stage = np.concatenate([g["base"] for g in train])
+    binning = LabelBinning.fit(rri, stage, 30)
+    np.testing.assert_array_equal(binning.edges, meta["labels"]["edges"])
+    counts = np.bincount(binning.labels(rri, stage), minlength=30)
+    assert len(counts) == 30 and counts.min() >= len(rri) // 30 - 2 and counts.max() <= len(rri) // 30 + 3
+    bundle = load_weights(w)
+    assert bundle.model.coral.bias.shape == (29,)
+    mesh = next(iter(read_manifest(out / "dataset")["meshes"]))
+    small = ["--width", "64", "--height", "64", "--candidates", "24", "--quiet"]
+    r = runner.invoke(app, ["plan", mesh, "--weights", str(w), "--max-views", "3", "--out", str(tmp_path / "plan"), *small])
+    assert r.exit_code == 0, r.output
+    for cmd in (["train", "fit", str(out / "dataset"), "--out", str(tmp_path / "x.safetensors")], ["train", "all", "--quick", "--out", str(tmp_path / "t"), "--weights", str(tmp_path / "x.safetensors")]):
+        r = runner.invoke(app, [*cmd, "--classes", "1"])
+        assert r.exit_code == 2 and "--classes 1" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+        assert not (tmp_path / "x.safetensors").exists()

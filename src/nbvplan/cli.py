@@ -130,6 +130,7 @@ WeightsOpt = Annotated[Optional[Path], typer.Option("--weights", help="VIN weigh
 MirrorOpt = Annotated[bool, typer.Option("--vin-mirror", help="VIN scores each view as the mean over it and its mirror image (one network batch of twice the candidates; off: the view alone, as the paper).")]
 EpochsOpt = Annotated[int, typer.Option("--epochs", help="Training epochs.")]
 HiddenOpt = Annotated[int, typer.Option("--hidden", help="Encoder channels (paper 256).")]
+ClassesOpt = Annotated[int, typer.Option("--classes", help="Ordinal classes of the RRI labels, equal-frequency (the paper and the shipped weights: 15).")]
 PoseOpt = Annotated[bool, typer.Option("--pose/--no-pose", help="VIN's MLP also reads F_pose, each candidate's place against the captures so far (off: the paper's input).")]
 MembersOpt = Annotated[int, typer.Option("--members", help="An ensemble of this many VINs, member k fitted on its own at one thread with the fit's seed + k (train all: seed 0); the policy averages their scores (1: one VIN, as the paper).")]
 LrOpt = Annotated[float, typer.Option("--lr", help="AdamW learning rate (cosine annealed).")]
@@ -588,12 +589,14 @@ def generate_houses(
     console().print(f"{count} houses -> {out}")
 
 
-def _check_fit_settings(epochs: int, hidden: int, members: int, lr: float) -> None:
+def _check_fit_settings(epochs: int, hidden: int, members: int, lr: float, classes: int = 15) -> None:
     """The sizes and learning rate ``train fit`` and ``train all`` share."""
     from .errors import InputError
 
     if epochs < 1 or hidden < 8 or members < 1:
         raise InputError("--epochs and --members must be at least 1 and --hidden at least 8")
+    if classes < 2:
+        raise InputError(f"--classes {classes} leaves nothing to rank; give at least 2 (the paper: 15)")
     if not (lr > 0 and math.isfinite(lr)):
         raise InputError(f"--lr {lr} is not a positive number; give e.g. --lr 1e-3")
 
@@ -646,6 +649,7 @@ def train_fit(
     epochs: EpochsOpt = 14,
     lr: LrOpt = 1e-3,
     hidden: HiddenOpt = 32,
+    classes: ClassesOpt = 15,
     members: MembersOpt = 1,
     pose: PoseOpt = False,
     workers: Annotated[int, typer.Option("--workers", help="Ensemble members fitted side by side in this many processes.")] = 1,
@@ -672,7 +676,7 @@ def train_fit(
 
     if out.exists() and not force:
         raise OutputExistsError(f"weights '{out}' exist; pass --force to overwrite them or give another --out")
-    _check_fit_settings(epochs, hidden, members, lr)
+    _check_fit_settings(epochs, hidden, members, lr, classes)
     check_backend(workers, None)
     if labels not in ("stage", "view"):
         raise InputError(f"--labels {labels!r} is unknown; use 'stage' or 'view'")
@@ -685,18 +689,18 @@ def train_fit(
         mirror_augment=mirror_augment, stage_weights=_stage_weights(stage_weight),
         category_weights=_category_weights(category_weight),
     )
-    bundle = fit(dataset, _vin_config(hidden, members, pose), fit_cfg, show, workers)
+    bundle = fit(dataset, _vin_config(hidden, members, pose, classes), fit_cfg, show, workers)
     bundle.meta["command"] = "nbvplan train fit " + " ".join(sys.argv[3:])
     if os.environ.get("RANK", "0") == "0":  # under torchrun, rank 0 writes
         save_weights(bundle, out)
         con.print(f"-> {out}")
 
 
-def _vin_config(hidden: int, members: int, pose: bool):
+def _vin_config(hidden: int, members: int, pose: bool, classes: int = 15):
     from .features import POSE_FEATURES
     from .model import VINConfig
 
-    return VINConfig(hidden=hidden, members=members, pose=POSE_FEATURES if pose else 0)
+    return VINConfig(hidden=hidden, members=members, pose=POSE_FEATURES if pose else 0, classes=classes)
 
 
 def _stage_weights(text: str) -> tuple[tuple[int, float], ...]:
@@ -766,6 +770,7 @@ def train_all_cmd(
     workers: Annotated[int, typer.Option("--workers", help="Parallel processes for the data step and the ensemble members.")] = 2,
     epochs: EpochsOpt = 14,
     hidden: HiddenOpt = 32,
+    classes: ClassesOpt = 15,
     members: MembersOpt = 1,
     pose: PoseOpt = False,
     stage_weight: StageWeightOpt = "",
@@ -786,7 +791,7 @@ def train_all_cmd(
 
     if weights.exists() and not force:
         raise OutputExistsError(f"weights '{weights}' exist; pass --force to overwrite them or give another --weights")
-    _check_fit_settings(epochs, hidden, members, lr)
+    _check_fit_settings(epochs, hidden, members, lr, classes)
     data = steered_config(DataConfig(trajectories=trajectories), vin_weights, p_vin, p_oracle, p_coverage)
     cfg = TrainAllConfig(
         houses=houses, real_root=str(real) if real else None, real_count=real_count, workers=workers,
@@ -796,7 +801,7 @@ def train_all_cmd(
         quick=quick,
     )
     con = console()
-    bundle = train_all(cfg, out, weights, _vin_config(hidden, members, pose), "nbvplan train " + " ".join(sys.argv[2:]), _epoch_printer(con))
+    bundle = train_all(cfg, out, weights, _vin_config(hidden, members, pose, classes), "nbvplan train " + " ".join(sys.argv[2:]), _epoch_printer(con))
     sec = bundle.meta["seconds"]
     con.print(f"-> {weights} (generate {sec['generate']:.0f} s, data {sec['data']:.0f} s, fit {sec['fit']:.0f} s)")
 
