@@ -658,3 +658,36 @@ def test_classes_sets_the_label_bins_and_the_coral_outputs_and_plans(quick, tmp_
         r = runner.invoke(app, [*cmd, "--classes", "1"])
         assert r.exit_code == 2 and "--classes 1" in r.stderr and len(r.stderr.strip().splitlines()) == 1
         assert not (tmp_path / "x.safetensors").exists()
+
+
+def test_label_ceiling_is_the_mean_gain_of_the_top_class_over_the_best():
+    from .conftest import benchmark_module
+    from nbvplan.training import LabelBinning
+
+    ceiling = benchmark_module("label_ceiling")
+    # Labels by view: each decision is cut into K equal-frequency classes of its own candidates.
+    rri = np.array([1.0, 0.5, 0.2, 0.1, 0.0, -0.1])
+    two = LabelBinning.fit(rri, np.full(6, 3), 3, "view")  # top class: the 2 best of 6
+    table = ceiling.top_class_share([(rri, 3)], two)
+    assert table == {3: (0.75, 2.0)}  # (1.0 + 0.5) / 2 over 1.0
+    six = LabelBinning.fit(rri, np.full(6, 3), 6, "view")  # every candidate its own class
+    assert ceiling.top_class_share([(rri, 3), (rri * 2, 4)], six) == {3: (1.0, 1.0), 4: (1.0, 1.0)}
+    # A decision without a positive gain has no share to take and is left out.
+    assert ceiling.top_class_share([(rri - 2.0, 5)], six) == {}
+
+
+def test_label_ceiling_reads_a_dataset_and_refuses_bad_input(quick, tmp_path, capsys):
+    from .conftest import benchmark_module
+
+    out, _ = quick
+    ceiling = benchmark_module("label_ceiling")
+    assert ceiling.main([str(out / "dataset"), "--classes", "2,4"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    k2, k4 = (float(line.rsplit(" ", 1)[1]) for line in lines[2:])
+    # The edges of 2 classes are among those of 4, so each decision's top class under 4 is an
+    # upper part of its top class under 2: its mean gain is never lower.
+    assert 0 < k2 <= k4 <= 1.0
+    assert ceiling.main([str(out / "dataset"), "--classes", "1"]) == 2
+    assert ceiling.main([str(out / "dataset"), "--classes", "x"]) == 2
+    assert ceiling.main([str(tmp_path / "none")]) == 2
+    assert len(capsys.readouterr().err.strip().splitlines()) == 3
