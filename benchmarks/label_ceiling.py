@@ -23,19 +23,10 @@ import numpy as np
 
 def read_labels_only(dataset: Path, split: str) -> list[tuple[np.ndarray, int]]:
     """``[(rri (n,) float64, stage)]``: one entry per (mesh, stage) group of ``split``."""
-    from nbvplan.training import read_manifest
+    from nbvplan.training import load_split, read_manifest
 
-    manifest = read_manifest(dataset)
-    groups = []
-    for _, entry in sorted(manifest["meshes"].items()):
-        if entry["split"] != split:
-            continue
-        with np.load(dataset / entry["shard"]) as d:
-            rri, base, group = d["rri"].astype(np.float64), d["base"], d["group"]
-        for gid in np.unique(group):
-            m = group == gid
-            groups.append((rri[m], int(base[m][0])))
-    return groups
+    groups = load_split(dataset, read_manifest(dataset), split, keys=("base", "rri"))
+    return [(g["rri"].astype(np.float64), int(g["base"][0])) for g in groups]
 
 
 def top_class_share(groups: list[tuple[np.ndarray, int]], binning) -> dict[int, tuple[float, float]]:

@@ -428,19 +428,22 @@ def load_groups(opened: list[tuple[Path, dict]], split: str) -> list[dict]:
     return [g for path, manifest in opened for g in load_split(path, manifest, split)]
 
 
-def load_split(path: str | Path, manifest: dict, split: str) -> list[dict]:
+def load_split(
+    path: str | Path, manifest: dict, split: str, keys: tuple[str, ...] = ("grid", "empty", "pose", "base", "rri"),
+) -> list[dict]:
     """Groups ``[{grid, empty, base, rri, mesh}]`` (one per mesh and stage) of one split, with
-    ``pose`` where the shard has F_pose (datasets made before nbvplan stored it do not)."""
+    ``pose`` where the shard has F_pose (datasets made before nbvplan stored it do not); ``keys``
+    names the arrays read (e.g. ``("base", "rri")`` to skip the features)."""
     path = Path(path)
     groups = []
     for key, entry in sorted(manifest["meshes"].items()):
         if entry["split"] != split:
             continue
         with np.load(path / entry["shard"]) as d:
-            data = {k: d[k] for k in d.files}
+            data = {k: d[k] for k in (*keys, "group") if k in d.files}
         for gid in np.unique(data["group"]):
             m = data["group"] == gid
-            groups.append({k: data[k][m] for k in ("grid", "empty", "pose", "base", "rri") if k in data} | {"mesh": key})
+            groups.append({k: data[k][m] for k in keys if k in data} | {"mesh": key})
     return groups
 
 
