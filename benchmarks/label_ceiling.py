@@ -21,12 +21,11 @@ from pathlib import Path
 import numpy as np
 
 
-def read_labels_only(dataset: Path, split: str) -> list[tuple[np.ndarray, int]]:
-    """``[(rri (n,) float64, stage)]``: one entry per (mesh, stage) group of ``split``."""
+def read_labels_only(dataset: Path, split: str) -> list[dict]:
+    """The (mesh, stage) groups of ``split`` with only their ``rri`` and ``base`` read."""
     from nbvplan.training import load_split, read_manifest
 
-    groups = load_split(dataset, read_manifest(dataset), split, keys=("base", "rri"))
-    return [(g["rri"].astype(np.float64), int(g["base"][0])) for g in groups]
+    return load_split(dataset, read_manifest(dataset), split, keys=("base", "rri"))
 
 
 def top_class_share(groups: list[tuple[np.ndarray, int]], binning) -> dict[int, tuple[float, float]]:
@@ -70,14 +69,12 @@ def main(argv: list[str] | None = None) -> int:
     if not train or not val:
         print(f"error: dataset '{args.dataset}' needs meshes in both splits; give a dataset made with --val-every", file=sys.stderr)
         return 2
-    rri = np.concatenate([r for r, _ in train])
-    stage = np.concatenate([np.full(len(r), s) for r, s in train])
-    group = np.concatenate([np.full(len(r), i) for i, (r, _) in enumerate(train)])
+    decisions = [(g["rri"].astype(np.float64), int(g["base"][0])) for g in val]
     print(f"# label ceiling: {args.dataset}, labels by {args.labels}, {len(train)} training and {len(val)} validation groups")
     print("# share of the best RRI of a uniform pick in the top class (its mean size), per stage")
     for k in ks:
-        binning = LabelBinning.fit(rri, stage, k, args.labels, group)
-        table = top_class_share(val, binning)
+        binning = LabelBinning.from_groups(train, k, args.labels)
+        table = top_class_share(decisions, binning)
         cells = "  ".join(f"{s}: {v:.3f} ({n:.1f})" for s, (v, n) in table.items())
         mean = np.mean([v for v, _ in table.values()])
         print(f"K={k:3d}  {cells}  | mean over stages {mean:.3f}")

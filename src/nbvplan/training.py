@@ -96,6 +96,16 @@ class LabelBinning:
         b.edges = np.quantile(t, np.arange(1, classes) / classes)
         return b
 
+    @classmethod
+    def from_groups(cls, groups: list[dict], classes: int = 15, by: str = "stage") -> "LabelBinning":
+        """:meth:`fit` on the (mesh, stage) ``groups`` of :func:`load_split` (each with ``rri``
+        ``(n,)`` and ``base`` ``(n,)``; each group one decision for ``by="view"``), as ``train fit``
+        fits its labels."""
+        return cls.fit(
+            np.concatenate([g["rri"] for g in groups]), np.concatenate([g["base"] for g in groups]), classes,
+            by, np.concatenate([np.full(len(g["rri"]), i) for i, g in enumerate(groups)]),
+        )
+
     def squash(self, rri: np.ndarray, stage: np.ndarray, group: np.ndarray | None = None) -> np.ndarray:
         """tanh of the z-score (by stage: stages not seen in fitting use the nearest stage; by view:
         within each value of ``group``, all one group when it is None)."""
@@ -712,10 +722,7 @@ def _fit_one(dataset, cfg, config: FitConfig, on_epoch, keep_group: bool = False
             f"dataset {named} has no pose features (made by an nbvplan before they were stored); "
             "rerun 'nbvplan train data' into a new --out, or fit without --pose"
         )
-    binning = LabelBinning.fit(
-        np.concatenate([g["rri"] for g in train]), np.concatenate([g["base"] for g in train]), cfg.classes,
-        config.labels, np.concatenate([np.full(len(g["rri"]), i) for i, g in enumerate(train)]),
-    )
+    binning = LabelBinning.from_groups(train, cfg.classes, config.labels)
     _labelled(train + val, binning, config)
     device = _fit_device(config)
     world = int(os.environ.get("WORLD_SIZE", "1"))
