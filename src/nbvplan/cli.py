@@ -589,8 +589,8 @@ def generate_houses(
     console().print(f"{count} houses -> {out}")
 
 
-def _check_fit_settings(epochs: int, hidden: int, members: int, lr: float, classes: int = 15) -> None:
-    """The sizes and learning rate ``train fit`` and ``train all`` share."""
+def _check_fit_settings(epochs: int, hidden: int, members: int, lr: float, classes: int) -> None:
+    """The sizes, number of classes and learning rate ``train fit`` and ``train all`` share."""
     from .errors import InputError
 
     if epochs < 1 or hidden < 8 or members < 1:
@@ -696,7 +696,7 @@ def train_fit(
         con.print(f"-> {out}")
 
 
-def _vin_config(hidden: int, members: int, pose: bool, classes: int = 15):
+def _vin_config(hidden: int, members: int, pose: bool, classes: int):
     from .features import POSE_FEATURES
     from .model import VINConfig
 
