@@ -12,8 +12,8 @@ README's evaluation commands use it so anyone can rerun them on the same meshes.
 spacing and offset within each), and ``--exclude`` (repeatable) skips meshes already used: the
 meshes of a weights JSON (its ``data.meshes``) or the paths of a text file (whitespace-separated,
 as ``validation_set.py`` prints them). A pick that is excluded, or already taken, moves on to the
-next file of its folder. Used for the extra real training meshes of the README's "more real
-meshes" trial.
+next file of its folder. Used for the extra real training meshes of the "more real meshes"
+trial and the later held-out sets in docs/vin-experiments.md.
 """
 
 from __future__ import annotations

@@ -17,7 +17,7 @@ over all seeds (the target's own figures) against the mean of the best 4-view pl
 ``--bootstrap N``, VIN / coverage at 4 to 6 views with a 95 % interval from N resamples of the
 meshes (each keeps its seeds; the overall figure resamples within each category), and the share of
 resamples at or below 0.8: how much the verdict on 30 meshes owes to which meshes were drawn. The
-README's VIN tables are this script's output.
+README's and docs/vin-experiments.md's VIN tables are this script's output.
 
 ``--merge RUN`` counts another run of other meshes with the same seeds as part of this one (the
 policies and views the runs have in common), e.g. a second set of held-out meshes;
@@ -301,7 +301,7 @@ def bootstrap_ratios(doc: dict, n: int, seed: int = 0, views: tuple[int, ...] = 
     Returns ``{group: {"meshes": int, "ratio": (V,), "low": (V,), "high": (V,), "met": (V,)}}``
     (float64 arrays, one entry per view of ``views``): the group's mesh count, the run's own ratio, the 2.5 and 97.5 percentiles of the
     resampled ratios and the share of resamples at or below 0.8. These are intervals over the
-    meshes for one set of weights; a refit moves the figures too (the README's fits table).
+    meshes for one set of weights; a refit moves the figures too (the fits table of docs/vin-experiments.md).
     """
     meshes, cats, t = mesh_means(doc, views, (policy, "coverage"))
     cats = np.asarray(cats)
