@@ -1,13 +1,17 @@
-"""A dataset made of every n-th training mesh of another, for a learning curve of VIN's fit.
+"""A dataset made of some meshes of another, for a learning curve of VIN's fit or an in-sample fit.
 
-Usage: python benchmarks/subset_dataset.py DATASET --out DIR --keep-every 2 [--force]
+Usage: python benchmarks/subset_dataset.py DATASET --out DIR (--keep-every 2 | --train-on-val) [--force]
 
-Within each category (the manifest's), the training meshes in sorted order are kept at positions
-0, n, 2n, ...; every validation mesh is kept, so the fit's held-out figures are on the same meshes
-as the full dataset's. DIR gets a ``manifest.json`` (the source's settings and format, only the
-kept meshes' entries, unchanged) and ``shards``, a symbolic link to the source's shard folder, so
-``nbvplan train fit DIR`` reads the kept shards without copying them. Exit 2 with one line for a
-folder that is not a dataset, a bad ``--keep-every`` or an existing ``--out``.
+``--keep-every n``: within each category (the manifest's), the training meshes in sorted order are
+kept at positions 0, n, 2n, ...; every validation mesh is kept, so the fit's held-out figures are
+on the same meshes as the full dataset's. ``--train-on-val``: only the validation meshes, each
+twice: as itself in the validation split and, under the key ``KEY (train)``, in the training split,
+reading the same shard; a fit of DIR then learns the very decisions its validation figures score
+(an in-sample fit: what the network can fit at all, not what it generalises to). DIR gets a
+``manifest.json`` (the source's settings and format, the kept meshes' entries) and ``shards``, a
+symbolic link to the source's shard folder, so ``nbvplan train fit DIR`` reads the kept shards
+without copying them. Exit 2 with one line for a folder that is not a dataset, a bad
+``--keep-every``, neither or both of the two, or an existing ``--out``.
 """
 
 from __future__ import annotations
@@ -39,8 +43,21 @@ def subset_meshes(meshes: dict[str, dict], keep_every: int) -> dict[str, dict]:
     return kept
 
 
-def write_subset(source: Path, out: Path, keep_every: int) -> dict:
-    """Write the subset of ``source`` to ``out`` (see the module doc); returns its manifest.
+def validation_twice(meshes: dict[str, dict]) -> dict[str, dict]:
+    """The validation entries of ``meshes``, each also under ``"KEY (train)"`` with split ``train``
+    (the same shard, category and counts): a training split equal to the validation split."""
+    kept: dict[str, dict] = {}
+    for key in sorted(meshes):
+        entry = meshes[key]
+        if entry["split"] == "val":
+            kept[key] = entry
+            kept[f"{key} (train)"] = dict(entry, split="train")
+    return kept
+
+
+def write_subset(source: Path, out: Path, keep_every: int | None) -> dict:
+    """Write the subset of ``source`` to ``out`` (see the module doc; ``keep_every`` None: the
+    validation meshes twice, :func:`validation_twice`); returns its manifest.
 
     Raises :class:`nbvplan.errors.InputError` where ``source`` is not a dataset or ``out/shards`` is a
     real folder."""
@@ -53,7 +70,12 @@ def write_subset(source: Path, out: Path, keep_every: int) -> dict:
     if link.exists() and not link.is_symlink():
         raise InputError(f"'{link}' is a real folder, not a link; give another --out")
     sub = dict(manifest)
-    sub["meshes"] = subset_meshes(manifest["meshes"], keep_every)
+    if keep_every is None:
+        sub["meshes"] = validation_twice(manifest["meshes"])
+        if not sub["meshes"]:
+            raise InputError(f"dataset '{source}' has no validation meshes to fit in sample; make it with --val-every")
+    else:
+        sub["meshes"] = subset_meshes(manifest["meshes"], keep_every)
     out.mkdir(parents=True, exist_ok=True)
     if link.is_symlink():
         link.unlink()
@@ -68,10 +90,14 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("dataset", type=Path)
     ap.add_argument("--out", type=Path, required=True)
-    ap.add_argument("--keep-every", type=int, required=True, help="keep every n-th training mesh of each category")
+    ap.add_argument("--keep-every", type=int, help="keep every n-th training mesh of each category")
+    ap.add_argument("--train-on-val", action="store_true", help="only the validation meshes, in both splits")
     ap.add_argument("--force", action="store_true", help="replace an existing --out")
     args = ap.parse_args(argv)
-    if args.keep_every < 1:
+    if (args.keep_every is None) == (not args.train_on_val):
+        print("error: give exactly one of --keep-every N and --train-on-val", file=sys.stderr)
+        return 2
+    if args.keep_every is not None and args.keep_every < 1:
         print(f"error: --keep-every must be at least 1, got {args.keep_every}", file=sys.stderr)
         return 2
     if (args.out / "manifest.json").exists() and not args.force:

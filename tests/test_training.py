@@ -625,6 +625,56 @@ def test_a_subset_dataset_reads_as_its_kept_meshes_of_the_source(quick, tmp_path
     assert not (tmp_path / "real" / "manifest.json").exists()
 
 
+def test_a_train_on_val_dataset_fits_exactly_the_validation_decisions(quick, tmp_path):
+    """``subset_dataset.py --train-on-val``: the training split is the validation split, shard for
+    shard, so a fit of it is scored in sample; neither or both of the two modes is refused."""
+    from .conftest import benchmark_module
+    from nbvplan.training import FitConfig
+
+    out, _ = quick
+    source = out / "dataset"
+    sub = benchmark_module("subset_dataset")
+    assert sub.main([str(source), "--out", str(tmp_path / "ins"), "--train-on-val"]) == 0
+    manifest = read_manifest(tmp_path / "ins")
+    val = load_split(source, read_manifest(source), "val")
+    assert len(val) > 0
+    for split in ("train", "val"):
+        groups = load_split(tmp_path / "ins", manifest, split)
+        assert len(groups) == len(val)
+        assert all(np.array_equal(a["rri"], b["rri"]) and np.array_equal(a["grid"], b["grid"]) for a, b in zip(groups, val))
+    bundle = fit(tmp_path / "ins", config=FitConfig(epochs=1))
+    n_val = sum(e["split"] == "val" for e in read_manifest(source)["meshes"].values())
+    assert bundle.meta["data"]["train_meshes"] == bundle.meta["data"]["val_meshes"] == n_val
+    assert sub.main([str(source), "--out", str(tmp_path / "both"), "--keep-every", "2", "--train-on-val"]) == 2
+    assert sub.main([str(source), "--out", str(tmp_path / "neither")]) == 2
+    assert not (tmp_path / "both").exists() and not (tmp_path / "neither").exists()
+
+
+def test_head_probe_scores_every_head_on_the_validation_decisions(quick, tmp_path, capsys):
+    """``benchmarks/head_probe.py``: a row per input of the head, each stage's share of the best RRI
+    in [0, 1]; the first row is the weights' own; bad input exits 2 with one line each."""
+    from .conftest import benchmark_module
+
+    out, _ = quick
+    probe = benchmark_module("head_probe")
+    args = [str(out / "dataset"), "--weights", str(out / "vin.safetensors"), "--epochs", "1"]
+    assert probe.main(args) == 0
+    rows = [line for line in capsys.readouterr().out.splitlines() if line.startswith("| ") and not line.startswith("| input of the head")]
+    assert [r.split(" | ")[0][2:] for r in rows] == [
+        "the weights themselves", "V_view", "V_view + decision context", "pre-pool map", "input pooled to 8x8",
+        "V_view, fitted on the validation split"]
+    for row in rows:
+        shares = [float(x) for x in row.strip("| ").split(" | ")[1:]]
+        assert shares and all(0.0 <= s <= 1.0 for s in shares)
+    # The shares of a hand-made decision: the top score's RRI over the best, per stage and overall.
+    groups = [{"rri": np.array([0.5, 1.0, 0.2]), "base": np.full(3, 3)}, {"rri": np.array([2.0, 1.0]), "base": np.full(2, 4)}]
+    assert probe.best_share(lambda g: -np.arange(len(g["rri"])), groups) == {3: 0.5, 4: 1.0, -1: 0.75}
+    assert probe.main([str(tmp_path / "none"), "--weights", str(out / "vin.safetensors")]) == 2
+    assert probe.main([str(out / "dataset"), "--weights", str(tmp_path / "none.safetensors")]) == 2
+    assert probe.main([*args, "--stage-weight", "3"]) == 2
+    assert len(capsys.readouterr().err.strip().splitlines()) == 3
+
+
 def test_classes_sets_the_label_bins_and_the_coral_outputs_and_plans(quick, tmp_path):
     """``train fit --classes K`` cuts the labels into K equal-frequency classes (K-1 edges), builds a
     CORAL layer of K-1 logits, records K in the model config and plans with it; K < 2 is refused."""
