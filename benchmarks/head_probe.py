@@ -38,15 +38,13 @@ def representations(net, group: dict) -> dict[str, np.ndarray]:
     import torch
 
     with torch.no_grad():
-        grid = torch.as_tensor(group["grid"].astype(np.float32))
-        x = (grid - net.grid_mean[None, :, None, None]) / net.grid_std[None, :, None, None]
+        x = net.normalise(torch.as_tensor(group["grid"].astype(np.float32)))
         pre = net.encoder[:-4](x)  # (B, hidden, G/8, G/8): the encoder up to its global pool
         view = net.encoder[-4:](pre)  # (B, embed): pool, flatten, linear, ReLU
         raw = torch.nn.functional.adaptive_avg_pool2d(x, 8).flatten(1)
-    base = group["base"].astype(np.float32)
-    tail = np.concatenate([group["empty"] * 4.0 - 1.0, (np.log1p(base) / 3.0)[:, None]], axis=1)
-    cat = lambda a: np.concatenate([a.numpy(), tail], axis=1).astype(np.float32)  # noqa: E731
-    return {"view": cat(view), "pre": cat(pre.flatten(1)), "raw": cat(raw)}
+        tail = net.side_inputs(torch.as_tensor(group["empty"]), torch.as_tensor(group["base"].astype(np.float32)))
+        cat = lambda a: torch.cat([a, tail], dim=1).numpy()  # noqa: E731
+        return {"view": cat(view), "pre": cat(pre.flatten(1)), "raw": cat(raw)}
 
 
 def fit_head(groups: list[dict], key: str, context: bool, classes: int, epochs: int, seed: int, stage_weights: dict[int, float]):
@@ -96,8 +94,9 @@ def best_share(score, groups: list[dict]) -> dict[int, float]:
 def main(argv: list[str] | None = None) -> int:
     import torch
 
+    from nbvplan.cli import _stage_weights
     from nbvplan.errors import NbvplanError
-    from nbvplan.model import expected_rank, load_weights, networks
+    from nbvplan.model import expected_rank, load_weights, networks, score_features
     from nbvplan.training import LabelBinning, load_groups, open_datasets
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -108,11 +107,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--stage-weight", default="3=3,4=3,5=3", help="STAGE=W,... as train fit's")
     args = ap.parse_args(argv)
     try:
-        weights = {int(k): float(w) for k, w in (part.split("=") for part in args.stage_weight.split(",") if part)}
-    except ValueError:
-        print(f"error: --stage-weight {args.stage_weight!r} is not STAGE=W,...; give e.g. 3=3,4=3,5=3", file=sys.stderr)
-        return 2
-    try:
+        weights = dict(_stage_weights(args.stage_weight))
         bundle = load_weights(args.weights)
         opened = open_datasets(args.dataset)
         split = {s: load_groups(opened, s) for s in ("train", "val")}
@@ -128,10 +123,8 @@ def main(argv: list[str] | None = None) -> int:
     binning = LabelBinning.from_dict(bundle.meta["labels"])
     classes = bundle.config.classes
 
-    def shipped(g):
-        with torch.no_grad():
-            logits = bundle.model(torch.as_tensor(g["grid"].astype(np.float32)), torch.as_tensor(g["empty"]), torch.as_tensor(g["base"].astype(np.float32)))
-        return expected_rank(logits).numpy()
+    def shipped(g):  # a group is one decision: one stage
+        return score_features(bundle, g["grid"].astype(np.float32), g["empty"], float(g["base"][0]))
 
     rows = [("the weights themselves", best_share(shipped, split["val"]))]
     for groups in split.values():

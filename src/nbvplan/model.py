@@ -88,11 +88,18 @@ def build_model(cfg: VINConfig):
             self.register_buffer("grid_mean", torch.zeros(cfg.in_channels))
             self.register_buffer("grid_std", torch.ones(cfg.in_channels))
 
+        def normalise(self, grid):
+            """grid (B, C, G, G) -> the encoder's input (B, C, G, G): each channel standardised
+            with the training data's statistics."""
+            return (grid - self.grid_mean[None, :, None, None]) / self.grid_std[None, :, None, None]
+
+        def side_inputs(self, empty, base):
+            """empty (B, 2), base (B,) -> (B, 3): F_empty and F_base as the MLP reads them."""
+            return torch.cat([empty * 4.0 - 1.0, (torch.log1p(base) / 3.0)[:, None]], dim=1)
+
         def forward(self, grid, empty, base, pose=None):
             """grid (B, C, G, G), empty (B, 2), base (B,), pose (B, P) or None -> logits (B, K-1)."""
-            x = (grid - self.grid_mean[None, :, None, None]) / self.grid_std[None, :, None, None]
-            v = self.encoder(x)
-            extra = [v, empty * 4.0 - 1.0, (torch.log1p(base) / 3.0)[:, None]]
+            extra = [self.encoder(self.normalise(grid)), self.side_inputs(empty, base)]
             if cfg.pose:
                 extra.append(pose)
             return self.coral(self.mlp(torch.cat(extra, dim=1)))
