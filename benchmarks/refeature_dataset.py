@@ -37,36 +37,17 @@ def replay(args):
 
     torch.set_num_threads(1)
     from nbvplan.features import FeatureConfig
-    from nbvplan.mesh import load_mesh
-    from nbvplan.policy import PlanState, base_views
-    from nbvplan.scene import Scene
-    from nbvplan.training import _mesh_seed, candidate_features, stored_configs
+    from nbvplan.training import candidate_features, replay_trajectory
 
     t = time.perf_counter()
-    data_cfg, scene_cfg = stored_configs({"settings": settings})
     stored = dict(np.load(shard))
-    mesh = load_mesh(path)
-    scene = Scene(mesh, scene_cfg)
-    rng = np.random.default_rng(_mesh_seed(mesh.name, data_cfg.seed))
-    state = PlanState.start(scene, base_views(scene, int(rng.integers(1 << 30))), track_metrics=False)
     config = FeatureConfig(raster=raster, grid=grid)
-    groups = np.unique(stored["group"])
     out = {"grid": [], "empty": [], "pose": []}
-    for i, g in enumerate(groups):
-        rows = stored["group"] == g
-        keep = stored["candidate"][rows].astype(np.int64)
-        if not np.array_equal(keep, np.flatnonzero(~state.visited)):
-            raise RuntimeError(f"{path}: stage {i} of the replay does not match the stored trajectory")
+    for state, _, keep in replay_trajectory(path, stored, settings):
         feats = candidate_features(state, config)
         out["grid"].append(feats.grid[keep].astype(np.float16))
         out["empty"].append(feats.empty[keep])
         out["pose"].append(feats.pose[keep])
-        if i + 1 < len(groups):
-            nxt = set(stored["candidate"][stored["group"] == groups[i + 1]].tolist())
-            chosen = [int(c) for c in keep if int(c) not in nxt]
-            if len(chosen) != 1:
-                raise RuntimeError(f"{path}: stage {i + 1} does not drop exactly one candidate")
-            state.add_view(chosen[0])
     new = dict(stored)
     new["grid"] = np.concatenate(out["grid"])
     new["empty"] = np.concatenate(out["empty"])

@@ -650,6 +650,103 @@ def test_a_train_on_val_dataset_fits_exactly_the_validation_decisions(quick, tmp
     assert not (tmp_path / "both").exists() and not (tmp_path / "neither").exists()
 
 
+def test_a_stage_cut_keeps_exactly_the_decisions_of_those_stages(quick, tmp_path, capsys):
+    """``subset_dataset.py --stages``: real shards holding only the groups at the views named, row
+    for row the source's; a stage with no decisions and a malformed list exit 2 with one line."""
+    from .conftest import benchmark_module
+
+    out, _ = quick
+    source = out / "dataset"
+    sub = benchmark_module("subset_dataset")
+    src = read_manifest(source)
+    stages = sorted({int(g["base"][0]) for g in load_split(source, src, "train")})
+    assert len(stages) >= 2
+    keep = stages[1]
+    assert sub.main([str(source), "--out", str(tmp_path / "cut"), "--train-on-val", "--stages", str(keep)]) == 0
+    assert not (tmp_path / "cut" / "shards").is_symlink()
+    manifest = read_manifest(tmp_path / "cut")
+    want = [g for g in load_split(source, src, "val") if int(g["base"][0]) == keep]
+    for split in ("train", "val"):
+        got = load_split(tmp_path / "cut", manifest, split)
+        assert len(got) == len(want) > 0
+        for a, b in zip(got, want):
+            assert all(np.array_equal(a[k], b[k]) for k in ("grid", "empty", "pose", "base", "rri"))
+    assert sum(e["samples"] for e in manifest["meshes"].values()) == 2 * sum(len(g["rri"]) for g in want)
+    assert manifest["stages_kept"] == [keep]
+    capsys.readouterr()
+    assert sub.main([str(source), "--out", str(tmp_path / "none"), "--keep-every", "1", "--stages", "99"]) == 2
+    assert "no decisions at stages [99]" in capsys.readouterr().err
+    assert not (tmp_path / "none").exists()
+    assert sub.main([str(source), "--out", str(tmp_path / "bad"), "--keep-every", "1", "--stages", "3,x"]) == 2
+    assert not (tmp_path / "bad").exists()
+
+
+def test_free_space_is_all_unknown_before_any_capture_and_known_along_a_captured_view(block_scene):
+    """``benchmarks/free_space.py``: with nothing captured every ray through the ball is unknown all
+    along; a candidate that was captured sees no unknown space in front of the surface (it looked
+    through all of it), others do; the maps are shares in [0, 1] with unknown <= visible."""
+    from .conftest import benchmark_module
+    from nbvplan.policy import PlanState
+
+    fs = benchmark_module("free_space")
+    scene = block_scene
+    cs = scene.candidates
+    cfg = fs.FreeSpaceConfig(rays=8, samples=16, depth_raster=32)
+
+    def rays(points, captured):
+        return fs.free_space_rays(points, scene.score_voxel_size, captured, cs.poses, cs.intrinsics, scene.center, scene.radius, cfg)
+
+    feats, maps = rays(np.zeros((0, 3)), np.zeros((0, 4, 4)))
+    assert feats.shape == (len(cs), fs.FREE_FEATURES) and feats.dtype == np.float32
+    assert maps.shape == (len(cs), 2, 8, 8) and maps.dtype == np.float32
+    assert np.allclose(feats[:, 1], 1.0) and np.allclose(feats[:, 2], 1.0) and np.allclose(feats[:, 3], 0.0)
+    assert np.array_equal(maps[:, 0], maps[:, 1])
+    state = PlanState.start(scene, [0, 1], track_metrics=False)
+    pts, captured = state.score_recon.points, cs.poses[state.order]
+    feats, maps = rays(pts, captured)
+    assert np.all(feats[[0, 1], 0] < 1e-3 * feats[:, 0].max())
+    assert feats[:, 0].max() > 0 and np.all(feats[:, 3] >= 0)
+    assert np.all((maps >= 0) & (maps <= 1)) and np.all(maps[:, 0] <= maps[:, 1] + 1e-6)
+    same = fs.free_space_features(pts, scene.score_voxel_size, captured, cs.poses, cs.intrinsics, scene.center, scene.radius, cfg)
+    assert np.array_equal(same, feats)
+
+
+def test_free_space_ab_datasets_hold_the_same_rows_with_and_without_the_maps(quick, tmp_path, capsys):
+    """``benchmarks/free_space.py``: both arms hold the source's rows at the stages named, the
+    second with 2 more grid channels in [0, 1]; a rerun resumes; ``--epochs`` fits both and prints
+    a row each; a bad ``--stages``, ``--rays`` or ``--out`` exits 2 with one line."""
+    from .conftest import benchmark_module
+
+    out, _ = quick
+    source = out / "dataset"
+    fs = benchmark_module("free_space")
+    src = read_manifest(source)
+    grid = src["settings"]["data"]["features"]["grid"]
+    stage = sorted({int(g["base"][0]) for g in load_split(source, src, "train")})[1]
+    argv = [str(source), "--out", str(tmp_path / "ab"), "--stages", str(stage), "--rays", str(grid), "--workers", "1"]
+    assert fs.main(argv + ["--epochs", "1"]) == 0
+    printed = capsys.readouterr().out
+    assert "shipped input" in printed and "free-space maps" in printed
+    for split in ("train", "val"):
+        want = [g for g in load_split(source, src, split) if int(g["base"][0]) == stage]
+        plain = load_split(tmp_path / "ab" / "without", read_manifest(tmp_path / "ab" / "without"), split)
+        extra = load_split(tmp_path / "ab" / "with", read_manifest(tmp_path / "ab" / "with"), split)
+        assert len(want) == len(plain) == len(extra) > 0
+        for w, p, e in zip(want, plain, extra):
+            assert all(np.array_equal(w[k], p[k]) and np.array_equal(w[k], e[k]) for k in ("empty", "pose", "base", "rri"))
+            assert np.array_equal(w["grid"], p["grid"]) and np.array_equal(e["grid"][:, :11], w["grid"])
+            assert e["grid"].shape[1] == 13 and np.all((e["grid"][:, 11:] >= 0) & (e["grid"][:, 11:] <= 1))
+    assert fs.main(argv) == 0
+    assert "0 meshes replayed" in capsys.readouterr().out
+    assert fs.main(argv[:-4] + ["--stages", "9", "--rays", str(grid)]) == 2  # other settings, same --out
+    assert fs.main([str(source), "--out", str(tmp_path / "r"), "--rays", str(grid + 1)]) == 2
+    assert fs.main([str(source), "--out", str(tmp_path / "s"), "--stages", "x"]) == 2
+    assert fs.main([str(tmp_path / "nothing"), "--out", str(tmp_path / "n")]) == 2
+    assert not any((tmp_path / d).exists() for d in ("r", "s", "n"))
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 4 and all(line.startswith("error: ") for line in err)
+
+
 def test_head_probe_scores_every_head_on_the_validation_decisions(quick, tmp_path, capsys):
     """``benchmarks/head_probe.py``: a row per input of the head, each stage's share of the best RRI
     in [0, 1]; the first row is the weights' own; bad input exits 2 with one line each."""

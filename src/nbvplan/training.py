@@ -210,6 +210,43 @@ def rollout_mesh(path: str, config: DataConfig, scene_config=None) -> dict[str, 
     return {k: np.concatenate(v) for k, v in out.items()}
 
 
+def replay_trajectory(path: str | Path, stored: dict, settings: dict):
+    """Walk one mesh's stored trajectory again, without the oracle.
+
+    ``path`` the mesh, ``stored`` its shard's arrays (``group`` and ``candidate`` (N,) at least),
+    ``settings`` its dataset's (the manifest's ``settings``). Yields ``(state, rows, keep)`` at each
+    stored stage in order: the :class:`nbvplan.policy.PlanState` of that stage (base views from the
+    mesh's seed as :func:`rollout_mesh` draws them, no ground-truth metrics), ``rows`` (N,) bool, the
+    shard's rows of that stage, and ``keep`` (K,) int64, their candidate indices; after the caller has used the state, the one candidate that
+    leaves the stored unvisited set is captured. Raises RuntimeError where the replay departs from
+    the stored trajectory (one trajectory per mesh only).
+    """
+    from .mesh import load_mesh
+    from .policy import PlanState, base_views
+    from .scene import Scene
+
+    data_cfg, scene_cfg = stored_configs({"settings": settings})
+    if data_cfg.trajectories != 1:
+        raise RuntimeError(f"{path}: the dataset has {data_cfg.trajectories} trajectories per mesh; a replay follows one")
+    mesh = load_mesh(path)
+    scene = Scene(mesh, scene_cfg)
+    rng = np.random.default_rng(_mesh_seed(mesh.name, data_cfg.seed))
+    state = PlanState.start(scene, base_views(scene, int(rng.integers(1 << 30))), track_metrics=False)
+    groups = np.unique(stored["group"])
+    for i, g in enumerate(groups):
+        rows = stored["group"] == g
+        keep = stored["candidate"][rows].astype(np.int64)
+        if not np.array_equal(keep, np.flatnonzero(~state.visited)):
+            raise RuntimeError(f"{path}: stage {i} of the replay does not match the stored trajectory")
+        yield state, rows, keep
+        if i + 1 < len(groups):
+            nxt = set(stored["candidate"][stored["group"] == groups[i + 1]].tolist())
+            chosen = [int(c) for c in keep if int(c) not in nxt]
+            if len(chosen) != 1:
+                raise RuntimeError(f"{path}: stage {i + 1} does not drop exactly one candidate")
+            state.add_view(chosen[0])
+
+
 def _steering_vin(config: DataConfig):
     """The VIN bundle that steers a ``p_vin`` share of the steps, on the CPU; None when ``p_vin`` is 0.
 

@@ -1,0 +1,348 @@
+"""Does VIN decide the early views better when it sees the space no capture has looked through?
+
+Usage: python benchmarks/free_space.py DATASET --out DIR [--stages 3,4,5] [--rays 32] [--workers 2]
+       [--epochs 14 --seeds 0,1]
+
+VIN's image features (:mod:`nbvplan.features`) see only the reconstructed surface. They cannot
+tell a candidate that looks at a gap with nothing behind it from one that looks into a pocket no
+view has reached. Space carving can: a point in the scene is *known free* once some captured view
+looked through it, that is, it lies in that view's frustum nearer than the surface the view saw
+at its pixel (a pixel with no surface looked through all the way). Everything else in the scene's
+bounding ball that no view looked through is *unknown*; an unseen surface can only be there.
+
+Per candidate, rays through a ``rays x rays`` grid of pixel centres are sampled at ``samples``
+depths across the scene's ball, each ray only up to the first reconstructed surface it meets (what
+lies behind it the candidate would not see). The samples are tested against every captured view's
+depth image, the planning cloud z-buffered into that view at ``depth_raster`` pixels
+(:func:`nbvplan.scoring.raster.nearest_point_index`), with a margin of 1.5 voxels so that the
+surface itself does not count as free. Frames: Z up, metres, camera-to-world 4x4, OpenCV axes.
+:func:`free_space_features` sums that up in 4 numbers per candidate (F_free), and
+:func:`free_space_maps` gives 2 numbers per ray: with ``rays`` equal to the feature grid (32),
+one per cell of VIN's input, at the cell's centre.
+
+The script replays each mesh's stored trajectory of DATASET (as ``refeature_dataset.py`` does)
+and writes two datasets of the decisions at ``--stages`` (views captured): ``DIR/without``, those
+rows of the source as they are, and ``DIR/with``, the same rows with the 2 maps appended to the
+feature grid as channels 12 and 13 (float16, as the grid is stored). A rerun resumes. With
+``--epochs`` it then fits a VIN of each (``nbvplan.training.fit``, the CLI's defaults but for the
+input channels; each seed of ``--seeds`` for both) and prints, per stage of the validation split,
+the share of the best RRI its top choice gets, its Spearman correlation and its validation loss:
+an A/B of the input at the decision level, no planning. Neither dataset plans (``nbvplan``'s VIN
+reads 11 channels); the maps are not part of the product. Exit 2 with one line for a folder that is
+not a dataset, a bad ``--stages``, or an ``--out`` made from another dataset or with other settings.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from nbvplan.camera import Intrinsics
+
+FREE_FEATURES = 4
+"""F_free: unknown volume seen, mean unknown share of a ray, share of rays meeting unknown space,
+known-free volume seen."""
+
+
+@dataclass(frozen=True)
+class FreeSpaceConfig:
+    """Sampling of F_free."""
+
+    rays: int = 16
+    """Side of the grid of rays per candidate (over the sensor's field of view)."""
+    samples: int = 32
+    """Samples per ray across the scene's ball."""
+    depth_raster: int = 64
+    """Side of the captured views' depth images, pixels."""
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def _depth_images(points, voxel_size, poses, intrinsics: Intrinsics, device):
+    """(V, H, W) float32 tensor: camera-z depth of the nearest point per pixel, +inf where none."""
+    import torch
+
+    from nbvplan.scoring.raster import nearest_point_index
+
+    idx = nearest_point_index(points, voxel_size, poses, intrinsics, device)
+    pts = torch.as_tensor(np.asarray(points, dtype=np.float32), device=device)
+    poses_t = torch.as_tensor(np.asarray(poses, dtype=np.float32), device=device)
+    v, h, w = idx.shape
+    p = pts[idx.clamp_min(0).view(v, -1)]  # (V, HW, 3)
+    z = torch.einsum("vnk,vk->vn", p - poses_t[:, None, :3, 3], poses_t[:, :3, 2])
+    z = torch.where(idx.view(v, -1) >= 0, z, torch.full_like(z, float("inf")))
+    return z.view(v, h, w)
+
+
+def free_space_features(*args, **kwargs) -> np.ndarray:
+    """F_free of every candidate: (C, 4) float32 (see :func:`free_space_rays` for the arguments):
+    the unknown volume the candidate sees (over the ball's volume), the mean over its rays of the
+    unknown share of the ray's chord through the ball, the share of its rays that meet unknown
+    space, and the known-free volume it sees (over the ball's volume)."""
+    return free_space_rays(*args, **kwargs)[0]
+
+
+def free_space_maps(*args, **kwargs) -> np.ndarray:
+    """Per ray of every candidate (see :func:`free_space_rays` for the arguments): (C, 2, R, R)
+    float32, the unknown share and the visible share of the ray's chord through the ball (0 for a
+    ray that misses the ball), with ``R = config.rays``."""
+    return free_space_rays(*args, **kwargs)[1]
+
+
+def free_space_rays(
+    points: np.ndarray,
+    voxel_size: float,
+    captured_poses: np.ndarray,
+    poses: np.ndarray,
+    intrinsics: Intrinsics,
+    center: np.ndarray,
+    radius: float,
+    config: FreeSpaceConfig = FreeSpaceConfig(),
+    device=None,
+) -> np.ndarray:
+    """F_free of every candidate.
+
+    Parameters
+    ----------
+    points : (M, 3) float
+        The planning cloud, world frame, metres.
+    voxel_size : float
+        Its voxel edge, metres (footprint of each point, and the carving margin).
+    captured_poses : (V, 4, 4) float
+        Camera-to-world matrices of the views captured so far.
+    poses : (C, 4, 4) float
+        Candidate camera-to-world matrices.
+    intrinsics : Intrinsics
+        The sensor (its field of view is sampled at ``config.rays`` and ``config.depth_raster``).
+    center : (3,) float, radius : float
+        The scene's bounding ball, metres.
+
+    Returns
+    -------
+    features : (C, 4) float32
+        :func:`free_space_features`.
+    maps : (C, 2, R, R) float32
+        :func:`free_space_maps`.
+    """
+    import torch
+
+    from nbvplan.features import raster_intrinsics
+    from nbvplan.scoring.raster import default_device
+
+    device = device or default_device()
+    c = len(poses)
+    out = np.zeros((c, FREE_FEATURES), dtype=np.float32)
+    if c == 0:
+        return out, np.zeros((0, 2, config.rays, config.rays), dtype=np.float32)
+    kq = raster_intrinsics(intrinsics, config.rays)
+    poses_t = torch.as_tensor(np.asarray(poses, dtype=np.float32), device=device)
+    rot, trans = poses_t[:, :3, :3], poses_t[:, :3, 3]
+    jj, ii = torch.meshgrid(torch.arange(kq.height, device=device), torch.arange(kq.width, device=device), indexing="ij")
+    d_cam = torch.stack([(ii.flatten() - kq.cx) / kq.fx, (jj.flatten() - kq.cy) / kq.fy, torch.ones(ii.numel(), device=device)], 1).float()
+    d = torch.einsum("ckl,nl->cnk", rot, d_cam)  # (C, R, 3) world direction per unit camera depth
+    ctr = torch.as_tensor(np.asarray(center, dtype=np.float32), device=device)
+    oc = trans - ctr  # (C, 3)
+    a = (d * d).sum(-1)
+    b = 2.0 * torch.einsum("cnk,ck->cn", d, oc)
+    cc = (oc * oc).sum(-1)[:, None] - float(radius) ** 2
+    disc = b * b - 4 * a * cc
+    root = torch.sqrt(disc.clamp_min(0.0))
+    z0 = ((-b - root) / (2 * a)).clamp_min(0.0)
+    z1 = (-b + root) / (2 * a)
+    meets = (disc > 0) & (z1 > z0)
+    s = config.samples
+    frac = (torch.arange(s, device=device, dtype=torch.float32) + 0.5) / s
+    z = z0[..., None] + frac * (z1 - z0)[..., None]  # (C, R, S) camera depths
+    dz = ((z1 - z0) / s).clamp_min(0.0)
+    margin = 1.5 * float(voxel_size)
+    if len(points):
+        hit = _depth_images(points, voxel_size, poses, kq, device).view(c, -1)  # (C, R)
+    else:
+        hit = torch.full(z0.shape, float("inf"), device=device)
+    visible = meets[..., None] & (z < hit[..., None] - margin)
+    x = trans[:, None, None, :] + d[:, :, None, :] * z[..., None]  # (C, R, S, 3)
+    free = torch.zeros_like(visible)
+    cap = np.asarray(captured_poses, dtype=np.float64).reshape(-1, 4, 4)
+    if len(cap):
+        kd = raster_intrinsics(intrinsics, config.depth_raster)
+        if len(points):
+            depth = _depth_images(points, voxel_size, cap, kd, device)
+        else:
+            depth = torch.full((len(cap), kd.height, kd.width), float("inf"), device=device)
+        cap_t = torch.as_tensor(cap, dtype=torch.float32, device=device)
+        flat = x.reshape(-1, 3)
+        for v in range(len(cap)):
+            xc = (flat - cap_t[v, :3, 3]) @ cap_t[v, :3, :3]  # camera frame
+            zc = xc[:, 2]
+            front = zc > 1e-6
+            zs = torch.where(front, zc, torch.ones_like(zc))
+            u = torch.floor(kd.fx * xc[:, 0] / zs + kd.cx + 0.5).long()
+            w = torch.floor(kd.fy * xc[:, 1] / zs + kd.cy + 0.5).long()
+            inside = front & (u >= 0) & (u < kd.width) & (w >= 0) & (w < kd.height)
+            dv = depth[v][w.clamp(0, kd.height - 1), u.clamp(0, kd.width - 1)]
+            free |= (inside & (zc < dv - margin)).view(free.shape)
+    unknown = visible & ~free
+    # Volume of a sample: the pixel's solid angle times z^2 dz (camera depth parametrisation).
+    vol = z * z * dz[..., None] / (kq.fx * kq.fy)
+    ball = 4.0 / 3.0 * np.pi * float(radius) ** 3
+    rays = meets.sum(1).clamp_min(1).float()
+    out[:, 0] = ((unknown.float() * vol).sum((1, 2)) / ball).cpu().numpy()
+    out[:, 1] = ((unknown.float().mean(2) * meets.float()).sum(1) / rays).cpu().numpy()
+    out[:, 2] = (unknown.any(2).float().sum(1) / rays).cpu().numpy()
+    out[:, 3] = (((visible & free).float() * vol).sum((1, 2)) / ball).cpu().numpy()
+    maps = torch.stack([unknown.float().mean(2), visible.float().mean(2)], 1).view(c, 2, kq.height, kq.width)
+    return out, maps.cpu().numpy().astype(np.float32)
+
+
+def replay(args) -> tuple[dict, dict, float]:
+    """``(mesh path, shard path, dataset settings, stages, rays)`` -> ``(rows, rows with maps,
+    seconds)``: the stored shard's rows at ``stages`` as they are, and the same rows with the grid
+    ``(N, 13, G, G)`` float16 (:func:`free_space_maps` at ``rays`` appended), along the stored
+    trajectory."""
+    path, shard, settings, stages, rays = args
+    import time
+
+    import torch
+
+    torch.set_num_threads(1)
+    from nbvplan.training import replay_trajectory
+
+    t = time.perf_counter()
+    stored = dict(np.load(shard))
+    rows, maps = [], []
+    for state, at, keep in replay_trajectory(path, stored, settings):
+        stage, scene = state.views, state.scene
+        if stage in stages:
+            rows.append(np.flatnonzero(at))
+            cs = scene.candidates
+            maps.append(free_space_maps(
+                state.score_recon.points, scene.score_voxel_size, cs.poses[state.order], cs.poses[keep],
+                cs.intrinsics, scene.center, scene.radius, FreeSpaceConfig(rays=rays),
+            ))
+        if stage >= max(stages):
+            break
+    idx = np.concatenate(rows) if rows else np.zeros(0, dtype=np.int64)
+    plain = {k: v[idx] for k, v in stored.items()}
+    extra = np.concatenate(maps) if maps else np.zeros((0, 2, rays, rays), np.float32)
+    return plain, dict(plain, grid=np.concatenate([plain["grid"], extra.astype(np.float16)], axis=1)), time.perf_counter() - t
+
+
+def build(source: Path, out: Path, stages: set[int], rays: int, workers: int) -> None:
+    """Write ``out/without`` and ``out/with`` (see the module doc); resumes a stopped run."""
+    import copy
+    import json
+    import os
+    import time
+
+    from nbvplan.errors import InputError
+    from nbvplan.io import write_json_atomic
+    from nbvplan.parallel import run_tasks
+    from nbvplan.training import read_manifest
+
+    manifest = read_manifest(source)
+    grid = manifest["settings"]["data"]["features"]["grid"]
+    if rays != grid:
+        raise InputError(f"--rays {rays} must equal the dataset's feature grid ({grid}) for the maps to be channels")
+    job = {"source": str(source), "settings": manifest["settings"], "stages": sorted(stages), "free_space": FreeSpaceConfig(rays=rays).to_dict()}
+    started = out / "free_space.json"
+    if started.exists():
+        if json.loads(started.read_text()) != job:
+            raise InputError(f"'{out}' was made from another dataset or with other settings; give a new --out")
+    else:
+        out.mkdir(parents=True, exist_ok=True)
+        write_json_atomic(started, job)
+    for arm in ("with", "without"):
+        (out / arm / "shards").mkdir(parents=True, exist_ok=True)
+    keys = sorted(manifest["meshes"])
+    todo = [k for k in keys if not (out / "with" / manifest["meshes"][k]["shard"]).exists()]
+    args = [(k, source / manifest["meshes"][k]["shard"], manifest["settings"], stages, rays) for k in todo]
+    t0 = time.perf_counter()
+    for i, (plain, extra, sec) in run_tasks(replay, args, workers, None, ordered=True):
+        for arm, data in (("without", plain), ("with", extra)):  # "with" last: it marks the mesh done
+            dst = out / arm / manifest["meshes"][todo[i]]["shard"]
+            tmp = dst.with_name(f".{dst.name}.tmp.npz")
+            np.savez_compressed(tmp, **data)
+            os.replace(tmp, dst)
+        print(f"{i + 1}/{len(todo)} {Path(todo[i]).name}: {sec:.1f} s", flush=True)
+    counts = {}
+    for k in keys:
+        with np.load(out / "with" / manifest["meshes"][k]["shard"]) as d:
+            counts[k] = len(d["rri"])
+    if not sum(counts.values()):
+        raise InputError(f"dataset '{source}' has no decisions at stages {sorted(stages)}")
+    for arm in ("without", "with"):
+        sub = copy.deepcopy(manifest)
+        sub["meshes"] = {k: dict(e, samples=counts[k]) for k, e in manifest["meshes"].items() if counts[k]}
+        sub["stages_kept"] = sorted(stages)
+        if arm == "with":
+            sub["free_space"] = job["free_space"]
+        write_json_atomic(out / arm / "manifest.json", sub)
+    print(f"{len(todo)} meshes replayed in {time.perf_counter() - t0:.0f} s wall clock -> {out}/with, {out}/without")
+
+
+def _fit_arm(args) -> dict:
+    """``(dataset, input channels, epochs, seed)`` -> the fit's validation figures."""
+    import torch
+
+    torch.set_num_threads(1)
+    from nbvplan.model import VINConfig
+    from nbvplan.training import FitConfig, fit
+
+    path, channels, epochs, seed = args
+    return fit(path, VINConfig(in_channels=channels), FitConfig(epochs=epochs, seed=seed)).meta["validation"]
+
+
+def main(argv: list[str] | None = None) -> int:
+    import argparse
+    import sys
+
+    from nbvplan.errors import NbvplanError
+    from nbvplan.features import CHANNELS
+    from nbvplan.parallel import run_tasks
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("dataset", type=Path)
+    ap.add_argument("--out", type=Path, required=True)
+    ap.add_argument("--stages", default="3,4,5", help="decisions at these views captured")
+    ap.add_argument("--rays", type=int, default=32, help="rays per side of a candidate's view (the feature grid)")
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--epochs", type=int, default=0, help="also fit each arm for this many epochs (0: only build)")
+    ap.add_argument("--seeds", default="0", help="fit seeds, e.g. 0,1")
+    a = ap.parse_args(argv)
+    try:
+        stages = {int(x) for x in a.stages.split(",")}
+        seeds = [int(x) for x in a.seeds.split(",")]
+    except ValueError:
+        print(f"error: --stages and --seeds take integers, e.g. 3,4,5 and 0,1; got '{a.stages}' and '{a.seeds}'", file=sys.stderr)
+        return 2
+    if min(stages) < 1:
+        print(f"error: --stages takes views captured, integers >= 1; got '{a.stages}'", file=sys.stderr)
+        return 2
+    try:
+        build(a.dataset, a.out, stages, a.rays, a.workers)
+    except NbvplanError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    if a.epochs < 1:
+        return 0
+    arms = [("without", CHANNELS), ("with", CHANNELS + 2)]
+    tasks = [(a.out / arm, ch, a.epochs, seed) for seed in seeds for arm, ch in arms]
+    results = dict(run_tasks(_fit_arm, tasks, a.workers, None, ordered=True))
+    print(f"# validation decisions of {a.dataset} at stages {sorted(stages)}; {a.epochs} epochs; share of the best RRI / Spearman per stage, validation loss")
+    print("| input | seed | " + " | ".join(f"share {s}" for s in sorted(stages)) + " | " + " | ".join(f"Spearman {s}" for s in sorted(stages)) + " | loss |")
+    print("|---|---:|" + "---:|" * (2 * len(stages) + 1))
+    for i, (path, ch, _, seed) in enumerate(tasks):
+        v = results[i]
+        share = " | ".join(f"{v['top1_rri_share_by_stage'][str(s)]:.3f}" for s in sorted(stages))
+        rho = " | ".join(f"{v['spearman_by_stage'][str(s)]:.3f}" for s in sorted(stages))
+        print(f"| {'F_p, F_v + free-space maps' if ch > CHANNELS else 'F_p, F_v (shipped input)'} | {seed} | {share} | {rho} | {v['loss']:.3f} |")
+    return 0
+
+
+if __name__ == "__main__":
+    import sys
+
+    sys.exit(main())
