@@ -2,6 +2,7 @@
 
 Usage: python benchmarks/free_space.py DATASET --out DIR [--stages 3,4,5] [--rays 32] [--workers 2]
        [--epochs 14 --seeds 0,1]
+       python benchmarks/free_space.py plan RUN WEIGHTS --out DIR [--workers 2]
 
 VIN's image features (:mod:`nbvplan.features`) see only the reconstructed surface. They cannot
 tell a candidate that looks at a gap with nothing behind it from one that looks into a pocket no
@@ -27,8 +28,12 @@ feature grid as channels 12 and 13 (float16, as the grid is stored). A rerun res
 ``--epochs`` it then fits a VIN of each (``nbvplan.training.fit``, the CLI's defaults but for the
 input channels; each seed of ``--seeds`` for both) and prints, per stage of the validation split,
 the share of the best RRI its top choice gets, its Spearman correlation and its validation loss:
-an A/B of the input at the decision level, no planning. Neither dataset plans (``nbvplan``'s VIN
-reads 11 channels); the maps are not part of the product. Exit 2 with one line for a folder that is
+an A/B of the input at the decision level. Each fit's weights go to ``DIR/weights/ARM-seedS``
+(``.safetensors`` and ``.json``, as ``nbvplan train fit`` writes them). ``nbvplan`` itself will not
+load a 13-channel VIN (the maps are not part of the product), so ``plan`` does: it plans every VIN
+run of an ``nbvplan evaluate`` folder RUN (the same meshes, categories, seeds, view count and scene
+settings) with WEIGHTS, computing the maps at every step when the weights read 13 channels, and
+writes ``DIR/evaluate.json`` with those runs, for ``vin_target.py RUN --vin-from DIR``. Exit 2 with one line for a folder that is
 not a dataset, a bad ``--stages``, or an ``--out`` made from another dataset or with other settings.
 """
 
@@ -51,7 +56,8 @@ class FreeSpaceConfig:
     """Sampling of F_free."""
 
     rays: int = 16
-    """Side of the grid of rays per candidate (over the sensor's field of view)."""
+    """Side of the grid of rays per candidate (over the sensor's field of view; the script's maps
+    use VIN's feature grid, 32)."""
     samples: int = 32
     """Samples per ray across the scene's ball."""
     depth_raster: int = 64
@@ -102,8 +108,8 @@ def free_space_rays(
     radius: float,
     config: FreeSpaceConfig = FreeSpaceConfig(),
     device=None,
-) -> np.ndarray:
-    """F_free of every candidate.
+) -> tuple[np.ndarray, np.ndarray]:
+    """F_free and the free-space maps of every candidate.
 
     Parameters
     ----------
@@ -284,20 +290,152 @@ def build(source: Path, out: Path, stages: set[int], rays: int, workers: int) ->
 
 
 def _fit_arm(args) -> dict:
-    """``(dataset, input channels, epochs, seed)`` -> the fit's validation figures."""
+    """``(dataset, input channels, epochs, seed, weights path)`` -> the fit's validation figures;
+    the weights are written to the path (safetensors and JSON, as ``nbvplan train fit`` writes)."""
     import torch
 
     torch.set_num_threads(1)
-    from nbvplan.model import VINConfig
+    from nbvplan.model import VINConfig, save_weights
     from nbvplan.training import FitConfig, fit
 
-    path, channels, epochs, seed = args
-    return fit(path, VINConfig(in_channels=channels), FitConfig(epochs=epochs, seed=seed)).meta["validation"]
+    path, channels, epochs, seed, out = args
+    bundle = fit(path, VINConfig(in_channels=channels), FitConfig(epochs=epochs, seed=seed))
+    bundle.meta["command"] = f"benchmarks/free_space.py: fit of {path}, {epochs} epochs, seed {seed}"
+    save_weights(bundle, out)
+    return bundle.meta["validation"]
+
+
+def load_any_weights(path: Path):
+    """A :class:`nbvplan.model.VINBundle` from ``path`` whatever its input channels (the product's
+    loader, :func:`nbvplan.model.load_weights`, takes 11 only)."""
+    import json
+
+    from safetensors.torch import load_file
+
+    from nbvplan.features import FeatureConfig
+    from nbvplan.model import VINBundle, VINConfig, build_model
+
+    meta = json.loads(path.with_suffix(".json").read_text())
+    cfg = VINConfig(**meta["model"])
+    model = build_model(cfg)
+    model.load_state_dict(load_file(str(path)))
+    model.eval()
+    return VINBundle(model, cfg, FeatureConfig(**meta["features"]), {k: v for k, v in meta.items() if k not in ("model", "features")})
+
+
+class MapsVINScorer:
+    """VIN's expected rank from the image features, with the free-space maps appended as channels
+    12 and 13 when the VIN reads 13 channels (a :class:`nbvplan.scoring.Scorer`)."""
+
+    name = "vin"
+    needs_ground_truth = False
+
+    def __init__(self, bundle) -> None:
+        from nbvplan.features import CHANNELS
+
+        self.bundle = bundle
+        self.maps = bundle.config.in_channels == CHANNELS + 2
+
+    def reset(self, scene, seed: int) -> None:
+        pass
+
+    def score(self, state) -> np.ndarray:
+        from nbvplan.model import score_features
+        from nbvplan.training import candidate_features
+
+        feats = candidate_features(state, self.bundle.features)
+        grid = feats.grid
+        if self.maps:
+            scene = state.scene
+            cs = scene.candidates
+            extra = free_space_maps(
+                state.score_recon.points, scene.score_voxel_size, cs.poses[state.order], cs.poses, cs.intrinsics,
+                scene.center, scene.radius, FreeSpaceConfig(rays=self.bundle.features.grid),
+            )
+            grid = np.concatenate([grid, extra], axis=1)
+        return score_features(self.bundle, grid, feats.empty, feats.base)
+
+
+def plan_mesh(args) -> list[dict]:
+    """``(mesh path, category, seeds, evaluate settings, weights path)`` -> the mesh's run records,
+    as ``nbvplan evaluate`` writes them, planned with :class:`MapsVINScorer`."""
+    import time
+
+    import torch
+
+    torch.set_num_threads(1)
+    from nbvplan.mesh import load_mesh
+    from nbvplan.policy import plan
+    from nbvplan.report import json_safe
+    from nbvplan.scene import Scene, SceneConfig
+
+    path, category, seeds, settings, weights = args
+    mesh = load_mesh(path, settings["mesh"]["up"], settings["mesh"]["scale_to"])
+    scene = Scene(mesh, SceneConfig.from_dict(settings["scene"]))
+    scorer = MapsVINScorer(load_any_weights(Path(weights)))
+    runs = []
+    for seed in seeds:
+        t = time.perf_counter()
+        result = plan(scene, scorer, settings["max_views"], seed)
+        runs.append(json_safe({
+            "mesh": str(path), "name": mesh.name, "category": category, "policy": "vin", "seed": seed,
+            "diagonal_m": mesh.diagonal, "stop_reason": result.stop_reason, "seconds": time.perf_counter() - t,
+            "steps": [{"step": s.step, "candidate": s.candidate, **s.metrics.to_dict()} for s in result.steps],
+        }))
+    return runs
+
+
+def plan_like(run: Path, weights: Path, out: Path, workers: int) -> int:
+    """Plan RUN's VIN runs with ``weights`` into ``out/evaluate.json`` (see the module doc); returns
+    the number of plans."""
+    import json
+
+    from nbvplan.errors import InputError
+    from nbvplan.io import write_json_atomic
+    from nbvplan.parallel import run_tasks
+
+    try:
+        doc = json.loads((run / "evaluate.json").read_text())
+    except (OSError, ValueError) as exc:
+        raise InputError(f"'{run}' is not an 'nbvplan evaluate' folder ({exc}); give the --out of an evaluate run") from None
+    if not weights.is_file() or not weights.with_suffix(".json").is_file():
+        raise InputError(f"weights '{weights}' or the JSON beside them do not exist; give the path of a fit's .safetensors")
+    if (out / "evaluate.json").exists():
+        raise InputError(f"'{out}' already holds a run; give a new --out")
+    meshes: dict[str, tuple[str, list[int]]] = {}
+    for r in doc["runs"]:
+        if r["policy"] == "vin":
+            meshes.setdefault(r["mesh"], (r["category"], []))[1].append(int(r["seed"]))
+    if not meshes:
+        raise InputError(f"'{run}' has no VIN runs to plan again; evaluate with --policies vin")
+    tasks = [(m, c, sorted(seeds), doc["settings"], str(weights)) for m, (c, seeds) in sorted(meshes.items())]
+    runs = [r for _, part in run_tasks(plan_mesh, tasks, workers, None, ordered=True) for r in part]
+    out.mkdir(parents=True, exist_ok=True)
+    write_json_atomic(out / "evaluate.json", {"settings": doc["settings"] | {"weights": str(weights)}, "runs": runs, "source": str(run)})
+    return len(runs)
 
 
 def main(argv: list[str] | None = None) -> int:
     import argparse
     import sys
+
+    argv = sys.argv[1:] if argv is None else argv
+    if argv[:1] == ["plan"]:
+        from nbvplan.errors import NbvplanError
+
+        ap = argparse.ArgumentParser(description="Plan an evaluate run's VIN runs again with other weights.")
+        ap.add_argument("run", type=Path)
+        ap.add_argument("weights", type=Path)
+        ap.add_argument("--out", type=Path, required=True)
+        ap.add_argument("--workers", type=int, default=2)
+        a = ap.parse_args(argv[1:])
+        try:
+            n = plan_like(a.run, a.weights, a.out, a.workers)
+        except NbvplanError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
+        print(f"{n} plans -> {a.out / 'evaluate.json'}")
+        return 0
 
     from nbvplan.errors import NbvplanError
     from nbvplan.features import CHANNELS
@@ -329,12 +467,12 @@ def main(argv: list[str] | None = None) -> int:
     if a.epochs < 1:
         return 0
     arms = [("without", CHANNELS), ("with", CHANNELS + 2)]
-    tasks = [(a.out / arm, ch, a.epochs, seed) for seed in seeds for arm, ch in arms]
+    tasks = [(a.out / arm, ch, a.epochs, seed, a.out / "weights" / f"{arm}-seed{seed}.safetensors") for seed in seeds for arm, ch in arms]
     results = dict(run_tasks(_fit_arm, tasks, a.workers, None, ordered=True))
     print(f"# validation decisions of {a.dataset} at stages {sorted(stages)}; {a.epochs} epochs; share of the best RRI / Spearman per stage, validation loss")
     print("| input | seed | " + " | ".join(f"share {s}" for s in sorted(stages)) + " | " + " | ".join(f"Spearman {s}" for s in sorted(stages)) + " | loss |")
     print("|---|---:|" + "---:|" * (2 * len(stages) + 1))
-    for i, (path, ch, _, seed) in enumerate(tasks):
+    for i, (path, ch, _, seed, _) in enumerate(tasks):
         v = results[i]
         share = " | ".join(f"{v['top1_rri_share_by_stage'][str(s)]:.3f}" for s in sorted(stages))
         rho = " | ".join(f"{v['spearman_by_stage'][str(s)]:.3f}" for s in sorted(stages))

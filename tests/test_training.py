@@ -746,6 +746,36 @@ def test_free_space_ab_datasets_hold_the_same_rows_with_and_without_the_maps(qui
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 4 and all(line.startswith("error: ") for line in err)
 
+    # plan: an evaluate run's VIN plans again, the same plans with the same 11-channel weights, and
+    # plans of the 13-channel fit with the maps computed at every step
+    from nbvplan.evaluation import EvaluateConfig, evaluate
+
+    from .conftest import SMALL, rock
+
+    (tmp_path / "m").mkdir()
+    rock(1).to_trimesh().export(str(tmp_path / "m" / "rock1.ply"))
+    cfg = EvaluateConfig(policies=("vin", "coverage"), seeds=(0, 1), max_views=4, scene=SMALL, weights=str(out / "vin.safetensors"))
+    (tmp_path / "run").mkdir()
+    (tmp_path / "run" / "evaluate.json").write_text(json.dumps(evaluate([tmp_path / "m"], cfg, workers=1)))
+    assert fs.main(["plan", str(tmp_path / "run"), str(out / "vin.safetensors"), "--out", str(tmp_path / "again"), "--workers", "1"]) == 0
+    key = lambda r: (r["mesh"], r["seed"])  # noqa: E731
+    ref = sorted((r for r in json.loads((tmp_path / "run" / "evaluate.json").read_text())["runs"] if r["policy"] == "vin"), key=key)
+    again = sorted(json.loads((tmp_path / "again" / "evaluate.json").read_text())["runs"], key=key)
+    assert len(ref) == len(again) == 2
+    assert [[st["candidate"] for st in r["steps"]] for r in again] == [[st["candidate"] for st in r["steps"]] for r in ref]
+    assert [[st["chamfer"] for st in r["steps"]] for r in again] == [[st["chamfer"] for st in r["steps"]] for r in ref]
+    weights13 = tmp_path / "ab" / "weights" / "with-seed0.safetensors"
+    assert fs.load_any_weights(weights13).config.in_channels == 13
+    assert fs.main(["plan", str(tmp_path / "run"), str(weights13), "--out", str(tmp_path / "maps"), "--workers", "1"]) == 0
+    maps = json.loads((tmp_path / "maps" / "evaluate.json").read_text())["runs"]
+    assert len(maps) == 2 and all(len(r["steps"]) == 4 and np.isfinite(r["steps"][-1]["chamfer"]) for r in maps)
+    capsys.readouterr()
+    assert fs.main(["plan", str(tmp_path / "run"), str(weights13), "--out", str(tmp_path / "maps"), "--workers", "1"]) == 2  # exists
+    assert fs.main(["plan", str(tmp_path / "nothing"), str(weights13), "--out", str(tmp_path / "x"), "--workers", "1"]) == 2
+    assert fs.main(["plan", str(tmp_path / "run"), str(tmp_path / "none.safetensors"), "--out", str(tmp_path / "y"), "--workers", "1"]) == 2
+    assert not (tmp_path / "x").exists() and not (tmp_path / "y").exists()
+    assert len(capsys.readouterr().err.strip().splitlines()) == 3
+
 
 def test_head_probe_scores_every_head_on_the_validation_decisions(quick, tmp_path, capsys):
     """``benchmarks/head_probe.py``: a row per input of the head, each stage's share of the best RRI

@@ -216,11 +216,11 @@ def replay_trajectory(path: str | Path, stored: dict, settings: dict):
     ``path`` the mesh, ``stored`` its shard's arrays (``group`` and ``candidate`` (N,) at least),
     ``settings`` its dataset's (the manifest's ``settings``). Yields ``(state, rows, keep)`` at each
     stored stage in order: the :class:`nbvplan.policy.PlanState` of that stage (base views from the
-    mesh's seed as :func:`rollout_mesh` draws them, no ground-truth metrics), ``rows`` (N,) bool, the
-    shard's rows of that stage, and ``keep`` (K,) int64, their candidate indices; after the caller has used the state, the one candidate that
-    leaves the stored unvisited set is captured. Raises RuntimeError where the replay departs from
-    the stored trajectory (one trajectory per mesh only).
-    """
+    mesh's seed as :func:`rollout_mesh` draws them, no ground-truth metrics), ``rows`` (N,) bool,
+    the shard's rows of that stage, and ``keep`` (K,) int64, their candidate indices. Once the
+    caller has used the state, the one candidate that leaves the stored unvisited set is captured.
+    Raises RuntimeError where the replay departs from the stored trajectory (one trajectory per
+    mesh only)."""
     from .mesh import load_mesh
     from .policy import PlanState, base_views
     from .scene import Scene
