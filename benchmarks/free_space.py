@@ -21,20 +21,23 @@ surface itself does not count as free. Frames: Z up, metres, camera-to-world 4x4
 :func:`free_space_maps` gives 2 numbers per ray: with ``rays`` equal to the feature grid (32),
 one per cell of VIN's input, at the cell's centre.
 
-The script replays each mesh's stored trajectory of DATASET (as ``refeature_dataset.py`` does)
-and writes two datasets of the decisions at ``--stages`` (views captured): ``DIR/without``, those
-rows of the source as they are, and ``DIR/with``, the same rows with the 2 maps appended to the
-feature grid as channels 12 and 13 (float16, as the grid is stored). A rerun resumes. With
-``--epochs`` it then fits a VIN of each (``nbvplan.training.fit``, the CLI's defaults but for the
-input channels; each seed of ``--seeds`` for both) and prints, per stage of the validation split,
-the share of the best RRI its top choice gets, its Spearman correlation and its validation loss:
-an A/B of the input at the decision level. Each fit's weights go to ``DIR/weights/ARM-seedS``
-(``.safetensors`` and ``.json``, as ``nbvplan train fit`` writes them). ``nbvplan`` itself will not
-load a 13-channel VIN (the maps are not part of the product), so ``plan`` does: it plans every VIN
-run of an ``nbvplan evaluate`` folder RUN (the same meshes, categories, seeds, view count and scene
-settings) with WEIGHTS, computing the maps at every step when the weights read 13 channels, and
-writes ``DIR/evaluate.json`` with those runs, for ``vin_target.py RUN --vin-from DIR``. Exit 2 with one line for a folder that is
-not a dataset, a bad ``--stages``, or an ``--out`` made from another dataset or with other settings.
+The script replays each mesh's stored trajectory of DATASET
+(:func:`nbvplan.training.replay_trajectory`) and writes two datasets of the decisions at
+``--stages`` (views captured): ``DIR/without``, those rows of the source as they are, and
+``DIR/with``, the same rows with the 2 maps appended to the feature grid as channels 12 and 13
+(float16, as the grid is stored). A rerun resumes. With ``--epochs`` it then fits a VIN of each
+(``nbvplan.training.fit``, the CLI's defaults but for the input channels; each seed of ``--seeds``
+for both) and prints, per stage of the validation split, the share of the best RRI its top choice
+gets, its Spearman correlation and its validation loss: an A/B of the input at the decision level.
+Each fit's weights go to ``DIR/weights/ARM-seedS.safetensors`` and ``.json``, as ``nbvplan train
+fit`` writes them, never over existing ones. ``nbvplan`` itself will not load a 13-channel VIN (the
+maps are not part of the product), so ``plan`` does: it plans every VIN run of an ``nbvplan
+evaluate`` folder RUN (the same meshes, categories, seeds, view count and scene settings) with
+WEIGHTS, computing the maps at every step when the weights read 13 channels, and writes
+``DIR/evaluate.json`` with those runs, for ``vin_target.py RUN --vin-from DIR``. Exit 2 with one
+line for a folder that is not a dataset, a bad ``--stages`` or ``--rays``, an ``--out`` made from
+another dataset or with other settings, or weights of a seed already fitted; and, for ``plan``, for
+a RUN that is not an evaluate folder, missing weights or an existing ``--out``.
 """
 
 from __future__ import annotations
@@ -468,6 +471,10 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     arms = [("without", CHANNELS), ("with", CHANNELS + 2)]
     tasks = [(a.out / arm, ch, a.epochs, seed, a.out / "weights" / f"{arm}-seed{seed}.safetensors") for seed in seeds for arm, ch in arms]
+    done = [str(t[4]) for t in tasks if t[4].exists()]
+    if done:
+        print(f"error: '{done[0]}' exists; fit other --seeds, or move the weights away to refit", file=sys.stderr)
+        return 2
     results = dict(run_tasks(_fit_arm, tasks, a.workers, None, ordered=True))
     print(f"# validation decisions of {a.dataset} at stages {sorted(stages)}; {a.epochs} epochs; share of the best RRI / Spearman per stage, validation loss")
     print("| input | seed | " + " | ".join(f"share {s}" for s in sorted(stages)) + " | " + " | ".join(f"Spearman {s}" for s in sorted(stages)) + " | loss |")

@@ -738,6 +738,8 @@ def test_free_space_ab_datasets_hold_the_same_rows_with_and_without_the_maps(qui
             assert e["grid"].shape[1] == 13 and np.all((e["grid"][:, 11:] >= 0) & (e["grid"][:, 11:] <= 1))
     assert fs.main(argv) == 0
     assert "0 meshes replayed" in capsys.readouterr().out
+    assert fs.main(argv + ["--epochs", "1"]) == 2  # the seed-0 weights exist
+    assert "exists" in capsys.readouterr().err
     assert fs.main(argv[:-4] + ["--stages", "9", "--rays", str(grid)]) == 2  # other settings, same --out
     assert fs.main([str(source), "--out", str(tmp_path / "r"), "--rays", str(grid + 1)]) == 2
     assert fs.main([str(source), "--out", str(tmp_path / "s"), "--stages", "x"]) == 2
