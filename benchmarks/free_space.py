@@ -367,6 +367,7 @@ def plan_mesh(args) -> list[dict]:
     import torch
 
     torch.set_num_threads(1)
+    from nbvplan.evaluation import run_record
     from nbvplan.mesh import load_mesh
     from nbvplan.policy import plan
     from nbvplan.report import json_safe
@@ -380,11 +381,7 @@ def plan_mesh(args) -> list[dict]:
     for seed in seeds:
         t = time.perf_counter()
         result = plan(scene, scorer, settings["max_views"], seed)
-        runs.append(json_safe({
-            "mesh": str(path), "name": mesh.name, "category": category, "policy": "vin", "seed": seed,
-            "diagonal_m": mesh.diagonal, "stop_reason": result.stop_reason, "seconds": time.perf_counter() - t,
-            "steps": [{"step": s.step, "candidate": s.candidate, **s.metrics.to_dict()} for s in result.steps],
-        }))
+        runs.append(json_safe(run_record(path, mesh, category, "vin", seed, result, time.perf_counter() - t)))
     return runs
 
 

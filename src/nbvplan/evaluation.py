@@ -171,6 +171,23 @@ def _scorer(policy: str, weights: str | None, mirror: bool = False):
     return _SCORERS[key]
 
 
+def run_record(path, mesh, category: str, policy: str, seed: int, result, seconds: float) -> dict:
+    """One plan's entry in ``evaluate.json``'s ``runs`` (before :func:`json_safe`): the mesh file,
+    name, category and diagonal, the policy and seed, the stop reason, the seconds it took and
+    each step's candidate and metrics (``result`` a :class:`nbvplan.policy.PlanResult`)."""
+    return {
+        "mesh": str(path),
+        "name": mesh.name,
+        "category": category,
+        "policy": policy,
+        "seed": seed,
+        "diagonal_m": mesh.diagonal,
+        "stop_reason": result.stop_reason,
+        "seconds": seconds,
+        "steps": [{"step": s.step, "candidate": s.candidate, **s.metrics.to_dict()} for s in result.steps],
+    }
+
+
 def evaluate_mesh(task: tuple[str, str, EvaluateConfig]) -> dict:
     """Every policy, seed and budget of one mesh: ``{"mesh", "runs": [...], "skipped": None}``, or
     ``{"mesh", "runs": [], "skipped": {"mesh", "reason"}}`` when the file cannot be read.
@@ -189,17 +206,7 @@ def evaluate_mesh(task: tuple[str, str, EvaluateConfig]) -> dict:
     for seed, policy, (label, budget) in ((sd, po, bu) for sd in config.seeds for po in config.policies for bu in _budget_runs(config)):
         t = time.perf_counter()
         result = plan(scene, _scorer(policy, config.weights, config.vin_mirror), views, seed, budget=budget)
-        run = {
-            "mesh": str(path),
-            "name": mesh.name,
-            "category": category,
-            "policy": policy,
-            "seed": seed,
-            "diagonal_m": mesh.diagonal,
-            "stop_reason": result.stop_reason,
-            "seconds": time.perf_counter() - t,
-            "steps": [{"step": s.step, "candidate": s.candidate, **s.metrics.to_dict()} for s in result.steps],
-        }
+        run = run_record(path, mesh, category, policy, seed, result, time.perf_counter() - t)
         if label is not None:
             run |= {"budget": label, "flight_s": result.flight_seconds, "travel_m": result.steps[-1].travel, "unsafe_legs": result.unsafe_legs()}
         runs.append(json_safe(run))
