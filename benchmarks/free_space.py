@@ -243,11 +243,10 @@ def build(source: Path, out: Path, stages: set[int], rays: int, workers: int) ->
     """Write ``out/without`` and ``out/with`` (see the module doc); resumes a stopped run."""
     import copy
     import json
-    import os
     import time
 
     from nbvplan.errors import InputError
-    from nbvplan.io import write_json_atomic
+    from nbvplan.io import write_json_atomic, write_npz_atomic
     from nbvplan.parallel import run_tasks
     from nbvplan.training import read_manifest
 
@@ -272,9 +271,7 @@ def build(source: Path, out: Path, stages: set[int], rays: int, workers: int) ->
     for i, (plain, extra, sec) in run_tasks(replay, args, workers, None, ordered=True):
         for arm, data in (("without", plain), ("with", extra)):  # "with" last: it marks the mesh done
             dst = out / arm / manifest["meshes"][todo[i]]["shard"]
-            tmp = dst.with_name(f".{dst.name}.tmp.npz")
-            np.savez_compressed(tmp, **data)
-            os.replace(tmp, dst)
+            write_npz_atomic(dst, data)
         print(f"{i + 1}/{len(todo)} {Path(todo[i]).name}: {sec:.1f} s", flush=True)
     counts = {}
     for k in keys:
@@ -309,21 +306,11 @@ def _fit_arm(args) -> dict:
 
 
 def load_any_weights(path: Path):
-    """A :class:`nbvplan.model.VINBundle` from ``path`` whatever its input channels (the product's
-    loader, :func:`nbvplan.model.load_weights`, takes 11 only)."""
-    import json
+    """A :class:`nbvplan.model.VINBundle` from ``path`` whatever its input channels, with every other
+    check of the product's loader (:func:`nbvplan.model.load_weights`, which takes 11 only)."""
+    from nbvplan.model import load_weights
 
-    from safetensors.torch import load_file
-
-    from nbvplan.features import FeatureConfig
-    from nbvplan.model import VINBundle, VINConfig, build_model
-
-    meta = json.loads(path.with_suffix(".json").read_text())
-    cfg = VINConfig(**meta["model"])
-    model = build_model(cfg)
-    model.load_state_dict(load_file(str(path)))
-    model.eval()
-    return VINBundle(model, cfg, FeatureConfig(**meta["features"]), {k: v for k, v in meta.items() if k not in ("model", "features")})
+    return load_weights(path, channels=None)
 
 
 class MapsVINScorer:

@@ -20,7 +20,6 @@ from __future__ import annotations
 import argparse
 import copy
 import json
-import os
 import sys
 import time
 from pathlib import Path
@@ -64,7 +63,7 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--check", type=int, default=0, help="meshes to recompute at the stored sizes first and compare")
     a = ap.parse_args()
-    from nbvplan.io import write_json_atomic
+    from nbvplan.io import write_json_atomic, write_npz_atomic
     from nbvplan.parallel import run_tasks
     from nbvplan.training import read_manifest, stored_configs
 
@@ -103,9 +102,7 @@ def main() -> None:
     total = 0.0
     for i, (new, sec) in run_tasks(replay, args, a.workers, None, ordered=True):
         dst = a.out / manifest["meshes"][todo[i]]["shard"]
-        tmp = dst.with_name(f".{dst.name}.tmp.npz")
-        np.savez_compressed(tmp, **new)
-        os.replace(tmp, dst)
+        write_npz_atomic(dst, new)
         total += sec
         print(f"{i + 1}/{len(todo)} {Path(todo[i]).name}: {sec:.1f} s", flush=True)
     write_json_atomic(a.out / "manifest.json", out_manifest)

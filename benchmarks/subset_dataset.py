@@ -71,12 +71,12 @@ def cut_shard(src: Path, dst: Path, stages: set[int]) -> int:
     (atomically; every array of the shard cut alike); returns the number of rows kept."""
     import numpy as np
 
+    from nbvplan.io import write_npz_atomic
+
     with np.load(src) as d:
         arrays = {k: d[k] for k in d.files}
     keep = _rows_at(src, stages)
-    tmp = dst.with_name(f".{dst.name}.tmp.npz")
-    np.savez_compressed(tmp, **{k: v[keep] for k, v in arrays.items()})
-    os.replace(tmp, dst)
+    write_npz_atomic(dst, {k: v[keep] for k, v in arrays.items()})
     return int(keep.sum())
 
 

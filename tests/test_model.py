@@ -99,6 +99,23 @@ def test_weights_round_trip(tmp_path):
     assert back.features == FeatureConfig(32, 8) and back.config == SMALL
 
 
+def test_dropout_acts_only_while_training(tmp_path):
+    cfg = dataclasses.replace(SMALL, dropout=0.5)
+    torch.manual_seed(0)
+    drop = build_model(cfg)
+    plain = build_model(SMALL)
+    plain.load_state_dict(drop.state_dict())  # the same parameters: dropout adds none
+    grid = torch.randn(6, 11, 8, 8)
+    empty, base = torch.rand(6, 2), torch.full((6,), 3.0)
+    drop.eval(), plain.eval()
+    assert torch.equal(drop(grid, empty, base), plain(grid, empty, base))
+    drop.train(), plain.train()
+    assert torch.equal(plain(grid, empty, base), plain(grid, empty, base))
+    assert not torch.equal(drop(grid, empty, base), plain(grid, empty, base))
+    save_weights(VINBundle(drop, cfg, FeatureConfig(32, 8), {}), tmp_path / "vin.safetensors")
+    assert load_weights(tmp_path / "vin.safetensors").config.dropout == 0.5
+
+
 def test_bad_weights_are_refused_clearly(tmp_path):
     with pytest.raises(InputError, match="do not exist"):
         load_weights(tmp_path / "none.safetensors")
@@ -118,6 +135,10 @@ def test_bad_weights_are_refused_clearly(tmp_path):
     save_weights(VINBundle(build_model(other), other, FeatureConfig(32, 8), {}), p)
     with pytest.raises(InputError, match="feature channels"):
         load_weights(p)
+    assert load_weights(p, channels=None).config.in_channels == 7  # an experiment's own input
+    p.write_bytes(b"\x00garbage" * 10)
+    with pytest.raises(InputError, match="corrupt"):  # every other check still holds
+        load_weights(p, channels=None)
 
 
 def test_an_ensemble_averages_independent_members(tmp_path):

@@ -60,6 +60,14 @@ def write_atomic(path: str | Path, writer) -> None:
         raise
 
 
+def write_npz_atomic(path: str | Path, arrays: dict) -> None:
+    """Write ``arrays`` (name -> numpy array) to ``path`` as a compressed ``.npz``, atomically
+    (:func:`write_atomic`): a reader sees the old file or the whole new one, never a part."""
+    import numpy as np
+
+    write_atomic(path, lambda tmp: np.savez_compressed(tmp, **arrays))
+
+
 def read_json(path: str | Path, what: str, expected: str):
     """The JSON document at ``path``; a missing or broken file is an :class:`InputError` that names
     ``what`` it was (e.g. ``"pose file"``) and the ``expected`` content."""

@@ -48,6 +48,9 @@ class VINConfig:
     """Networks in the ensemble; the score is the mean of their expected ranks (1: one VIN, as the paper)."""
     pose: int = 0
     """F_pose inputs of the MLP: 0 (the paper's VIN) or :data:`nbvplan.features.POSE_FEATURES`."""
+    dropout: float = 0.0
+    """Dropout probability on the rank MLP's hidden activations while training (0: none, as the
+    paper); a VIN in eval mode, as every scorer runs it, is the same network either way."""
 
 
 def build_model(cfg: VINConfig):
@@ -102,7 +105,12 @@ def build_model(cfg: VINConfig):
             extra = [self.encoder(self.normalise(grid)), self.side_inputs(empty, base)]
             if cfg.pose:
                 extra.append(pose)
-            return self.coral(self.mlp(torch.cat(extra, dim=1)))
+            x = torch.cat(extra, dim=1)
+            for layer in self.mlp:
+                x = layer(x)
+                if cfg.dropout and isinstance(layer, nn.ReLU):
+                    x = nn.functional.dropout(x, cfg.dropout, self.training)
+            return self.coral(x)
 
     class Ensemble(nn.Module):
         def __init__(self) -> None:
@@ -181,16 +189,14 @@ def save_weights(bundle: VINBundle, path: str | Path) -> None:
     """Write ``path`` (safetensors) and ``path`` with ``.json`` (config, bins, summary), atomically."""
     from safetensors.torch import save_file
 
-    from .io import write_json_atomic
+    from .io import write_atomic, write_json_atomic
 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
     state = {k: v.detach().cpu().contiguous() for k, v in bundle.model.state_dict().items()}
-    save_file(state, str(tmp), metadata={"format": FORMAT})
     meta = {"format": FORMAT, "model": asdict(bundle.config), "features": bundle.features.to_dict(), **bundle.meta}
     write_json_atomic(_meta_path(path), meta)
-    tmp.replace(path)
+    write_atomic(path, lambda tmp: save_file(state, tmp, metadata={"format": FORMAT}))
 
 
 def _meta_path(path: Path) -> Path:
@@ -208,8 +214,12 @@ def weights_sha256(path: str | Path) -> str:
     return hashlib.sha256(file_digest(path) + file_digest(_meta_path(path))).hexdigest()
 
 
-def load_weights(path: str | Path, device=None) -> VINBundle:
-    """Load and check a VIN; a clear :class:`InputError` for a missing, corrupt or mismatched file."""
+def load_weights(path: str | Path, device=None, channels: int | None = CHANNELS) -> VINBundle:
+    """Load and check a VIN; a clear :class:`InputError` for a missing, corrupt or mismatched file.
+
+    ``channels``: the feature channels the caller makes, which the VIN must read (the planner's
+    :data:`nbvplan.features.CHANNELS`); None takes a VIN of any channel count, for an experiment
+    that makes its own input (``benchmarks/free_space.py``)."""
     from safetensors import SafetensorError
     from safetensors.torch import load_file
 
@@ -237,9 +247,9 @@ def load_weights(path: str | Path, device=None) -> VINBundle:
             f"VIN weights '{path}' expect {cfg.pose} pose features, this nbvplan makes {POSE_FEATURES}; "
             "retrain them with 'nbvplan train all'"
         )
-    if cfg.in_channels != CHANNELS:
+    if channels is not None and cfg.in_channels != channels:
         raise InputError(
-            f"VIN weights '{path}' expect {cfg.in_channels} feature channels, this nbvplan makes {CHANNELS}; "
+            f"VIN weights '{path}' expect {cfg.in_channels} feature channels, this nbvplan makes {channels}; "
             "retrain them with 'nbvplan train all'"
         )
     try:

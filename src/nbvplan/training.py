@@ -26,7 +26,7 @@ import numpy as np
 from . import __version__
 from .errors import InputError
 from .features import FeatureConfig, pose_features, view_features
-from .io import write_json_atomic
+from .io import write_atomic, write_json_atomic, write_npz_atomic
 
 DATASET_FORMAT = "nbvplan-dataset-1"
 
@@ -303,9 +303,7 @@ def _dataset_worker(args) -> dict:
     torch.set_num_threads(1)
     t = time.perf_counter()
     data = rollout_mesh(path, config, scene_config)
-    tmp = shard.with_name(f".{shard.name}.tmp.npz")
-    np.savez_compressed(tmp, **data)
-    os.replace(tmp, shard)
+    write_npz_atomic(shard, data)
     return {"samples": int(len(data["rri"])), "seconds": time.perf_counter() - t}
 
 
@@ -912,9 +910,7 @@ def train_all(config: TrainAllConfig, out: str | Path, weights: str | Path, mode
     for i in range(n_houses):
         p = houses_dir / f"house_{i:04d}.obj"
         if not p.exists():
-            tmp = p.with_name(f".{p.name}.tmp.obj")
-            write_mesh(generate_house(i), tmp)
-            os.replace(tmp, p)
+            write_atomic(p, lambda tmp, i=i: write_mesh(generate_house(i), tmp))
         meshes.append((p, "houses"))
     if config.real_root and not config.quick:
         for p in sample_meshes(Path(config.real_root), config.real_count, offset=0):
