@@ -307,7 +307,8 @@ def _fit_arm(args) -> dict:
 
 def load_any_weights(path: Path):
     """A :class:`nbvplan.model.VINBundle` from ``path`` whatever its input channels, with every other
-    check of the product's loader (:func:`nbvplan.model.load_weights`, which takes 11 only)."""
+    check of the product's loader (:func:`nbvplan.model.load_weights`; the planner's call of it
+    takes 11 channels only)."""
     from nbvplan.model import load_weights
 
     return load_weights(path, channels=None)
