@@ -2,7 +2,7 @@
 
 Usage: python benchmarks/free_space.py DATASET --out DIR [--stages 3,4,5] [--rays 32] [--workers 2]
        [--epochs 14 --seeds 0,1]
-       python benchmarks/free_space.py plan RUN WEIGHTS --out DIR [--workers 2]
+       python benchmarks/free_space.py plan RUN WEIGHTS --out DIR [--max-views N] [--workers 2]
 
 VIN's image features (:mod:`nbvplan.features`) see only the reconstructed surface. They cannot
 tell a candidate that looks at a gap with nothing behind it from one that looks into a pocket no
@@ -37,7 +37,8 @@ WEIGHTS, computing the maps at every step when the weights read 13 channels, and
 ``DIR/evaluate.json`` with those runs, for ``vin_target.py RUN --vin-from DIR``. Exit 2 with one
 line for a folder that is not a dataset, a bad ``--stages`` or ``--rays``, an ``--out`` made from
 another dataset or with other settings, or weights of a seed already fitted; and, for ``plan``, for
-a RUN that is not an evaluate folder, missing weights or an existing ``--out``.
+a RUN that is not an evaluate folder, missing weights, an existing ``--out`` or a ``--max-views``
+outside 1 to the run's view count.
 """
 
 from __future__ import annotations
@@ -373,9 +374,10 @@ def plan_mesh(args) -> list[dict]:
     return runs
 
 
-def plan_like(run: Path, weights: Path, out: Path, workers: int) -> int:
-    """Plan RUN's VIN runs with ``weights`` into ``out/evaluate.json`` (see the module doc); returns
-    the number of plans."""
+def plan_like(run: Path, weights: Path, out: Path, workers: int, max_views: int | None = None) -> int:
+    """Plan RUN's VIN runs with ``weights`` into ``out/evaluate.json`` (see the module doc), to
+    ``max_views`` views (None: the run's own; more than the run's is refused); returns the number
+    of plans."""
     import json
 
     from nbvplan.errors import InputError
@@ -390,16 +392,20 @@ def plan_like(run: Path, weights: Path, out: Path, workers: int) -> int:
         raise InputError(f"weights '{weights}' or the JSON beside them do not exist; give the path of a fit's .safetensors")
     if (out / "evaluate.json").exists():
         raise InputError(f"'{out}' already holds a run; give a new --out")
+    views = doc["settings"]["max_views"]
+    if max_views is not None and not 1 <= max_views <= views:
+        raise InputError(f"--max-views {max_views} must be between 1 and the run's {views}; give e.g. --max-views 6")
+    settings = doc["settings"] | {"max_views": max_views or views}
     meshes: dict[str, tuple[str, list[int]]] = {}
     for r in doc["runs"]:
         if r["policy"] == "vin":
             meshes.setdefault(r["mesh"], (r["category"], []))[1].append(int(r["seed"]))
     if not meshes:
         raise InputError(f"'{run}' has no VIN runs to plan again; evaluate with --policies vin")
-    tasks = [(m, c, sorted(seeds), doc["settings"], str(weights)) for m, (c, seeds) in sorted(meshes.items())]
+    tasks = [(m, c, sorted(seeds), settings, str(weights)) for m, (c, seeds) in sorted(meshes.items())]
     runs = [r for _, part in run_tasks(plan_mesh, tasks, workers, None, ordered=True) for r in part]
     out.mkdir(parents=True, exist_ok=True)
-    write_json_atomic(out / "evaluate.json", {"settings": doc["settings"] | {"weights": str(weights)}, "runs": runs, "source": str(run)})
+    write_json_atomic(out / "evaluate.json", {"settings": settings | {"weights": str(weights)}, "runs": runs, "source": str(run)})
     return len(runs)
 
 
@@ -416,9 +422,10 @@ def main(argv: list[str] | None = None) -> int:
         ap.add_argument("weights", type=Path)
         ap.add_argument("--out", type=Path, required=True)
         ap.add_argument("--workers", type=int, default=2)
+        ap.add_argument("--max-views", type=int, help="plan to this many views (default: the run's)")
         a = ap.parse_args(argv[1:])
         try:
-            n = plan_like(a.run, a.weights, a.out, a.workers)
+            n = plan_like(a.run, a.weights, a.out, a.workers, a.max_views)
         except NbvplanError as exc:
             print(f"error: {exc}", file=sys.stderr)
             return 2

@@ -766,6 +766,11 @@ def test_free_space_ab_datasets_hold_the_same_rows_with_and_without_the_maps(qui
     assert len(ref) == len(again) == 2
     assert [[st["candidate"] for st in r["steps"]] for r in again] == [[st["candidate"] for st in r["steps"]] for r in ref]
     assert [[st["chamfer"] for st in r["steps"]] for r in again] == [[st["chamfer"] for st in r["steps"]] for r in ref]
+    # to fewer views: the first steps of the same plans
+    assert fs.main(["plan", str(tmp_path / "run"), str(out / "vin.safetensors"), "--out", str(tmp_path / "short"), "--max-views", "3", "--workers", "1"]) == 0
+    short = json.loads((tmp_path / "short" / "evaluate.json").read_text())
+    assert short["settings"]["max_views"] == 3
+    assert [[st["candidate"] for st in r["steps"]] for r in sorted(short["runs"], key=key)] == [[st["candidate"] for st in r["steps"]][:3] for r in ref]
     weights13 = tmp_path / "ab" / "weights" / "with-seed0.safetensors"
     assert fs.load_any_weights(weights13).config.in_channels == 13
     assert fs.main(["plan", str(tmp_path / "run"), str(weights13), "--out", str(tmp_path / "maps"), "--workers", "1"]) == 0
@@ -775,8 +780,9 @@ def test_free_space_ab_datasets_hold_the_same_rows_with_and_without_the_maps(qui
     assert fs.main(["plan", str(tmp_path / "run"), str(weights13), "--out", str(tmp_path / "maps"), "--workers", "1"]) == 2  # exists
     assert fs.main(["plan", str(tmp_path / "nothing"), str(weights13), "--out", str(tmp_path / "x"), "--workers", "1"]) == 2
     assert fs.main(["plan", str(tmp_path / "run"), str(tmp_path / "none.safetensors"), "--out", str(tmp_path / "y"), "--workers", "1"]) == 2
-    assert not (tmp_path / "x").exists() and not (tmp_path / "y").exists()
-    assert len(capsys.readouterr().err.strip().splitlines()) == 3
+    assert fs.main(["plan", str(tmp_path / "run"), str(weights13), "--out", str(tmp_path / "z"), "--max-views", "9", "--workers", "1"]) == 2
+    assert not any((tmp_path / d).exists() for d in ("x", "y", "z"))
+    assert len(capsys.readouterr().err.strip().splitlines()) == 4
 
 
 def test_head_probe_scores_every_head_on_the_validation_decisions(quick, tmp_path, capsys):
