@@ -163,7 +163,8 @@ def test_bad_weights_on_the_command_line(mesh_file, tmp_path):
         (["--stage-weight", "3=3,four=2"], "part 'four=2' is not STAGE=WEIGHT"), (["--stage-weight", "3=-1"], "part '3=-1'"),
         (["--stage-weight", "3=1,3=2"], "names a stage twice"), (["--category-weight", "houses"], "part 'houses' is not CATEGORY=WEIGHT"),
         (["--category-weight", "houses=1,houses=2"], "names a category twice"), (["--category-weight", "=2"], "part '=2'"), (["--members", "2", "--workers", "0"], "--workers 0 is not positive"),
-        (["--lr", "-1"], "--lr -1.0 is not a positive number"),
+        (["--lr", "-1"], "--lr -1.0 is not a positive number"), (["--dropout", "1"], "--dropout in [0, 1)"),
+        (["--weight-decay", "-0.1"], "--weight-decay must be at least 0"),
     ):
         r = runner.invoke(app, ["train", "fit", str(tmp_path), "--out", str(tmp_path / "v.safetensors"), *opt])
         assert r.exit_code == 2 and msg in r.stderr and not (tmp_path / "v.safetensors").exists()

@@ -876,3 +876,27 @@ def test_label_ceiling_reads_a_dataset_and_refuses_bad_input(quick, tmp_path, ca
     assert ceiling.main([str(out / "dataset"), "--classes", "x"]) == 2
     assert ceiling.main([str(tmp_path / "none")]) == 2
     assert len(capsys.readouterr().err.strip().splitlines()) == 3
+
+
+def test_fit_takes_weight_decay_and_dropout_and_records_them(quick, tmp_path):
+    """``train fit --weight-decay --dropout``: both reach the fit (other weights than the defaults'),
+    are recorded in the JSON, and the weights load and plan like any other."""
+    import torch
+    from typer.testing import CliRunner
+
+    from nbvplan.cli import app
+    from nbvplan.model import load_weights
+
+    out, _ = quick
+    runner = CliRunner()
+    states = {}
+    for name, opts in (("plain", []), ("wd", ["--weight-decay", "0.5"]), ("dp", ["--dropout", "0.3"])):
+        w = tmp_path / f"{name}.safetensors"
+        r = runner.invoke(app, ["train", "fit", str(out / "dataset"), "--out", str(w), "--epochs", "1", *opts])
+        assert r.exit_code == 0, r.output
+        meta = json.loads(w.with_suffix(".json").read_text())
+        assert meta["fit"]["weight_decay"] == (0.5 if name == "wd" else 1e-2)
+        assert meta["model"]["dropout"] == (0.3 if name == "dp" else 0.0)
+        states[name] = load_weights(w).model.state_dict()
+    for name in ("wd", "dp"):
+        assert not torch.equal(states[name]["coral.weight.weight"], states["plain"]["coral.weight.weight"])

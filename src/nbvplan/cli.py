@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import json
 import math
@@ -661,6 +662,8 @@ def train_fit(
     mirror_augment: Annotated[bool, typer.Option("--mirror-augment", help="Mirror each training batch with probability 1/2 (see --vin-mirror).")] = False,
     stage_weight: StageWeightOpt = "",
     category_weight: CategoryWeightOpt = "",
+    weight_decay: Annotated[float, typer.Option("--weight-decay", help="AdamW's decoupled weight decay.")] = 1e-2,
+    dropout: Annotated[float, typer.Option("--dropout", help="Dropout probability on the rank MLP's hidden layers while training (0: none, as the paper and the shipped weights).")] = 0.0,
     force: Annotated[bool, typer.Option("--force", help="Overwrite existing weights.")] = False,
 ) -> None:
     """Train VIN with the CORAL loss on a dataset and write the weights.
@@ -682,14 +685,17 @@ def train_fit(
         raise InputError(f"--labels {labels!r} is unknown; use 'stage' or 'view'")
     if listwise < 0 or temperature <= 0:
         raise InputError("--listwise must be at least 0 and --temperature above 0")
+    if not weight_decay >= 0 or not 0 <= dropout < 1:
+        raise InputError(f"--weight-decay must be at least 0 and --dropout in [0, 1); got {weight_decay} and {dropout}")
     con = console()
     show = _epoch_printer(con) if os.environ.get("RANK", "0") == "0" else None
     fit_cfg = FitConfig(
         epochs=epochs, lr=lr, device=device, labels=labels, listwise=listwise, temperature=temperature, seed=seed,
         mirror_augment=mirror_augment, stage_weights=_stage_weights(stage_weight),
-        category_weights=_category_weights(category_weight),
+        category_weights=_category_weights(category_weight), weight_decay=weight_decay,
     )
-    bundle = fit(dataset, _vin_config(hidden, members, pose, classes), fit_cfg, show, workers)
+    model_cfg = dataclasses.replace(_vin_config(hidden, members, pose, classes), dropout=dropout)
+    bundle = fit(dataset, model_cfg, fit_cfg, show, workers)
     bundle.meta["command"] = "nbvplan train fit " + " ".join(sys.argv[3:])
     if os.environ.get("RANK", "0") == "0":  # under torchrun, rank 0 writes
         save_weights(bundle, out)
