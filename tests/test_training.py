@@ -900,3 +900,26 @@ def test_fit_takes_weight_decay_and_dropout_and_records_them(quick, tmp_path):
         states[name] = load_weights(w).model.state_dict()
     for name in ("wd", "dp"):
         assert not torch.equal(states[name]["coral.weight.weight"], states["plain"]["coral.weight.weight"])
+
+
+def test_split_share_matches_the_fit_log_on_the_validation_split(quick, tmp_path, capsys):
+    """``benchmarks/split_share.py``: pooled over categories, its validation shares are the fit's
+    logged ``top1_rri_share_by_stage``; a row per split and category; bad input exits 2 with one line."""
+    from .conftest import benchmark_module
+
+    out, _ = quick
+    ss = benchmark_module("split_share")
+    logged = json.loads((out / "vin.json").read_text())["validation"]["top1_rri_share_by_stage"]
+    stages = {int(s) for s in logged}
+    got = ss.shares([out / "dataset"], out / "vin.safetensors", stages)
+    for s in stages:
+        pooled = [x for (split, _, st), v in got.items() if split == "val" and st == s for x in v]
+        assert np.mean(pooled) == pytest.approx(logged[str(s)], abs=1e-6)
+    assert {k[0] for k in got} == {"train", "val"} and all(0.0 <= x <= 1.0 for v in got.values() for x in v)
+    assert ss.main([str(out / "dataset"), "--weights", str(out / "vin.safetensors"), "--stages", ",".join(map(str, sorted(stages)))]) == 0
+    rows = [line for line in capsys.readouterr().out.splitlines() if line.startswith("| train") or line.startswith("| val")]
+    assert len(rows) == len({(k[0], k[1]) for k in got})
+    assert ss.main([str(tmp_path / "none"), "--weights", str(out / "vin.safetensors")]) == 2
+    assert ss.main([str(out / "dataset"), "--weights", str(tmp_path / "none.safetensors")]) == 2
+    assert ss.main([str(out / "dataset"), "--stages", "0"]) == 2
+    assert len(capsys.readouterr().err.strip().splitlines()) == 3
