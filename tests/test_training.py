@@ -738,6 +738,28 @@ def test_free_space_ab_datasets_hold_the_same_rows_with_and_without_the_maps(qui
             assert e["grid"].shape[1] == 13 and np.all((e["grid"][:, 11:] >= 0) & (e["grid"][:, 11:] <= 1))
     assert fs.main(argv) == 0
     assert "0 meshes replayed" in capsys.readouterr().out
+
+    # nbvplan train fit reads the channel count from the dataset: a 13-channel VIN here, which
+    # the planner refuses; datasets of other channel counts are not fitted together
+    from typer.testing import CliRunner
+
+    from nbvplan.cli import app
+    from nbvplan.model import load_weights
+    from nbvplan.training import FitConfig, dataset_channels, open_datasets
+
+    assert dataset_channels(open_datasets(tmp_path / "ab" / "with")) == 13 and dataset_channels(open_datasets(source)) == 11
+    runner = CliRunner()
+    w13 = tmp_path / "w13.safetensors"
+    r = runner.invoke(app, ["train", "fit", str(tmp_path / "ab" / "with"), "--epochs", "1", "--out", str(w13)])
+    assert r.exit_code == 0, r.output
+    assert load_weights(w13, channels=None).config.in_channels == 13
+    with pytest.raises(InputError, match="expect 13 feature channels"):
+        load_weights(w13)
+    r = runner.invoke(app, ["train", "fit", str(tmp_path / "ab" / "with"), str(tmp_path / "ab" / "without"), "--epochs", "1", "--out", str(tmp_path / "mix.safetensors")])
+    assert r.exit_code == 2 and "feature channels" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    with pytest.raises(InputError, match="13 feature channels, the VIN reads 11"):
+        fit(tmp_path / "ab" / "with", config=FitConfig(epochs=1))
+    capsys.readouterr()
     assert fs.main(argv + ["--epochs", "1"]) == 2  # the seed-0 weights exist
     assert "exists" in capsys.readouterr().err
     assert fs.main(argv[:-4] + ["--stages", "9", "--rays", str(grid)]) == 2  # other settings, same --out

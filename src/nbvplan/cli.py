@@ -694,7 +694,10 @@ def train_fit(
         mirror_augment=mirror_augment, stage_weights=_stage_weights(stage_weight),
         category_weights=_category_weights(category_weight), weight_decay=weight_decay,
     )
-    model_cfg = dataclasses.replace(_vin_config(hidden, members, pose, classes), dropout=dropout)
+    from .training import dataset_channels, open_datasets
+
+    channels = dataset_channels(open_datasets(dataset))  # 11 for 'train data'; an experiment's may hold more
+    model_cfg = dataclasses.replace(_vin_config(hidden, members, pose, classes), dropout=dropout, in_channels=channels)
     bundle = fit(dataset, model_cfg, fit_cfg, show, workers)
     bundle.meta["command"] = "nbvplan train fit " + " ".join(sys.argv[3:])
     if os.environ.get("RANK", "0") == "0":  # under torchrun, rank 0 writes

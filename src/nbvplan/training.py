@@ -25,7 +25,7 @@ import numpy as np
 
 from . import __version__
 from .errors import InputError
-from .features import FeatureConfig, pose_features, view_features
+from .features import CHANNELS, FeatureConfig, pose_features, view_features
 from .io import write_atomic, write_json_atomic, write_npz_atomic
 
 DATASET_FORMAT = "nbvplan-dataset-1"
@@ -468,6 +468,31 @@ def dataset_meshes(opened: list[tuple[Path, dict]]) -> dict[str, dict]:
     return out
 
 
+def dataset_channels(opened: list[tuple[Path, dict]]) -> int:
+    """The feature channels of the grids of :func:`open_datasets`' datasets (11, the planner's
+    :data:`nbvplan.features.CHANNELS`, for ``nbvplan train data``'s; more for an experiment's
+    dataset such as ``benchmarks/free_space.py``'s), read from each dataset's first shard; an
+    :class:`InputError` where the datasets differ or a shard cannot be read."""
+    import zipfile
+
+    found: dict[int, Path] = {}
+    for path, manifest in opened:
+        entries = [e for e in manifest["meshes"].values() if e.get("shard")]
+        if not entries:
+            continue
+        shard = Path(path) / entries[0]["shard"]
+        try:
+            with np.load(shard) as d:
+                shape = d["grid"].shape
+        except (OSError, KeyError, ValueError, zipfile.BadZipFile) as exc:
+            raise InputError(f"shard '{shard}' of dataset '{path}' cannot be read ({exc}); rebuild the dataset") from None
+        found.setdefault(int(shape[1]), Path(path))
+    if len(found) > 1:
+        (a, pa), (b, pb) = sorted(found.items())[:2]
+        raise InputError(f"dataset '{pa}' has {a} feature channels and '{pb}' {b}; fit together only datasets with the same features")
+    return next(iter(found), CHANNELS)
+
+
 def load_groups(opened: list[tuple[Path, dict]], split: str) -> list[dict]:
     """:func:`load_split` of every dataset of :func:`open_datasets`, in the order they were named."""
     return [g for path, manifest in opened for g in load_split(path, manifest, split)]
@@ -757,6 +782,9 @@ def _fit_one(dataset, cfg, config: FitConfig, on_epoch, keep_group: bool = False
             f"dataset {named} has no pose features (made by an nbvplan before they were stored); "
             "rerun 'nbvplan train data' into a new --out, or fit without --pose"
         )
+    channels = int(train[0]["grid"].shape[1])
+    if channels != cfg.in_channels:
+        raise InputError(f"dataset {named} has {channels} feature channels, the VIN reads {cfg.in_channels}; build the VIN for {channels}")
     binning = LabelBinning.from_groups(train, cfg.classes, config.labels)
     _labelled(train + val, binning, config)
     device = _fit_device(config)
