@@ -116,6 +116,24 @@ def test_dropout_acts_only_while_training(tmp_path):
     assert load_weights(tmp_path / "vin.safetensors").config.dropout == 0.5
 
 
+def test_a_failed_weights_write_leaves_the_old_pair(tmp_path, monkeypatch):
+    import safetensors.torch
+
+    p = tmp_path / "vin.safetensors"
+    save_weights(_bundle(), p)
+    before = (p.read_bytes(), p.with_suffix(".json").read_bytes())
+
+    def broken(state, filename, metadata=None):
+        open(filename, "wb").write(b"half")
+        raise OSError("disk full")
+
+    monkeypatch.setattr(safetensors.torch, "save_file", broken)
+    with pytest.raises(OSError, match="disk full"):
+        save_weights(_bundle(), p)
+    assert (p.read_bytes(), p.with_suffix(".json").read_bytes()) == before
+    assert sorted(q.name for q in tmp_path.iterdir()) == ["vin.json", "vin.safetensors"]
+
+
 def test_bad_weights_are_refused_clearly(tmp_path):
     with pytest.raises(InputError, match="do not exist"):
         load_weights(tmp_path / "none.safetensors")

@@ -189,14 +189,20 @@ def save_weights(bundle: VINBundle, path: str | Path) -> None:
     """Write ``path`` (safetensors) and ``path`` with ``.json`` (config, bins, summary), atomically."""
     from safetensors.torch import save_file
 
-    from .io import write_atomic, write_json_atomic
+    from .io import write_json_atomic
 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     state = {k: v.detach().cpu().contiguous() for k, v in bundle.model.state_dict().items()}
     meta = {"format": FORMAT, "model": asdict(bundle.config), "features": bundle.features.to_dict(), **bundle.meta}
-    write_json_atomic(_meta_path(path), meta)
-    write_atomic(path, lambda tmp: save_file(state, tmp, metadata={"format": FORMAT}))
+    tmp = path.with_name(f".{path.name}.tmp")
+    try:  # the tensors first, so that a failed write leaves both old files as they were
+        save_file(state, str(tmp), metadata={"format": FORMAT})
+        write_json_atomic(_meta_path(path), meta)
+        tmp.replace(path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
 
 
 def _meta_path(path: Path) -> Path:
