@@ -306,15 +306,6 @@ def _fit_arm(args) -> dict:
     return bundle.meta["validation"]
 
 
-def load_any_weights(path: Path):
-    """A :class:`nbvplan.model.VINBundle` from ``path`` whatever its input channels, with every other
-    check of the product's loader (:func:`nbvplan.model.load_weights`; the planner's call of it
-    takes 11 channels only)."""
-    from nbvplan.model import load_weights
-
-    return load_weights(path, channels=None)
-
-
 class MapsVINScorer:
     """VIN's expected rank from the image features, with the free-space maps appended as channels
     12 and 13 when the VIN reads 13 channels (a :class:`nbvplan.scoring.Scorer`)."""
@@ -358,6 +349,7 @@ def plan_mesh(args) -> list[dict]:
     torch.set_num_threads(1)
     from nbvplan.evaluation import run_record
     from nbvplan.mesh import load_mesh
+    from nbvplan.model import load_weights
     from nbvplan.policy import plan
     from nbvplan.report import json_safe
     from nbvplan.scene import Scene, SceneConfig
@@ -365,7 +357,7 @@ def plan_mesh(args) -> list[dict]:
     path, category, seeds, settings, weights = args
     mesh = load_mesh(path, settings["mesh"]["up"], settings["mesh"]["scale_to"])
     scene = Scene(mesh, SceneConfig.from_dict(settings["scene"]))
-    scorer = MapsVINScorer(load_any_weights(Path(weights)))
+    scorer = MapsVINScorer(load_weights(Path(weights), channels=None))  # any channel count, every other check
     runs = []
     for seed in seeds:
         t = time.perf_counter()
@@ -382,14 +374,14 @@ def plan_like(run: Path, weights: Path, out: Path, workers: int, max_views: int 
 
     from nbvplan.errors import InputError
     from nbvplan.io import write_json_atomic
+    from nbvplan.model import load_weights
     from nbvplan.parallel import run_tasks
 
     try:
         doc = json.loads((run / "evaluate.json").read_text())
     except (OSError, ValueError) as exc:
         raise InputError(f"'{run}' is not an 'nbvplan evaluate' folder ({exc}); give the --out of an evaluate run") from None
-    if not weights.is_file() or not weights.with_suffix(".json").is_file():
-        raise InputError(f"weights '{weights}' or the JSON beside them do not exist; give the path of a fit's .safetensors")
+    load_weights(weights, channels=None)  # refused here with its own message, before any plan starts
     if (out / "evaluate.json").exists():
         raise InputError(f"'{out}' already holds a run; give a new --out")
     views = doc["settings"]["max_views"]

@@ -794,7 +794,7 @@ def test_free_space_ab_datasets_hold_the_same_rows_with_and_without_the_maps(qui
     assert short["settings"]["max_views"] == 3
     assert [[st["candidate"] for st in r["steps"]] for r in sorted(short["runs"], key=key)] == [[st["candidate"] for st in r["steps"]][:3] for r in ref]
     weights13 = tmp_path / "ab" / "weights" / "with-seed0.safetensors"
-    assert fs.load_any_weights(weights13).config.in_channels == 13
+    assert load_weights(weights13, channels=None).config.in_channels == 13
     assert fs.main(["plan", str(tmp_path / "run"), str(weights13), "--out", str(tmp_path / "maps"), "--workers", "1"]) == 0
     maps = json.loads((tmp_path / "maps" / "evaluate.json").read_text())["runs"]
     assert len(maps) == 2 and all(len(r["steps"]) == 4 and np.isfinite(r["steps"][-1]["chamfer"]) for r in maps)
