@@ -1,8 +1,9 @@
 """Does VIN decide the early views better when it sees the space no capture has looked through?
 
 Usage: python benchmarks/free_space.py DATASET --out DIR [--stages 3,4,5] [--rays 32] [--workers 2]
-       [--epochs 14 --seeds 0,1]
+       [--epochs 14 --seeds 0,1] [--carve exact|grid]
        python benchmarks/free_space.py plan RUN WEIGHTS --out DIR [--max-views N] [--workers 2]
+       [--carve exact|grid]
 
 VIN's image features (:mod:`nbvplan.features`) see only the reconstructed surface. They cannot
 tell a candidate that looks at a gap with nothing behind it from one that looks into a pocket no
@@ -20,6 +21,14 @@ surface itself does not count as free. Frames: Z up, metres, camera-to-world 4x4
 :func:`free_space_features` sums that up in 4 numbers per candidate (F_free), and
 :func:`free_space_maps` gives 2 numbers per ray: with ``rays`` equal to the feature grid (32),
 one per cell of VIN's input, at the cell's centre.
+
+That test of every sample against every captured view costs more with each view. ``--carve grid``
+(:attr:`FreeSpaceConfig.carve`) keeps the known-free space instead in a :class:`CarvedSpace`, a
+boolean grid over the ball's bounding cube carved once per captured view, as a planner would, and
+looks the samples up in it; the replay and the plans carve it at every step alike. Its unknown
+shares differ from the exact ones by the cells the surfaces cut, and by views carved with the
+cloud of their own step rather than the current one (``benchmarks/bench_features.py
+--free-space`` prints how far apart they are, and both costs).
 
 The script replays each mesh's stored trajectory of DATASET
 (:func:`nbvplan.training.replay_trajectory`) and writes two datasets of the decisions at
@@ -66,6 +75,13 @@ class FreeSpaceConfig:
     """Samples per ray across the scene's ball."""
     depth_raster: int = 64
     """Side of the captured views' depth images, pixels."""
+    carve: str = "exact"
+    """How the known-free space is found: ``"exact"`` tests every ray sample against every captured
+    view's depth image, made from the current planning cloud (its cost grows with the views);
+    ``"grid"`` looks the samples up in a :class:`CarvedSpace`, carved once per captured view with
+    the planning cloud of the step that first sees it (its cost does not grow)."""
+    cells: int = 128
+    """Side of the :class:`CarvedSpace` grid over the scene's ball's bounding cube (``carve="grid"``)."""
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -85,6 +101,85 @@ def _depth_images(points, voxel_size, poses, intrinsics: Intrinsics, device):
     z = torch.einsum("vnk,vk->vn", p - poses_t[:, None, :3, 3], poses_t[:, :3, 2])
     z = torch.where(idx.view(v, -1) >= 0, z, torch.full_like(z, float("inf")))
     return z.view(v, h, w)
+
+
+def _project(x, pose, k):
+    """Pixel of each world point in a view: ``(u, v, z, inside)``, (N,) long, long, float and bool
+    tensors, for ``x`` (N, 3) float32 tensor, ``pose`` (4, 4) float32 tensor (camera-to-world) and
+    intrinsics ``k``; ``inside`` is in front of the camera and on the sensor."""
+    import torch
+
+    xc = (x - pose[:3, 3]) @ pose[:3, :3]  # camera frame
+    zc = xc[:, 2]
+    front = zc > 1e-6
+    zs = torch.where(front, zc, torch.ones_like(zc))
+    u = torch.floor(k.fx * xc[:, 0] / zs + k.cx + 0.5).long()
+    w = torch.floor(k.fy * xc[:, 1] / zs + k.cy + 0.5).long()
+    inside = front & (u >= 0) & (u < k.width) & (w >= 0) & (w < k.height)
+    return u.clamp(0, k.width - 1), w.clamp(0, k.height - 1), zc, inside
+
+
+class CarvedSpace:
+    """The known-free space of a capture so far, as a boolean grid carved once per view.
+
+    The grid has ``cells ** 3`` cells over the bounding cube of the scene's ball (``center``
+    (3,) float, ``radius`` float, metres, world frame: Z up). A cell is free once its centre lies in
+    a captured view's frustum nearer than that view's depth image (the planning cloud z-buffered
+    into it at ``depth_raster`` pixels) by more than 1.5 voxels; a pixel with no surface looks
+    through all the way. :meth:`update` carves the views it has not seen yet with the cloud it is
+    given, so each view is carved with the cloud of the first step that has it (the exact method
+    redraws every view's depth from the current cloud at every step). :meth:`free` looks points up
+    in the grid (outside the cube: not free)."""
+
+    def __init__(self, center: np.ndarray, radius: float, cells: int = 128, device=None) -> None:
+        import torch
+
+        from nbvplan.scoring.raster import default_device
+
+        self.device = device or default_device()
+        self.cells = int(cells)
+        self.lo = torch.as_tensor(np.asarray(center, dtype=np.float32) - float(radius), device=self.device)
+        self.step = 2.0 * float(radius) / self.cells
+        self.grid = torch.zeros(self.cells ** 3, dtype=torch.bool, device=self.device)
+        self.carved = 0
+        axis = (torch.arange(self.cells, device=self.device, dtype=torch.float32) + 0.5) * self.step
+        gx, gy, gz = torch.meshgrid(axis, axis, axis, indexing="ij")
+        self._centres = torch.stack([gx.flatten(), gy.flatten(), gz.flatten()], 1) + self.lo  # (cells^3, 3)
+
+    def update(self, points: np.ndarray, voxel_size: float, captured_poses: np.ndarray, intrinsics: Intrinsics,
+               depth_raster: int = 64) -> int:
+        """Carve the captured views past the ones already carved: ``points`` (M, 3) float, the
+        planning cloud; ``voxel_size`` its voxel edge, metres; ``captured_poses`` (V, 4, 4) float,
+        every view captured so far, in capture order (camera-to-world). Returns the views carved."""
+        import torch
+
+        from nbvplan.features import raster_intrinsics
+
+        cap = np.asarray(captured_poses, dtype=np.float64).reshape(-1, 4, 4)[self.carved:]
+        if not len(cap):
+            return 0
+        kd = raster_intrinsics(intrinsics, depth_raster)
+        if len(points):
+            depth = _depth_images(points, voxel_size, cap, kd, self.device)
+        else:
+            depth = torch.full((len(cap), kd.height, kd.width), float("inf"), device=self.device)
+        margin = 1.5 * float(voxel_size)
+        cap_t = torch.as_tensor(cap, dtype=torch.float32, device=self.device)
+        for v in range(len(cap)):
+            u, w, zc, inside = _project(self._centres, cap_t[v], kd)
+            self.grid |= inside & (zc < depth[v][w, u] - margin)
+        self.carved += len(cap)
+        return len(cap)
+
+    def free(self, x):
+        """(N,) bool tensor: whether each point of ``x`` (N, 3) float32 tensor lies in a free cell."""
+        import torch
+
+        ijk = torch.floor((x - self.lo) / self.step).long()
+        ok = ((ijk >= 0) & (ijk < self.cells)).all(1)
+        ijk = ijk.clamp(0, self.cells - 1)
+        flat = (ijk[:, 0] * self.cells + ijk[:, 1]) * self.cells + ijk[:, 2]
+        return ok & self.grid[flat]
 
 
 def free_space_features(*args, **kwargs) -> np.ndarray:
@@ -112,6 +207,7 @@ def free_space_rays(
     radius: float,
     config: FreeSpaceConfig = FreeSpaceConfig(),
     device=None,
+    carved: CarvedSpace | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """F_free and the free-space maps of every candidate.
 
@@ -129,6 +225,10 @@ def free_space_rays(
         The sensor (its field of view is sampled at ``config.rays`` and ``config.depth_raster``).
     center : (3,) float, radius : float
         The scene's bounding ball, metres.
+    carved : CarvedSpace, optional
+        With ``config.carve == "grid"``: the capture's carved grid, updated here with the captured
+        views it lacks (a new one of the ball is made where None: every view carved with this
+        cloud). Ignored for ``"exact"``.
 
     Returns
     -------
@@ -176,7 +276,14 @@ def free_space_rays(
     x = trans[:, None, None, :] + d[:, :, None, :] * z[..., None]  # (C, R, S, 3)
     free = torch.zeros_like(visible)
     cap = np.asarray(captured_poses, dtype=np.float64).reshape(-1, 4, 4)
-    if len(cap):
+    if config.carve == "grid":
+        if carved is None:
+            carved = CarvedSpace(center, radius, config.cells, device)
+        carved.update(points, voxel_size, cap, intrinsics, config.depth_raster)
+        free = carved.free(x.reshape(-1, 3)).view(free.shape)
+    elif config.carve != "exact":
+        raise ValueError(f"carve {config.carve!r}: use 'exact' or 'grid'")
+    elif len(cap):
         kd = raster_intrinsics(intrinsics, config.depth_raster)
         if len(points):
             depth = _depth_images(points, voxel_size, cap, kd, device)
@@ -185,15 +292,8 @@ def free_space_rays(
         cap_t = torch.as_tensor(cap, dtype=torch.float32, device=device)
         flat = x.reshape(-1, 3)
         for v in range(len(cap)):
-            xc = (flat - cap_t[v, :3, 3]) @ cap_t[v, :3, :3]  # camera frame
-            zc = xc[:, 2]
-            front = zc > 1e-6
-            zs = torch.where(front, zc, torch.ones_like(zc))
-            u = torch.floor(kd.fx * xc[:, 0] / zs + kd.cx + 0.5).long()
-            w = torch.floor(kd.fy * xc[:, 1] / zs + kd.cy + 0.5).long()
-            inside = front & (u >= 0) & (u < kd.width) & (w >= 0) & (w < kd.height)
-            dv = depth[v][w.clamp(0, kd.height - 1), u.clamp(0, kd.width - 1)]
-            free |= (inside & (zc < dv - margin)).view(free.shape)
+            u, w, zc, inside = _project(flat, cap_t[v], kd)
+            free |= (inside & (zc < depth[v][w, u] - margin)).view(free.shape)
     unknown = visible & ~free
     # Volume of a sample: the pixel's solid angle times z^2 dz (camera depth parametrisation).
     vol = z * z * dz[..., None] / (kq.fx * kq.fy)
@@ -208,11 +308,14 @@ def free_space_rays(
 
 
 def replay(args) -> tuple[dict, dict, float]:
-    """``(mesh path, shard path, dataset settings, stages, rays)`` -> ``(rows, rows with maps,
-    seconds)``: the stored shard's rows at ``stages`` as they are, and the same rows with the grid
-    ``(N, 13, G, G)`` float16 (:func:`free_space_maps` at ``rays`` appended), along the stored
-    trajectory."""
-    path, shard, settings, stages, rays = args
+    """``(mesh path, shard path, dataset settings, stages, free-space settings dict)`` -> ``(rows,
+    rows with maps, seconds)``: the stored shard's rows at ``stages`` as they are, and the same rows
+    with the grid ``(N, 13, G, G)`` float16 (:func:`free_space_maps` appended), along the stored
+    trajectory (with ``carve="grid"``, one :class:`CarvedSpace` carved at every stage, as a plan
+    carves it)."""
+    path, shard, settings, stages, fs = args
+    config = FreeSpaceConfig(**fs)
+    rays = config.rays
     import time
 
     import torch
@@ -223,14 +326,18 @@ def replay(args) -> tuple[dict, dict, float]:
     t = time.perf_counter()
     stored = dict(np.load(shard))
     rows, maps = [], []
+    carved = None
     for state, at, keep in replay_trajectory(path, stored, settings):
         stage, scene = state.views, state.scene
+        cs = scene.candidates
+        if config.carve == "grid":
+            carved = carved or CarvedSpace(scene.center, scene.radius, config.cells)
+            carved.update(state.score_recon.points, scene.score_voxel_size, cs.poses[state.order], cs.intrinsics, config.depth_raster)
         if stage in stages:
             rows.append(np.flatnonzero(at))
-            cs = scene.candidates
             maps.append(free_space_maps(
                 state.score_recon.points, scene.score_voxel_size, cs.poses[state.order], cs.poses[keep],
-                cs.intrinsics, scene.center, scene.radius, FreeSpaceConfig(rays=rays),
+                cs.intrinsics, scene.center, scene.radius, config, carved=carved,
             ))
         if stage >= max(stages):
             break
@@ -240,7 +347,7 @@ def replay(args) -> tuple[dict, dict, float]:
     return plain, dict(plain, grid=np.concatenate([plain["grid"], extra.astype(np.float16)], axis=1)), time.perf_counter() - t
 
 
-def build(source: Path, out: Path, stages: set[int], rays: int, workers: int) -> None:
+def build(source: Path, out: Path, stages: set[int], rays: int, workers: int, carve: str = "exact") -> None:
     """Write ``out/without`` and ``out/with`` (see the module doc); resumes a stopped run."""
     import copy
     import json
@@ -255,7 +362,10 @@ def build(source: Path, out: Path, stages: set[int], rays: int, workers: int) ->
     grid = manifest["settings"]["data"]["features"]["grid"]
     if rays != grid:
         raise InputError(f"--rays {rays} must equal the dataset's feature grid ({grid}) for the maps to be channels")
-    job = {"source": str(source), "settings": manifest["settings"], "stages": sorted(stages), "free_space": FreeSpaceConfig(rays=rays).to_dict()}
+    fs = FreeSpaceConfig(rays=rays, carve=carve).to_dict()
+    if carve == "exact":  # the settings of datasets made before the grid, so that they still resume
+        fs = {k: v for k, v in fs.items() if k not in ("carve", "cells")}
+    job = {"source": str(source), "settings": manifest["settings"], "stages": sorted(stages), "free_space": fs}
     started = out / "free_space.json"
     if started.exists():
         if json.loads(started.read_text()) != job:
@@ -267,7 +377,7 @@ def build(source: Path, out: Path, stages: set[int], rays: int, workers: int) ->
         (out / arm / "shards").mkdir(parents=True, exist_ok=True)
     keys = sorted(manifest["meshes"])
     todo = [k for k in keys if not (out / "with" / manifest["meshes"][k]["shard"]).exists()]
-    args = [(k, source / manifest["meshes"][k]["shard"], manifest["settings"], stages, rays) for k in todo]
+    args = [(k, source / manifest["meshes"][k]["shard"], manifest["settings"], stages, fs) for k in todo]
     t0 = time.perf_counter()
     for i, (plain, extra, sec) in run_tasks(replay, args, workers, None, ordered=True):
         for arm, data in (("without", plain), ("with", extra)):  # "with" last: it marks the mesh done
@@ -313,14 +423,16 @@ class MapsVINScorer:
     name = "vin"
     needs_ground_truth = False
 
-    def __init__(self, bundle) -> None:
+    def __init__(self, bundle, carve: str = "exact") -> None:
         from nbvplan.features import CHANNELS
 
         self.bundle = bundle
         self.maps = bundle.config.in_channels == CHANNELS + 2
+        self.config = FreeSpaceConfig(rays=bundle.features.grid, carve=carve)
+        self.carved: CarvedSpace | None = None
 
     def reset(self, scene, seed: int) -> None:
-        pass
+        self.carved = CarvedSpace(scene.center, scene.radius, self.config.cells) if self.config.carve == "grid" else None
 
     def score(self, state) -> np.ndarray:
         from nbvplan.model import score_features
@@ -333,15 +445,15 @@ class MapsVINScorer:
             cs = scene.candidates
             extra = free_space_maps(
                 state.score_recon.points, scene.score_voxel_size, cs.poses[state.order], cs.poses, cs.intrinsics,
-                scene.center, scene.radius, FreeSpaceConfig(rays=self.bundle.features.grid),
+                scene.center, scene.radius, self.config, carved=self.carved,
             )
             grid = np.concatenate([grid, extra], axis=1)
         return score_features(self.bundle, grid, feats.empty, feats.base)
 
 
 def plan_mesh(args) -> list[dict]:
-    """``(mesh path, category, seeds, evaluate settings, weights path)`` -> the mesh's run records,
-    as ``nbvplan evaluate`` writes them, planned with :class:`MapsVINScorer`."""
+    """``(mesh path, category, seeds, evaluate settings, weights path, carve)`` -> the mesh's run
+    records, as ``nbvplan evaluate`` writes them, planned with :class:`MapsVINScorer`."""
     import time
 
     import torch
@@ -354,10 +466,10 @@ def plan_mesh(args) -> list[dict]:
     from nbvplan.report import json_safe
     from nbvplan.scene import Scene, SceneConfig
 
-    path, category, seeds, settings, weights = args
+    path, category, seeds, settings, weights, carve = args
     mesh = load_mesh(path, settings["mesh"]["up"], settings["mesh"]["scale_to"])
     scene = Scene(mesh, SceneConfig.from_dict(settings["scene"]))
-    scorer = MapsVINScorer(load_weights(Path(weights), channels=None))  # any channel count, every other check
+    scorer = MapsVINScorer(load_weights(Path(weights), channels=None), carve)  # any channel count, every other check
     runs = []
     for seed in seeds:
         t = time.perf_counter()
@@ -366,10 +478,11 @@ def plan_mesh(args) -> list[dict]:
     return runs
 
 
-def plan_like(run: Path, weights: Path, out: Path, workers: int, max_views: int | None = None) -> int:
+def plan_like(run: Path, weights: Path, out: Path, workers: int, max_views: int | None = None, carve: str = "exact") -> int:
     """Plan RUN's VIN runs with ``weights`` into ``out/evaluate.json`` (see the module doc), to
-    ``max_views`` views (None: the run's own; more than the run's is refused); returns the number
-    of plans."""
+    ``max_views`` views (None: the run's own; more than the run's is refused), the maps carved by
+    ``carve`` (:attr:`FreeSpaceConfig.carve`; use the one the weights' dataset was made with);
+    returns the number of plans."""
     import json
 
     from nbvplan.errors import InputError
@@ -394,10 +507,10 @@ def plan_like(run: Path, weights: Path, out: Path, workers: int, max_views: int 
             meshes.setdefault(r["mesh"], (r["category"], []))[1].append(int(r["seed"]))
     if not meshes:
         raise InputError(f"'{run}' has no VIN runs to plan again; evaluate with --policies vin")
-    tasks = [(m, c, sorted(seeds), settings, str(weights)) for m, (c, seeds) in sorted(meshes.items())]
+    tasks = [(m, c, sorted(seeds), settings, str(weights), carve) for m, (c, seeds) in sorted(meshes.items())]
     runs = [r for _, part in run_tasks(plan_mesh, tasks, workers, None, ordered=True) for r in part]
     out.mkdir(parents=True, exist_ok=True)
-    write_json_atomic(out / "evaluate.json", {"settings": settings | {"weights": str(weights)}, "runs": runs, "source": str(run)})
+    write_json_atomic(out / "evaluate.json", {"settings": settings | {"weights": str(weights), "carve": carve}, "runs": runs, "source": str(run)})
     return len(runs)
 
 
@@ -415,9 +528,10 @@ def main(argv: list[str] | None = None) -> int:
         ap.add_argument("--out", type=Path, required=True)
         ap.add_argument("--workers", type=int, default=2)
         ap.add_argument("--max-views", type=int, help="plan to this many views (default: the run's)")
+        ap.add_argument("--carve", choices=("exact", "grid"), default="exact", help="how the maps find free space (as the weights' dataset)")
         a = ap.parse_args(argv[1:])
         try:
-            n = plan_like(a.run, a.weights, a.out, a.workers, a.max_views)
+            n = plan_like(a.run, a.weights, a.out, a.workers, a.max_views, a.carve)
         except NbvplanError as exc:
             print(f"error: {exc}", file=sys.stderr)
             return 2
@@ -436,6 +550,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--epochs", type=int, default=0, help="also fit each arm for this many epochs (0: only build)")
     ap.add_argument("--seeds", default="0", help="fit seeds, e.g. 0,1")
+    ap.add_argument("--carve", choices=("exact", "grid"), default="exact",
+                    help="how the maps find free space: every sample against every view, or a grid carved once per view")
     a = ap.parse_args(argv)
     try:
         stages = {int(x) for x in a.stages.split(",")}
@@ -447,7 +563,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: --stages takes views captured, integers >= 1; got '{a.stages}'", file=sys.stderr)
         return 2
     try:
-        build(a.dataset, a.out, stages, a.rays, a.workers)
+        build(a.dataset, a.out, stages, a.rays, a.workers, a.carve)
     except NbvplanError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

@@ -1,7 +1,7 @@
 """Check an ``evaluate`` run against the VIN quality target: VIN <= 0.8 x Cov-NBV at 4 to 6 views,
 and no worse than the better of Cov-NBV and random at 10 and 20 views, overall and per category.
 
-Usage: python benchmarks/vin_target.py runs/validation [--bounds runs/bounds.json ...] [--vin-from RUN]
+Usage: python benchmarks/vin_target.py runs/validation [--bounds runs/bounds.json ...] [--vin-from RUN ...]
            [--merge RUN ...] [--category OLD=NEW ...] [--bootstrap 10000]
 
 Prints the mean Chamfer distance (cm) per policy, VIN / coverage per category, the greedy oracle /
@@ -27,7 +27,10 @@ one category.
 ``--vin-from RUN`` takes VIN's plans from another run (``evaluate --policies vin`` of the same
 meshes and seeds, e.g. with other ``--weights`` or ``--vin-mirror``, often to fewer views) and the
 other policies' from the main run, whose plans do not depend on VIN: the figures are those of one
-run with all of them, up to the views both runs have.
+run with all of them, up to the views both runs have. Repeated, the runs' plans count together,
+and they replace VIN's plans of the merged runs too, e.g. the 90 meshes of three sets with one
+other VIN: ``runs/test20 --merge runs/val6 --merge runs/test3_20 --vin-from runs/test20_x
+--vin-from runs/val6_x --vin-from runs/test3_20_x``.
 """
 
 from __future__ import annotations
@@ -72,6 +75,13 @@ def with_vin_from(doc: dict, other: dict, source: Path) -> dict:
         raise SystemExit(f"error: '{source}' has VIN plans of other meshes or seeds than the run; evaluate the same meshes with the same --seeds")
     max_views = min(doc["settings"]["max_views"], other["settings"]["max_views"])
     return resummarized(doc, [r for r in doc["runs"] if r["policy"] != "vin"] + theirs, tuple(doc["summary"]), max_views)
+
+
+def pooled(docs: list[dict]) -> dict:
+    """The runs of several ``evaluate`` documents as one source of plans for :func:`with_vin_from`:
+    every run of each, and the views all of them have (``settings.max_views``, int)."""
+    return {"runs": [r for d in docs for r in d["runs"]],
+            "settings": {"max_views": min(d["settings"]["max_views"] for d in docs)}}
 
 
 def resummarized(doc: dict, runs: list[dict], policies: tuple[str, ...], max_views: int) -> dict:
@@ -124,7 +134,9 @@ def main() -> None:
     ap.add_argument("run", type=Path)
     ap.add_argument("--bounds", type=Path, action="append", default=[], help="chamfer_bounds.py JSON (repeatable)")
     ap.add_argument("--views", default="2,3,4,5,6,8,10,15,20")
-    ap.add_argument("--vin-from", type=Path, help="take VIN's plans from this run (same meshes and seeds)")
+    ap.add_argument("--vin-from", type=Path, action="append", default=[],
+                    help="take VIN's plans from this run (repeatable: from these runs together; with --merge, "
+                         "they replace the VIN plans of every merged run, so they must hold the same meshes and seeds)")
     ap.add_argument("--merge", type=Path, action="append", default=[],
                     help="also count this run of other meshes with the same seeds (repeatable; its policies and views in common)")
     ap.add_argument("--category", action="append", default=[], metavar="OLD=NEW",
@@ -134,12 +146,14 @@ def main() -> None:
     ap.add_argument("--bootstrap-seed", type=int, default=0)
     a = ap.parse_args()
     doc = json.loads((a.run / "evaluate.json").read_text())
-    if a.vin_from is not None:
-        doc = with_vin_from(doc, json.loads((a.vin_from / "evaluate.json").read_text()), a.vin_from)
-        print(f"(VIN's plans from {a.vin_from})")
     for other in a.merge:
         doc = merged(doc, json.loads((other / "evaluate.json").read_text()), other)
         print(f"(with the plans of {other})")
+    if a.vin_from:
+        sources = pooled([json.loads((path / "evaluate.json").read_text()) for path in a.vin_from])
+        names = ", ".join(map(str, a.vin_from))
+        doc = with_vin_from(doc, sources, Path(names))
+        print(f"(VIN's plans from {names})")
     if a.category:
         pairs = [c.split("=", 1) for c in a.category]
         if any(len(p) != 2 or not all(p) for p in pairs):

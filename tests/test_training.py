@@ -681,17 +681,20 @@ def test_a_stage_cut_keeps_exactly_the_decisions_of_those_stages(quick, tmp_path
     assert not (tmp_path / "bad").exists()
 
 
-def test_free_space_is_all_unknown_before_any_capture_and_known_along_a_captured_view(block_scene):
+@pytest.mark.parametrize("carve", ["exact", "grid"])
+def test_free_space_is_all_unknown_before_any_capture_and_known_along_a_captured_view(block_scene, carve):
     """``benchmarks/free_space.py``: with nothing captured every ray through the ball is unknown all
     along; a candidate that was captured sees no unknown space in front of the surface (it looked
-    through all of it), others do; the maps are shares in [0, 1] with unknown <= visible."""
+    through all of it; with the carved grid, up to the cells its surface cuts), others do; the maps
+    are shares in [0, 1] with unknown <= visible."""
     from .conftest import benchmark_module
     from nbvplan.policy import PlanState
 
     fs = benchmark_module("free_space")
     scene = block_scene
     cs = scene.candidates
-    cfg = fs.FreeSpaceConfig(rays=8, samples=16, depth_raster=32)
+    cfg = fs.FreeSpaceConfig(rays=8, samples=16, depth_raster=32, carve=carve, cells=64)
+    tol = 1e-3 if carve == "exact" else 0.05
 
     def rays(points, captured):
         return fs.free_space_rays(points, scene.score_voxel_size, captured, cs.poses, cs.intrinsics, scene.center, scene.radius, cfg)
@@ -704,11 +707,47 @@ def test_free_space_is_all_unknown_before_any_capture_and_known_along_a_captured
     state = PlanState.start(scene, [0, 1], track_metrics=False)
     pts, captured = state.score_recon.points, cs.poses[state.order]
     feats, maps = rays(pts, captured)
-    assert np.all(feats[[0, 1], 0] < 1e-3 * feats[:, 0].max())
+    assert np.all(feats[[0, 1], 0] < tol * feats[:, 0].max()), feats[[0, 1], 0] / feats[:, 0].max()
     assert feats[:, 0].max() > 0 and np.all(feats[:, 3] >= 0)
     assert np.all((maps >= 0) & (maps <= 1)) and np.all(maps[:, 0] <= maps[:, 1] + 1e-6)
     same = fs.free_space_features(pts, scene.score_voxel_size, captured, cs.poses, cs.intrinsics, scene.center, scene.radius, cfg)
     assert np.array_equal(same, feats)
+
+
+def test_the_carved_grid_carves_each_view_once_and_follows_the_exact_maps(block_scene):
+    """``benchmarks/free_space.py``'s :class:`CarvedSpace`: a view is carved once (an update with
+    no new view changes nothing), carving only adds free space, the grid carved view by view with
+    one cloud equals one carved with all views at once, and its maps follow the exact method's."""
+    from .conftest import benchmark_module
+    from nbvplan.policy import PlanState
+
+    fs = benchmark_module("free_space")
+    scene = block_scene
+    cs = scene.candidates
+    state = PlanState.start(scene, [0, 1, 7, 15], track_metrics=False)
+    pts, captured, vox = state.score_recon.points, cs.poses[state.order], scene.score_voxel_size
+    step = fs.CarvedSpace(scene.center, scene.radius, cells=48)
+    assert not step.grid.any()
+    before = step.grid.clone()
+    for v in range(1, len(captured) + 1):
+        assert step.update(pts, vox, captured[:v], cs.intrinsics) == 1
+        assert bool((step.grid | before).eq(step.grid).all()) and int(step.grid.sum()) > int(before.sum())
+        before = step.grid.clone()
+    assert step.update(pts, vox, captured, cs.intrinsics) == 0 and bool(step.grid.eq(before).all())
+    once = fs.CarvedSpace(scene.center, scene.radius, cells=48)
+    assert once.update(pts, vox, captured, cs.intrinsics) == len(captured)
+    assert bool(once.grid.eq(step.grid).all())
+    far = np.asarray(scene.center, dtype=np.float32) + 3 * scene.radius
+    import torch
+
+    assert not bool(once.free(torch.as_tensor(far[None])).any())  # outside the cube: not free
+    exact = fs.free_space_maps(pts, vox, captured, cs.poses, cs.intrinsics, scene.center, scene.radius,
+                               fs.FreeSpaceConfig(rays=8, samples=16, depth_raster=64))
+    grid = fs.free_space_maps(pts, vox, captured, cs.poses, cs.intrinsics, scene.center, scene.radius,
+                              fs.FreeSpaceConfig(rays=8, samples=16, depth_raster=64, carve="grid", cells=96))
+    assert np.array_equal(exact[:, 1], grid[:, 1])  # the visible share does not depend on the carving
+    err = np.abs(exact[:, 0] - grid[:, 0])
+    assert err.mean() < 0.02 and np.corrcoef(exact[:, 0].ravel(), grid[:, 0].ravel())[0, 1] > 0.98, (err.mean(), err.max())
 
 
 def test_free_space_ab_datasets_hold_the_same_rows_with_and_without_the_maps(quick, tmp_path, capsys):
@@ -798,6 +837,20 @@ def test_free_space_ab_datasets_hold_the_same_rows_with_and_without_the_maps(qui
     assert fs.main(["plan", str(tmp_path / "run"), str(weights13), "--out", str(tmp_path / "maps"), "--workers", "1"]) == 0
     maps = json.loads((tmp_path / "maps" / "evaluate.json").read_text())["runs"]
     assert len(maps) == 2 and all(len(r["steps"]) == 4 and np.isfinite(r["steps"][-1]["chamfer"]) for r in maps)
+    # the maps from a grid carved once per view: the same rows, the visible share unchanged, the
+    # unknown share close to the exact one; the settings are recorded, and plans run with them
+    assert fs.main(argv[:2] + [str(tmp_path / "abg")] + argv[3:] + ["--carve", "grid"]) == 0
+    assert read_manifest(tmp_path / "abg" / "with")["free_space"]["carve"] == "grid"
+    assert "carve" not in read_manifest(tmp_path / "ab" / "with")["free_space"]  # exact: as before the grid
+    for split in ("train", "val"):
+        exact = load_split(tmp_path / "ab" / "with", read_manifest(tmp_path / "ab" / "with"), split)
+        grid = load_split(tmp_path / "abg" / "with", read_manifest(tmp_path / "abg" / "with"), split)
+        for e, g in zip(exact, grid, strict=True):
+            assert np.array_equal(e["grid"][:, :11], g["grid"][:, :11]) and np.array_equal(e["grid"][:, 12], g["grid"][:, 12])
+            assert np.abs(e["grid"][:, 11].astype(np.float32) - g["grid"][:, 11]).mean() < 0.05
+    assert fs.main(["plan", str(tmp_path / "run"), str(weights13), "--out", str(tmp_path / "gmaps"), "--workers", "1", "--carve", "grid"]) == 0
+    gdoc = json.loads((tmp_path / "gmaps" / "evaluate.json").read_text())
+    assert gdoc["settings"]["carve"] == "grid" and len(gdoc["runs"]) == 2
     capsys.readouterr()
     assert fs.main(["plan", str(tmp_path / "run"), str(weights13), "--out", str(tmp_path / "maps"), "--workers", "1"]) == 2  # exists
     assert fs.main(["plan", str(tmp_path / "nothing"), str(weights13), "--out", str(tmp_path / "x"), "--workers", "1"]) == 2

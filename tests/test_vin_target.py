@@ -248,3 +248,21 @@ def test_categories_renamed_alike_count_as_one(run_dir, tmp_path):
     assert np.allclose(same["by_category"]["stones"]["coverage"]["chamfer_cm"], doc["by_category"]["rocks"]["coverage"]["chamfer_cm"], rtol=1e-12, atol=0)
     r = subprocess.run([sys.executable, str(SCRIPT), str(run_dir), "--category", "rocks"], capture_output=True, text=True)
     assert r.returncode != 0 and "OLD=NEW" in r.stderr
+
+
+def test_vin_from_several_runs_replaces_the_merged_runs_plans(run_dir):
+    """VIN plans taken from two runs together (each half of the meshes) give the figures of the
+    one run that holds them all; a source that misses a mesh is refused."""
+    doc = json.loads((run_dir / "evaluate.json").read_text())
+    mod = benchmark_module("vin_target")
+    meshes = sorted({r["mesh"] for r in doc["runs"]})
+    assert len(meshes) >= 2
+    worse = [r | {"steps": [s | {"chamfer_cm": s["chamfer_cm"] * 1.2} for s in r["steps"]]} for r in doc["runs"] if r["policy"] == "vin"]
+    halves = [doc | {"runs": [r for r in worse if (r["mesh"] in meshes[:1]) == first]} for first in (True, False)]
+    whole = mod.with_vin_from(doc, doc | {"runs": worse}, Path("whole"))
+    parts = mod.with_vin_from(doc, mod.pooled(halves), Path("parts"))
+    for p in ("vin", "coverage", "random"):
+        assert np.array_equal(np.asarray(parts["summary"][p]["chamfer_cm"]), np.asarray(whole["summary"][p]["chamfer_cm"]))
+    assert np.allclose(parts["summary"]["vin"]["chamfer_cm"], 1.2 * np.asarray(doc["summary"]["vin"]["chamfer_cm"]), rtol=1e-12)
+    with pytest.raises(SystemExit, match="other meshes or seeds"):
+        mod.with_vin_from(doc, mod.pooled(halves[:1]), Path("half"))
