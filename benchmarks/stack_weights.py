@@ -2,8 +2,9 @@
 
 Usage: python benchmarks/stack_weights.py A.safetensors B.safetensors [...] --out AB.safetensors [--force]
 
-Every source must have the same network sizes and feature settings (each member keeps its own input
-normalisation, so members fitted on different datasets stack too). The ensemble's score is the mean
+Every source must have the same network sizes (input channels too: 13-channel VINs, fitted with the
+free-space maps of ``benchmarks/free_space.py``, stack among themselves) and feature settings (each
+member keeps its own input normalisation, so members fitted on different datasets stack too). The ensemble's score is the mean
 expected rank over all its members: a source of two members weighs twice one of one. The JSON beside
 the output is the first source's with ``model.members`` set to the total, plus ``stacked_from``
 (each source's path, :func:`nbvplan.model.weights_sha256` and member count); its validation figures are the first source's, not
@@ -27,7 +28,7 @@ def stack(sources: list[Path], out: Path) -> int:
     from nbvplan.errors import InputError
     from nbvplan.model import VINBundle, build_model, load_weights, networks, save_weights, weights_sha256
 
-    bundles = [load_weights(p, torch.device("cpu")) for p in sources]
+    bundles = [load_weights(p, torch.device("cpu"), channels=None) for p in sources]
     first = bundles[0]
     shape = dataclasses.replace(first.config, members=1)
     for p, b in zip(sources, bundles):

@@ -834,6 +834,12 @@ def test_free_space_ab_datasets_hold_the_same_rows_with_and_without_the_maps(qui
     assert [[st["candidate"] for st in r["steps"]] for r in sorted(short["runs"], key=key)] == [[st["candidate"] for st in r["steps"]][:3] for r in ref]
     weights13 = tmp_path / "ab" / "weights" / "with-seed0.safetensors"
     assert load_weights(weights13, channels=None).config.in_channels == 13
+    # 13-channel VINs stack among themselves (benchmarks/stack_weights.py), not with 11-channel ones
+    stack = benchmark_module("stack_weights")
+    assert stack.stack([weights13, w13], tmp_path / "s13.safetensors") == 2
+    assert load_weights(tmp_path / "s13.safetensors", channels=None).config.in_channels == 13
+    with pytest.raises(InputError, match="other network sizes"):
+        stack.stack([weights13, out / "vin.safetensors"], tmp_path / "mixed.safetensors")
     assert fs.main(["plan", str(tmp_path / "run"), str(weights13), "--out", str(tmp_path / "maps"), "--workers", "1"]) == 0
     maps = json.loads((tmp_path / "maps" / "evaluate.json").read_text())["runs"]
     assert len(maps) == 2 and all(len(r["steps"]) == 4 and np.isfinite(r["steps"][-1]["chamfer"]) for r in maps)
