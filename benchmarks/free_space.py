@@ -432,7 +432,8 @@ class MapsVINScorer:
         self.carved: CarvedSpace | None = None
 
     def reset(self, scene, seed: int) -> None:
-        self.carved = CarvedSpace(scene.center, scene.radius, self.config.cells) if self.config.carve == "grid" else None
+        grid = self.maps and self.config.carve == "grid"  # an 11-channel VIN reads no maps: nothing to carve
+        self.carved = CarvedSpace(scene.center, scene.radius, self.config.cells) if grid else None
 
     def score(self, state) -> np.ndarray:
         from nbvplan.model import score_features
