@@ -12,7 +12,12 @@ the space-carving maps of ``benchmarks/free_space.py`` for the same candidates (
 cell), an input that is not part of the product: exact (every ray sample against every captured
 view, so its cost grows with the views) and from a grid of ``--cells`` per side carved once per
 view (what one step pays: carving the view it captured, then the lookups), with how far the
-grid's unknown shares are from the exact ones.
+grid's unknown shares are from the exact ones. It also times the grid maps with the rays stopped
+at the nearest surface of each cell of the image features' own z-buffer (``--surface features``
+of ``free_space.py plan``: no second z-buffer; with 32 and with 16 samples per ray; the features
+with that cell depth are a row of their own), and, at the same state, a coverage step and a
+shipped VIN step, so that a VIN step with the maps can be put against the step bound (at most 3x
+a coverage step) from figures of one run.
 """
 
 from __future__ import annotations
@@ -65,9 +70,26 @@ def main() -> None:
 
         jobs[f"carving one view into the {a.cells}^3 grid"] = carve_last
         jobs[f"free-space maps from the grid, {a.grid} x {a.grid} rays"] = lambda: free_space_maps(*args, grid_cfg, carved=carved)
+        cfg0 = FeatureConfig(raster=rasters[0], grid=a.grid)
+        jobs[f"{rasters[0]}, with the cells' surface depth"] = lambda: candidate_features(state, cfg0, cell_depth=True)
+        hit = candidate_features(state, cfg0, cell_depth=True).cell_depth
+        fast = {n: FreeSpaceConfig(rays=a.grid, carve="grid", cells=a.cells, samples=n, surface="features") for n in (32, 16)}
+        for n, cfg in fast.items():
+            jobs[f"grid maps stopped at the features' surface, {n} samples"] = lambda cfg=cfg: free_space_maps(*args, cfg, carved=carved, hit=hit)
+        from nbvplan.scoring import make_scorer
+
+        steps = {"coverage": make_scorer("coverage"), "vin": make_scorer("vin")}
+        for name, scorer in steps.items():
+            scorer.reset(scene, 0)
+            jobs[f"{name} step (the product's scorer)"] = lambda scorer=scorer: scorer.score(state)
         exact, grid = free_space_maps(*args, fs_cfg), free_space_maps(*args, grid_cfg, carved=carved)
         print(f"# unknown share per ray, grid against exact: mean |difference| {np.abs(exact[:, 0] - grid[:, 0]).mean():.4f}, "
               f"correlation {np.corrcoef(exact[:, 0].ravel(), grid[:, 0].ravel())[0, 1]:.4f}; visible share equal: {np.array_equal(exact[:, 1], grid[:, 1])}")
+        for n, cfg in fast.items():
+            f = free_space_maps(*args, cfg, carved=carved, hit=hit)
+            print(f"# {n} samples, rays stopped at the features' surface, against exact: unknown share mean |difference| "
+                  f"{np.abs(exact[:, 0] - f[:, 0]).mean():.4f} (correlation {np.corrcoef(exact[:, 0].ravel(), f[:, 0].ravel())[0, 1]:.4f}), "
+                  f"visible share {np.abs(exact[:, 1] - f[:, 1]).mean():.4f} (correlation {np.corrcoef(exact[:, 1].ravel(), f[:, 1].ravel())[0, 1]:.4f})")
     for job in jobs.values():
         job()  # warm-up
     times: dict[str, list[float]] = {name: [] for name in jobs}
@@ -84,6 +106,15 @@ def main() -> None:
     for name in jobs:
         m = float(np.median(times[name]))
         print(f"| {name} | {m:.3f} | {m / base:.2f} |")
+    if a.free_space:
+        med = {name: float(np.median(t)) for name, t in times.items()}
+        cov, vin = med["coverage step (the product's scorer)"], med["vin step (the product's scorer)"]
+        extra = med[f"carving one view into the {a.cells}^3 grid"] + med[f"{rasters[0]}, with the cells' surface depth"] - base
+        for n in (32, 16):
+            step = vin + extra + med[f"grid maps stopped at the features' surface, {n} samples"]
+            print(f"# a VIN step with the grid maps ({n} samples, rays stopped at the features' surface), estimated as the "
+                  f"VIN step + carving one view + the cells' depth + the maps: {step:.3f} s = {step / cov:.2f}x the coverage step "
+                  f"(bound: <= 1.5 s and <= 3x: {'met' if step <= 1.5 and step <= 3 * cov else 'NOT met'})")
 
 
 if __name__ == "__main__":

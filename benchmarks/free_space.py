@@ -2,8 +2,8 @@
 
 Usage: python benchmarks/free_space.py DATASET --out DIR [--stages 3,4,5] [--rays 32] [--workers 2]
        [--epochs 14 --seeds 0,1] [--carve exact|grid]
-       python benchmarks/free_space.py plan RUN WEIGHTS --out DIR [--max-views N] [--workers 2]
-       [--carve exact|grid]
+       python benchmarks/free_space.py plan RUN WEIGHTS [WEIGHTS...] --out DIR [--max-views N] [--workers 2]
+       [--carve exact|grid] [--samples 32] [--surface raster|features]
 
 VIN's image features (:mod:`nbvplan.features`) see only the reconstructed surface. They cannot
 tell a candidate that looks at a gap with nothing behind it from one that looks into a pocket no
@@ -43,7 +43,9 @@ fit`` writes them, never over existing ones. ``nbvplan`` itself will not load a 
 maps are not part of the product), so ``plan`` does: it plans every VIN run of an ``nbvplan
 evaluate`` folder RUN (the same meshes, categories, seeds, view count and scene settings) with
 WEIGHTS, computing the maps at every step when the weights read 13 channels, and writes
-``DIR/evaluate.json`` with those runs, for ``vin_target.py RUN --vin-from DIR``. Exit 2 with one
+``DIR/evaluate.json`` with those runs, for ``vin_target.py RUN --vin-from DIR``. Several WEIGHTS
+files plan as one ensemble of all their networks, so an 11-channel VIN and a 13-channel one can be
+averaged (each network counts once; the files must share their feature settings). Exit 2 with one
 line for a folder that is not a dataset, a bad ``--stages`` or ``--rays``, an ``--out`` made from
 another dataset or with other settings, or weights of a seed already fitted; and, for ``plan``, for
 a RUN that is not an evaluate folder, missing weights, an existing ``--out`` or a ``--max-views``
@@ -82,6 +84,11 @@ class FreeSpaceConfig:
     the planning cloud of the step that first sees it (its cost does not grow)."""
     cells: int = 128
     """Side of the :class:`CarvedSpace` grid over the scene's ball's bounding cube (``carve="grid"``)."""
+    surface: str = "raster"
+    """Where each ray stops: ``"raster"``, at the planning cloud z-buffered into the candidate at
+    ``rays x rays`` pixels (a second z-buffer of every candidate); ``"features"``, at the nearest
+    surface in the ray's cell of VIN's own z-buffer (:attr:`nbvplan.features.ViewFeatures.cell_depth`,
+    passed as ``hit=``), which the image features have computed already."""
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -208,6 +215,7 @@ def free_space_rays(
     config: FreeSpaceConfig = FreeSpaceConfig(),
     device=None,
     carved: CarvedSpace | None = None,
+    hit: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """F_free and the free-space maps of every candidate.
 
@@ -229,6 +237,9 @@ def free_space_rays(
         With ``config.carve == "grid"``: the capture's carved grid, updated here with the captured
         views it lacks (a new one of the ball is made where None: every view carved with this
         cloud). Ignored for ``"exact"``.
+    hit : (C, R, R) float, optional
+        Camera-z depth (metres) of the first surface along each ray, +inf for none; needed with
+        ``config.surface == "features"`` (:attr:`nbvplan.features.ViewFeatures.cell_depth`).
 
     Returns
     -------
@@ -268,7 +279,13 @@ def free_space_rays(
     z = z0[..., None] + frac * (z1 - z0)[..., None]  # (C, R, S) camera depths
     dz = ((z1 - z0) / s).clamp_min(0.0)
     margin = 1.5 * float(voxel_size)
-    if len(points):
+    if config.surface == "features":
+        if hit is None or np.shape(hit) != (c, kq.height, kq.width):
+            raise ValueError(f"surface 'features' needs hit= of shape ({c}, {kq.height}, {kq.width})")
+        hit = torch.as_tensor(np.asarray(hit, dtype=np.float32), device=device).view(c, -1)
+    elif config.surface != "raster":
+        raise ValueError(f"surface {config.surface!r}: use 'raster' or 'features'")
+    elif len(points):
         hit = _depth_images(points, voxel_size, poses, kq, device).view(c, -1)  # (C, R)
     else:
         hit = torch.full(z0.shape, float("inf"), device=device)
@@ -363,6 +380,7 @@ def build(source: Path, out: Path, stages: set[int], rays: int, workers: int, ca
     if rays != grid:
         raise InputError(f"--rays {rays} must equal the dataset's feature grid ({grid}) for the maps to be channels")
     fs = FreeSpaceConfig(rays=rays, carve=carve).to_dict()
+    del fs["surface"]  # always the raster here (a replay has no features of its own to stop at)
     if carve == "exact":  # the settings of datasets made before the grid, so that they still resume
         fs = {k: v for k, v in fs.items() if k not in ("carve", "cells")}
     job = {"source": str(source), "settings": manifest["settings"], "stages": sorted(stages), "free_space": fs}
@@ -418,17 +436,30 @@ def _fit_arm(args) -> dict:
 
 class MapsVINScorer:
     """VIN's expected rank from the image features, with the free-space maps appended as channels
-    12 and 13 when the VIN reads 13 channels (a :class:`nbvplan.scoring.Scorer`)."""
+    12 and 13 for each VIN that reads 13 channels (a :class:`nbvplan.scoring.Scorer`).
+
+    Several bundles (``bundles``, a list of :class:`nbvplan.model.VINBundle` of the same feature
+    settings) score as one ensemble of all their networks: each bundle's expected rank (the mean
+    over its members) weighted by its number of members, so that an 11-channel VIN and a
+    13-channel one, which cannot share one weights file, can be averaged.
+    """
 
     name = "vin"
     needs_ground_truth = False
 
-    def __init__(self, bundle, carve: str = "exact") -> None:
+    def __init__(self, bundles, carve: str = "exact", samples: int = 32, surface: str = "raster") -> None:
+        from nbvplan.errors import InputError
         from nbvplan.features import CHANNELS
+        from nbvplan.model import networks
 
-        self.bundle = bundle
-        self.maps = bundle.config.in_channels == CHANNELS + 2
-        self.config = FreeSpaceConfig(rays=bundle.features.grid, carve=carve)
+        self.bundles = list(bundles) if isinstance(bundles, (list, tuple)) else [bundles]
+        first = self.bundles[0].features
+        if any(b.features != first for b in self.bundles[1:]):
+            raise InputError("the weights were trained on other feature settings; average only VINs of one feature grid and raster")
+        self.reads_maps = [b.config.in_channels == CHANNELS + 2 for b in self.bundles]
+        self.maps = any(self.reads_maps)
+        self.sizes = [len(networks(b.model)) for b in self.bundles]
+        self.config = FreeSpaceConfig(rays=first.grid, carve=carve, samples=samples, surface=surface)
         self.carved: CarvedSpace | None = None
 
     def reset(self, scene, seed: int) -> None:
@@ -436,25 +467,34 @@ class MapsVINScorer:
         self.carved = CarvedSpace(scene.center, scene.radius, self.config.cells) if grid else None
 
     def score(self, state) -> np.ndarray:
+        """``(C,) float64``: the networks' mean expected rank of each candidate."""
         from nbvplan.model import score_features
         from nbvplan.training import candidate_features
 
-        feats = candidate_features(state, self.bundle.features)
+        at_cells = self.maps and self.config.surface == "features"
+        feats = candidate_features(state, self.bundles[0].features, cell_depth=at_cells)
         grid = feats.grid
         if self.maps:
             scene = state.scene
             cs = scene.candidates
             extra = free_space_maps(
                 state.score_recon.points, scene.score_voxel_size, cs.poses[state.order], cs.poses, cs.intrinsics,
-                scene.center, scene.radius, self.config, carved=self.carved,
+                scene.center, scene.radius, self.config, carved=self.carved, hit=feats.cell_depth,
             )
-            grid = np.concatenate([grid, extra], axis=1)
-        return score_features(self.bundle, grid, feats.empty, feats.base)
+            full = np.concatenate([grid, extra], axis=1)
+        ranks = [
+            score_features(b, full if maps else grid, feats.empty, feats.base)
+            for b, maps in zip(self.bundles, self.reads_maps)
+        ]
+        if len(ranks) == 1:
+            return ranks[0]
+        return sum(r * n for r, n in zip(ranks, self.sizes)) / sum(self.sizes)
 
 
 def plan_mesh(args) -> list[dict]:
-    """``(mesh path, category, seeds, evaluate settings, weights path, carve)`` -> the mesh's run
-    records, as ``nbvplan evaluate`` writes them, planned with :class:`MapsVINScorer`."""
+    """``(mesh path, category, seeds, evaluate settings, weights paths, carve, samples, surface)`` -> the mesh's run
+    records, as ``nbvplan evaluate`` writes them, planned with :class:`MapsVINScorer` (one
+    ensemble of every network in the weights files)."""
     import time
 
     import torch
@@ -467,10 +507,11 @@ def plan_mesh(args) -> list[dict]:
     from nbvplan.report import json_safe
     from nbvplan.scene import Scene, SceneConfig
 
-    path, category, seeds, settings, weights, carve = args
+    path, category, seeds, settings, weights, carve, samples, surface = args
     mesh = load_mesh(path, settings["mesh"]["up"], settings["mesh"]["scale_to"])
     scene = Scene(mesh, SceneConfig.from_dict(settings["scene"]))
-    scorer = MapsVINScorer(load_weights(Path(weights), channels=None), carve)  # any channel count, every other check
+    bundles = [load_weights(Path(w), channels=None) for w in weights]  # any channel count, every other check
+    scorer = MapsVINScorer(bundles, carve, samples, surface)
     runs = []
     for seed in seeds:
         t = time.perf_counter()
@@ -479,10 +520,13 @@ def plan_mesh(args) -> list[dict]:
     return runs
 
 
-def plan_like(run: Path, weights: Path, out: Path, workers: int, max_views: int | None = None, carve: str = "exact") -> int:
-    """Plan RUN's VIN runs with ``weights`` into ``out/evaluate.json`` (see the module doc), to
+def plan_like(run: Path, weights, out: Path, workers: int, max_views: int | None = None, carve: str = "exact",
+              samples: int = 32, surface: str = "raster") -> int:
+    """Plan RUN's VIN runs with ``weights`` (a path, or a list of paths whose networks are
+    averaged, :class:`MapsVINScorer`) into ``out/evaluate.json`` (see the module doc), to
     ``max_views`` views (None: the run's own; more than the run's is refused), the maps carved by
-    ``carve`` (:attr:`FreeSpaceConfig.carve`; use the one the weights' dataset was made with);
+    ``carve`` (:attr:`FreeSpaceConfig.carve`; use the one the weights' dataset was made with), with
+    ``samples`` per ray, the rays stopped as ``surface`` says (:attr:`FreeSpaceConfig.surface`);
     returns the number of plans."""
     import json
 
@@ -495,7 +539,8 @@ def plan_like(run: Path, weights: Path, out: Path, workers: int, max_views: int 
         doc = json.loads((run / "evaluate.json").read_text())
     except (OSError, ValueError) as exc:
         raise InputError(f"'{run}' is not an 'nbvplan evaluate' folder ({exc}); give the --out of an evaluate run") from None
-    load_weights(weights, channels=None)  # refused here with its own message, before any plan starts
+    weights = [Path(w) for w in (weights if isinstance(weights, (list, tuple)) else [weights])]
+    MapsVINScorer([load_weights(w, channels=None) for w in weights])  # refused here with its own message, before any plan starts
     if (out / "evaluate.json").exists():
         raise InputError(f"'{out}' already holds a run; give a new --out")
     views = doc["settings"]["max_views"]
@@ -508,10 +553,12 @@ def plan_like(run: Path, weights: Path, out: Path, workers: int, max_views: int 
             meshes.setdefault(r["mesh"], (r["category"], []))[1].append(int(r["seed"]))
     if not meshes:
         raise InputError(f"'{run}' has no VIN runs to plan again; evaluate with --policies vin")
-    tasks = [(m, c, sorted(seeds), settings, str(weights), carve) for m, (c, seeds) in sorted(meshes.items())]
+    if samples < 1:
+        raise InputError(f"--samples {samples} must be at least 1; give e.g. --samples 32")
+    tasks = [(m, c, sorted(seeds), settings, [str(w) for w in weights], carve, samples, surface) for m, (c, seeds) in sorted(meshes.items())]
     runs = [r for _, part in run_tasks(plan_mesh, tasks, workers, None, ordered=True) for r in part]
     out.mkdir(parents=True, exist_ok=True)
-    write_json_atomic(out / "evaluate.json", {"settings": settings | {"weights": str(weights), "carve": carve}, "runs": runs, "source": str(run)})
+    write_json_atomic(out / "evaluate.json", {"settings": settings | {"weights": ",".join(map(str, weights)), "carve": carve, "samples": samples, "surface": surface}, "runs": runs, "source": str(run)})
     return len(runs)
 
 
@@ -525,14 +572,17 @@ def main(argv: list[str] | None = None) -> int:
 
         ap = argparse.ArgumentParser(description="Plan an evaluate run's VIN runs again with other weights.")
         ap.add_argument("run", type=Path)
-        ap.add_argument("weights", type=Path)
+        ap.add_argument("weights", type=Path, nargs="+", help="one or more weights files; several are averaged as one ensemble")
         ap.add_argument("--out", type=Path, required=True)
         ap.add_argument("--workers", type=int, default=2)
         ap.add_argument("--max-views", type=int, help="plan to this many views (default: the run's)")
         ap.add_argument("--carve", choices=("exact", "grid"), default="exact", help="how the maps find free space (as the weights' dataset)")
+        ap.add_argument("--samples", type=int, default=32, help="samples per ray of the maps")
+        ap.add_argument("--surface", choices=("raster", "features"), default="raster",
+                        help="where the maps' rays stop: a z-buffer of their own, or the image features' (no second z-buffer)")
         a = ap.parse_args(argv[1:])
         try:
-            n = plan_like(a.run, a.weights, a.out, a.workers, a.max_views, a.carve)
+            n = plan_like(a.run, a.weights, a.out, a.workers, a.max_views, a.carve, a.samples, a.surface)
         except NbvplanError as exc:
             print(f"error: {exc}", file=sys.stderr)
             return 2

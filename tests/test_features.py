@@ -54,6 +54,31 @@ def test_features_of_a_facing_plane_by_hand():
     assert inside == 0.0 and 0.0 < outside < 1.0
 
 
+def test_cell_depth_is_the_nearest_surface_in_each_cell_by_hand():
+    """``view_features(cell_depth=True)``: the camera-z of the nearest covered pixel per cell, +inf
+    for an empty cell; the features themselves are those without it, bit for bit."""
+    k = Intrinsics.from_fov(256, 256, 60.0)
+    pose = look_at(np.zeros(3), np.array([0.0, 0.0, 4.0]), up=np.array([0.0, -1.0, 0.0]))  # camera frame = world frame
+    far = _plane()  # z = 4, around the optical axis
+    near = _plane(n=10, z=3.0) + [0.3, 0.3, 0.0]  # a small patch in front of it, off the axis
+    pts = np.concatenate([far, near])
+    normals = np.tile([0.0, 0.0, -1.0], (len(pts), 1))
+    vis = np.ones(len(pts), dtype=int)
+    args = (pts, normals, vis, 2, 0.02, pose[None], np.array([[0.0, 0.0, 4.0]]), k, FeatureConfig(64, 16))
+    plain, f = view_features(*args), view_features(*args, cell_depth=True)
+    assert plain.cell_depth is None and np.array_equal(plain.grid, f.grid) and np.array_equal(plain.empty, f.empty)
+    d = f.cell_depth[0]
+    assert d.shape == (16, 16) and d.dtype == np.float32
+    covered = f.grid[0, 5] > 0
+    assert np.all(np.isinf(d[~covered])) and np.all(np.isfinite(d[covered]))
+    assert set(np.unique(np.round(d[covered], 4))) == {3.0, 4.0}  # only the two planes' depths
+    # the patch's cells: right of and below the centre in the image (x right, y down), at z = 3
+    u = (k.fx * 0.3 / 3.0 + k.cx) / 256 * 16
+    assert d[int(u), int(u)] == pytest.approx(3.0) and d[6, 6] == pytest.approx(4.0)
+    empty = view_features(_plane(z=-4.0), normals[:3600], vis[:3600], 2, 0.02, pose[None], np.zeros((1, 3)), k, FeatureConfig(32, 8), cell_depth=True)
+    assert empty.cell_depth.shape == (1, 8, 8) and np.all(np.isinf(empty.cell_depth))
+
+
 def test_empty_view_and_bad_sizes():
     k = Intrinsics.from_fov(64, 64, 60.0)
     pose = look_at(np.zeros(3), np.array([0.0, 0.0, 4.0]), up=np.array([0.0, -1.0, 0.0]))

@@ -748,6 +748,19 @@ def test_the_carved_grid_carves_each_view_once_and_follows_the_exact_maps(block_
     assert np.array_equal(exact[:, 1], grid[:, 1])  # the visible share does not depend on the carving
     err = np.abs(exact[:, 0] - grid[:, 0])
     assert err.mean() < 0.02 and np.corrcoef(exact[:, 0].ravel(), grid[:, 0].ravel())[0, 1] > 0.98, (err.mean(), err.max())
+    # the rays stopped at the image features' own surface (no second z-buffer): the same maps but
+    # for the cells where the two z-buffers' footprints differ; without that depth it is refused
+    from nbvplan.features import FeatureConfig
+    from nbvplan.training import candidate_features
+
+    hit = candidate_features(state, FeatureConfig(raster=32, grid=8), cell_depth=True).cell_depth
+    at = fs.FreeSpaceConfig(rays=8, samples=16, depth_raster=64, carve="grid", cells=96, surface="features")
+    fast = fs.free_space_maps(pts, vox, captured, cs.poses, cs.intrinsics, scene.center, scene.radius, at, hit=hit)
+    assert fast.shape == grid.shape and np.all((fast >= 0) & (fast <= 1)) and np.all(fast[:, 0] <= fast[:, 1] + 1e-6)
+    for ch in (0, 1):
+        assert np.abs(fast[:, ch] - grid[:, ch]).mean() < 0.02 and np.corrcoef(fast[:, ch].ravel(), grid[:, ch].ravel())[0, 1] > 0.98
+    with pytest.raises(ValueError, match="needs hit"):
+        fs.free_space_maps(pts, vox, captured, cs.poses, cs.intrinsics, scene.center, scene.radius, at)
 
 
 def test_free_space_ab_datasets_hold_the_same_rows_with_and_without_the_maps(quick, tmp_path, capsys):
@@ -843,6 +856,28 @@ def test_free_space_ab_datasets_hold_the_same_rows_with_and_without_the_maps(qui
     assert fs.main(["plan", str(tmp_path / "run"), str(weights13), "--out", str(tmp_path / "maps"), "--workers", "1"]) == 0
     maps = json.loads((tmp_path / "maps" / "evaluate.json").read_text())["runs"]
     assert len(maps) == 2 and all(len(r["steps"]) == 4 and np.isfinite(r["steps"][-1]["chamfer"]) for r in maps)
+    # several weights files plan as one ensemble: the same file twice gives its own plans, and an
+    # 11-channel VIN averages with a 13-channel one (which no single weights file can hold)
+    assert fs.main(["plan", str(tmp_path / "run"), str(out / "vin.safetensors"), str(out / "vin.safetensors"), "--out", str(tmp_path / "twice"), "--workers", "1"]) == 0
+    twice = sorted(json.loads((tmp_path / "twice" / "evaluate.json").read_text())["runs"], key=key)
+    assert [[st["candidate"] for st in r["steps"]] for r in twice] == [[st["candidate"] for st in r["steps"]] for r in ref]
+    assert fs.main(["plan", str(tmp_path / "run"), str(out / "vin.safetensors"), str(weights13), "--out", str(tmp_path / "mix"), "--workers", "1"]) == 0
+    mix = json.loads((tmp_path / "mix" / "evaluate.json").read_text())
+    assert len(mix["runs"]) == 2 and mix["settings"]["weights"] == f"{out / 'vin.safetensors'},{weights13}"
+    from nbvplan.policy import PlanState
+    from nbvplan.scene import Scene
+
+    scorer = fs.MapsVINScorer([load_weights(out / "vin.safetensors"), load_weights(weights13, channels=None)])
+    assert scorer.reads_maps == [False, True] and scorer.maps
+    state = PlanState.start(Scene(rock(1), SMALL), views=(0, 5))
+    scorer.reset(state.scene, 0)
+    both = scorer.score(state)
+    alone = [fs.MapsVINScorer(b) for b in scorer.bundles]
+    for s in alone:
+        s.reset(state.scene, 0)
+    r11, r13 = (s.score(state) for s in alone)
+    n11, n13 = scorer.sizes
+    assert np.allclose(both, (n11 * r11 + n13 * r13) / (n11 + n13))
     # the maps from a grid carved once per view: the same rows, the visible share unchanged, the
     # unknown share close to the exact one; the settings are recorded, and plans run with them
     assert fs.main(argv[:2] + [str(tmp_path / "abg")] + argv[3:] + ["--carve", "grid"]) == 0
@@ -857,13 +892,18 @@ def test_free_space_ab_datasets_hold_the_same_rows_with_and_without_the_maps(qui
     assert fs.main(["plan", str(tmp_path / "run"), str(weights13), "--out", str(tmp_path / "gmaps"), "--workers", "1", "--carve", "grid"]) == 0
     gdoc = json.loads((tmp_path / "gmaps" / "evaluate.json").read_text())
     assert gdoc["settings"]["carve"] == "grid" and len(gdoc["runs"]) == 2
+    assert fs.main(["plan", str(tmp_path / "run"), str(weights13), "--out", str(tmp_path / "fmaps"), "--workers", "1", "--carve", "grid",
+                    "--samples", "16", "--surface", "features"]) == 0
+    fdoc = json.loads((tmp_path / "fmaps" / "evaluate.json").read_text())
+    assert (fdoc["settings"]["samples"], fdoc["settings"]["surface"]) == (16, "features") and len(fdoc["runs"]) == 2
     capsys.readouterr()
     assert fs.main(["plan", str(tmp_path / "run"), str(weights13), "--out", str(tmp_path / "maps"), "--workers", "1"]) == 2  # exists
     assert fs.main(["plan", str(tmp_path / "nothing"), str(weights13), "--out", str(tmp_path / "x"), "--workers", "1"]) == 2
     assert fs.main(["plan", str(tmp_path / "run"), str(tmp_path / "none.safetensors"), "--out", str(tmp_path / "y"), "--workers", "1"]) == 2
     assert fs.main(["plan", str(tmp_path / "run"), str(weights13), "--out", str(tmp_path / "z"), "--max-views", "9", "--workers", "1"]) == 2
-    assert not any((tmp_path / d).exists() for d in ("x", "y", "z"))
-    assert len(capsys.readouterr().err.strip().splitlines()) == 4
+    assert fs.main(["plan", str(tmp_path / "run"), str(weights13), "--out", str(tmp_path / "w"), "--samples", "0", "--workers", "1"]) == 2
+    assert not any((tmp_path / d).exists() for d in ("x", "y", "z", "w"))
+    assert len(capsys.readouterr().err.strip().splitlines()) == 5
 
 
 def test_head_probe_scores_every_head_on_the_validation_decisions(quick, tmp_path, capsys):

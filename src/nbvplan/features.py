@@ -58,6 +58,9 @@ class ViewFeatures:
     """F_base: number of views captured so far."""
     pose: np.ndarray | None = None
     """(C, 7) float32 F_pose (:func:`pose_features`), or None where not computed."""
+    cell_depth: np.ndarray | None = None
+    """(C, G, G) float32: camera-z depth (metres) of the nearest surface pixel in each cell, +inf
+    for a cell with no covered pixel; None unless asked for (``view_features(cell_depth=True)``)."""
 
 
 def mirror_grid(grid):
@@ -170,6 +173,7 @@ def view_features(
     intrinsics: Intrinsics,
     config: FeatureConfig = FeatureConfig(),
     device=None,
+    cell_depth: bool = False,
 ) -> ViewFeatures:
     """Compute VIN's features of every candidate.
 
@@ -189,6 +193,9 @@ def view_features(
         Each candidate's look-at point, metres.
     intrinsics : Intrinsics
         The sensor; rasterised at ``config.raster`` with the same field of view.
+    cell_depth : bool
+        Also return :attr:`ViewFeatures.cell_depth`, read off the same z-buffer (the first surface
+        along each cell's rays, for a consumer that samples the rays through the cells).
     """
     import torch
 
@@ -205,7 +212,8 @@ def view_features(
     kr = raster_intrinsics(intrinsics, r)
     if len(points) == 0:
         grid = np.zeros((c, CHANNELS, g, g), dtype=np.float32)
-        return ViewFeatures(grid, np.tile(np.array([[0.0, 1.0]], dtype=np.float32), (c, 1)), float(views))
+        none = np.full((c, g, g), np.inf, dtype=np.float32) if cell_depth else None
+        return ViewFeatures(grid, np.tile(np.array([[0.0, 1.0]], dtype=np.float32), (c, 1)), float(views), cell_depth=none)
     idx = nearest_point_index(points, voxel_size, poses, kr, device)  # CxRxR, -1 empty
     mask = idx >= 0
     safe = idx.clamp_min(0)
@@ -218,7 +226,8 @@ def view_features(
     flat = safe.view(c, -1)  # Cx(RR)
     p = pts[flat]  # CxRRx3
     n_cam = torch.einsum("cnk,ckl->cnl", nrm[flat], rot)  # normals in each camera's frame
-    depth = torch.einsum("cnk,ck->cn", p - trans[:, None, :], rot[:, :, 2]) / dist[:, None]
+    zc = torch.einsum("cnk,ck->cn", p - trans[:, None, :], rot[:, :, 2])  # camera-z, metres
+    depth = zc / dist[:, None]
     feats = torch.cat([n_cam, vis[flat][..., None], depth[..., None]], dim=2)  # CxRRx5
     m = mask.view(c, -1, 1).float()
     feats = (feats * m).permute(0, 2, 1).reshape(c, 5, r, r)
@@ -231,4 +240,8 @@ def view_features(
     var = (sq - mean * mean).clamp_min(0.0)
     grid = torch.cat([mean, share, var], dim=1).cpu().numpy().astype(np.float32)
     empty = hull_counts(mask.cpu().numpy()).astype(np.float32) / float(r * r)
-    return ViewFeatures(grid, empty, float(views))
+    near = None
+    if cell_depth:
+        z_img = torch.where(mask.view(c, -1), zc, torch.full_like(zc, float("inf"))).view(c, 1, r, r)
+        near = (-torch.nn.functional.max_pool2d(-z_img, k)).view(c, g, g).cpu().numpy().astype(np.float32)
+    return ViewFeatures(grid, empty, float(views), cell_depth=near)

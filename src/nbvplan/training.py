@@ -148,14 +148,15 @@ def assign_splits(meshes: list[tuple[Path, str]], val_every: int) -> list[tuple[
     return [(p, c, "val" if i % val_every == val_every - 1 else "train") for i, (p, c) in enumerate(ordered)]
 
 
-def candidate_features(state, config: FeatureConfig, device=None):
+def candidate_features(state, config: FeatureConfig, device=None, cell_depth: bool = False):
     """VIN features of every candidate at a plan state, from its planning cloud (``state.score_recon``),
-    with F_pose from the capture positions (:func:`nbvplan.features.pose_features`)."""
+    with F_pose from the capture positions (:func:`nbvplan.features.pose_features`); ``cell_depth``:
+    see :func:`nbvplan.features.view_features`."""
     scene, recon = state.scene, state.score_recon
     cs = scene.candidates
     feats = view_features(
         recon.points, recon.normals, recon.visibility, state.views, scene.score_voxel_size,
-        cs.poses, cs.targets, cs.intrinsics, config, device,
+        cs.poses, cs.targets, cs.intrinsics, config, device, cell_depth,
     )
     feats.pose = pose_features(cs.positions, state.captured_positions, scene.center, scene.radius)
     return feats
