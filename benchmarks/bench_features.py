@@ -17,7 +17,9 @@ at the nearest surface of each cell of the image features' own z-buffer (``--sur
 of ``free_space.py plan``: no second z-buffer; with 32 and with 16 samples per ray; the features
 with that cell depth are a row of their own), and, at the same state, a coverage step and a
 shipped VIN step, so that a VIN step with the maps can be put against the step bound (at most 3x
-a coverage step) from figures of one run.
+a coverage step) from figures of one run. ``--maps-weights`` (a 13-channel VIN, e.g. one fitted by
+``free_space.py``) also times that step itself: ``free_space.MapsVINScorer`` with those weights,
+the grid maps at 16 samples stopped at the features' surface, carving the view it captured.
 """
 
 from __future__ import annotations
@@ -39,6 +41,7 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--free-space", action="store_true", help="also time free_space.py's maps, exact and from a carved grid")
     ap.add_argument("--cells", type=int, default=128, help="side of the carved grid (with --free-space)")
+    ap.add_argument("--maps-weights", type=Path, help="with --free-space: also time a whole VIN step with the maps, with these 13-channel weights")
     a = ap.parse_args()
     import torch
 
@@ -82,6 +85,20 @@ def main() -> None:
         for name, scorer in steps.items():
             scorer.reset(scene, 0)
             jobs[f"{name} step (the product's scorer)"] = lambda scorer=scorer: scorer.score(state)
+        if a.maps_weights:
+            from free_space import MapsVINScorer
+
+            from nbvplan.model import load_weights
+
+            maps_vin = MapsVINScorer(load_weights(a.maps_weights, channels=None), "grid", samples=16, surface="features")
+            maps_vin.reset(scene, 0)
+            maps_vin.score(state)
+
+            def maps_step():  # the step as a plan pays it: carve the view just captured, then score
+                maps_vin.carved.carved -= 1
+                return maps_vin.score(state)
+
+            jobs["VIN step with the maps (16 samples, the features' surface), carving one view"] = maps_step
         exact, grid = free_space_maps(*args, fs_cfg), free_space_maps(*args, grid_cfg, carved=carved)
         print(f"# unknown share per ray, grid against exact: mean |difference| {np.abs(exact[:, 0] - grid[:, 0]).mean():.4f}, "
               f"correlation {np.corrcoef(exact[:, 0].ravel(), grid[:, 0].ravel())[0, 1]:.4f}; visible share equal: {np.array_equal(exact[:, 1], grid[:, 1])}")
@@ -114,6 +131,10 @@ def main() -> None:
             step = vin + extra + med[f"grid maps stopped at the features' surface, {n} samples"]
             print(f"# a VIN step with the grid maps ({n} samples, rays stopped at the features' surface), estimated as the "
                   f"VIN step + carving one view + the cells' depth + the maps: {step:.3f} s = {step / cov:.2f}x the coverage step "
+                  f"(bound: <= 1.5 s and <= 3x: {'met' if step <= 1.5 and step <= 3 * cov else 'NOT met'})")
+        if a.maps_weights:
+            step = med["VIN step with the maps (16 samples, the features' surface), carving one view"]
+            print(f"# the VIN step with the maps, timed: {step:.3f} s = {step / cov:.2f}x the coverage step "
                   f"(bound: <= 1.5 s and <= 3x: {'met' if step <= 1.5 and step <= 3 * cov else 'NOT met'})")
 
 
