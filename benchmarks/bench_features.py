@@ -1,6 +1,7 @@
 """Cost of VIN's input features by raster size, side by side in one process.
 
-    python benchmarks/bench_features.py [--rasters 128,256] [--grid 32] [--views 5] [--repeats 5] [--free-space [--cells 128]]
+    python benchmarks/bench_features.py [--rasters 128,256] [--grid 32] [--views 5] [--repeats 5]
+        [--free-space [--cells 128] [--maps-weights W [--samples 16]]]
 
 On the example house after ``--views`` captured views (the paper's two base views from seed 0,
 then evenly spread candidates), it times the features of all 120 candidates
@@ -19,7 +20,8 @@ with that cell depth are a row of their own), and, at the same state, a coverage
 shipped VIN step, so that a VIN step with the maps can be put against the step bound (at most 3x
 a coverage step) from figures of one run. ``--maps-weights`` (a 13-channel VIN, e.g. one fitted by
 ``free_space.py``) also times that step itself: ``free_space.MapsVINScorer`` with those weights,
-the grid maps at 16 samples stopped at the features' surface, carving the view it captured.
+the grid maps (``--cells``) at ``--samples`` (16) per ray stopped at the features' surface, carving
+the view it captured.
 """
 
 from __future__ import annotations
@@ -42,6 +44,7 @@ def main() -> None:
     ap.add_argument("--free-space", action="store_true", help="also time free_space.py's maps, exact and from a carved grid")
     ap.add_argument("--cells", type=int, default=128, help="side of the carved grid (with --free-space)")
     ap.add_argument("--maps-weights", type=Path, help="with --free-space: also time a whole VIN step with the maps, with these 13-channel weights")
+    ap.add_argument("--samples", type=int, default=16, help="samples per ray of that step's maps (with --maps-weights)")
     a = ap.parse_args()
     import torch
 
@@ -90,7 +93,7 @@ def main() -> None:
 
             from nbvplan.model import load_weights
 
-            maps_vin = MapsVINScorer(load_weights(a.maps_weights, channels=None), "grid", samples=16, surface="features")
+            maps_vin = MapsVINScorer(load_weights(a.maps_weights, channels=None), "grid", samples=a.samples, surface="features", cells=a.cells)
             maps_vin.reset(scene, 0)
             maps_vin.score(state)
 
@@ -98,7 +101,7 @@ def main() -> None:
                 maps_vin.carved.carved -= 1
                 return maps_vin.score(state)
 
-            jobs["VIN step with the maps (16 samples, the features' surface), carving one view"] = maps_step
+            jobs[f"VIN step with the maps ({a.samples} samples, the features' surface), carving one view"] = maps_step
         exact, grid = free_space_maps(*args, fs_cfg), free_space_maps(*args, grid_cfg, carved=carved)
         print(f"# unknown share per ray, grid against exact: mean |difference| {np.abs(exact[:, 0] - grid[:, 0]).mean():.4f}, "
               f"correlation {np.corrcoef(exact[:, 0].ravel(), grid[:, 0].ravel())[0, 1]:.4f}; visible share equal: {np.array_equal(exact[:, 1], grid[:, 1])}")
@@ -133,7 +136,7 @@ def main() -> None:
                   f"VIN step + carving one view + the cells' depth + the maps: {step:.3f} s = {step / cov:.2f}x the coverage step "
                   f"(bound: <= 1.5 s and <= 3x: {'met' if step <= 1.5 and step <= 3 * cov else 'NOT met'})")
         if a.maps_weights:
-            step = med["VIN step with the maps (16 samples, the features' surface), carving one view"]
+            step = med[f"VIN step with the maps ({a.samples} samples, the features' surface), carving one view"]
             print(f"# the VIN step with the maps, timed: {step:.3f} s = {step / cov:.2f}x the coverage step "
                   f"(bound: <= 1.5 s and <= 3x: {'met' if step <= 1.5 and step <= 3 * cov else 'NOT met'})")
 

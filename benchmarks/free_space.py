@@ -3,7 +3,7 @@
 Usage: python benchmarks/free_space.py DATASET --out DIR [--stages 3,4,5] [--rays 32] [--workers 2]
        [--epochs 14 --seeds 0,1] [--carve exact|grid]
        python benchmarks/free_space.py plan RUN WEIGHTS [WEIGHTS...] --out DIR [--max-views N] [--workers 2]
-       [--carve exact|grid] [--samples 32] [--surface raster|features]
+       [--carve exact|grid] [--cells 128] [--samples 32] [--surface raster|features]
 
 VIN's image features (:mod:`nbvplan.features`) see only the reconstructed surface. They cannot
 tell a candidate that looks at a gap with nothing behind it from one that looks into a pocket no
@@ -447,7 +447,7 @@ class MapsVINScorer:
     name = "vin"
     needs_ground_truth = False
 
-    def __init__(self, bundles, carve: str = "exact", samples: int = 32, surface: str = "raster") -> None:
+    def __init__(self, bundles, carve: str = "exact", samples: int = 32, surface: str = "raster", cells: int = 128) -> None:
         from nbvplan.errors import InputError
         from nbvplan.features import CHANNELS
         from nbvplan.model import networks
@@ -459,7 +459,7 @@ class MapsVINScorer:
         self.reads_maps = [b.config.in_channels == CHANNELS + 2 for b in self.bundles]
         self.maps = any(self.reads_maps)
         self.sizes = [len(networks(b.model)) for b in self.bundles]
-        self.config = FreeSpaceConfig(rays=first.grid, carve=carve, samples=samples, surface=surface)
+        self.config = FreeSpaceConfig(rays=first.grid, carve=carve, samples=samples, surface=surface, cells=cells)
         self.carved: CarvedSpace | None = None
 
     def reset(self, scene, seed: int) -> None:
@@ -492,7 +492,7 @@ class MapsVINScorer:
 
 
 def plan_mesh(args) -> list[dict]:
-    """``(mesh path, category, seeds, evaluate settings, weights paths, carve, samples, surface)`` -> the mesh's run
+    """``(mesh path, category, seeds, evaluate settings, weights paths, carve, samples, surface, cells)`` -> the mesh's run
     records, as ``nbvplan evaluate`` writes them, planned with :class:`MapsVINScorer` (one
     ensemble of every network in the weights files)."""
     import time
@@ -507,11 +507,11 @@ def plan_mesh(args) -> list[dict]:
     from nbvplan.report import json_safe
     from nbvplan.scene import Scene, SceneConfig
 
-    path, category, seeds, settings, weights, carve, samples, surface = args
+    path, category, seeds, settings, weights, carve, samples, surface, cells = args
     mesh = load_mesh(path, settings["mesh"]["up"], settings["mesh"]["scale_to"])
     scene = Scene(mesh, SceneConfig.from_dict(settings["scene"]))
     bundles = [load_weights(Path(w), channels=None) for w in weights]  # any channel count, every other check
-    scorer = MapsVINScorer(bundles, carve, samples, surface)
+    scorer = MapsVINScorer(bundles, carve, samples, surface, cells)
     runs = []
     for seed in seeds:
         t = time.perf_counter()
@@ -521,13 +521,13 @@ def plan_mesh(args) -> list[dict]:
 
 
 def plan_like(run: Path, weights, out: Path, workers: int, max_views: int | None = None, carve: str = "exact",
-              samples: int = 32, surface: str = "raster") -> int:
+              samples: int = 32, surface: str = "raster", cells: int = 128) -> int:
     """Plan RUN's VIN runs with ``weights`` (a path, or a list of paths whose networks are
     averaged, :class:`MapsVINScorer`) into ``out/evaluate.json`` (see the module doc), to
     ``max_views`` views (None: the run's own; more than the run's is refused), the maps carved by
     ``carve`` (:attr:`FreeSpaceConfig.carve`; use the one the weights' dataset was made with), with
-    ``samples`` per ray, the rays stopped as ``surface`` says (:attr:`FreeSpaceConfig.surface`);
-    returns the number of plans."""
+    ``samples`` per ray, the rays stopped as ``surface`` says (:attr:`FreeSpaceConfig.surface`),
+    a carved grid of ``cells`` per side; returns the number of plans."""
     import json
 
     from nbvplan.errors import InputError
@@ -553,12 +553,12 @@ def plan_like(run: Path, weights, out: Path, workers: int, max_views: int | None
             meshes.setdefault(r["mesh"], (r["category"], []))[1].append(int(r["seed"]))
     if not meshes:
         raise InputError(f"'{run}' has no VIN runs to plan again; evaluate with --policies vin")
-    if samples < 1:
-        raise InputError(f"--samples {samples} must be at least 1; give e.g. --samples 32")
-    tasks = [(m, c, sorted(seeds), settings, [str(w) for w in weights], carve, samples, surface) for m, (c, seeds) in sorted(meshes.items())]
+    if samples < 1 or cells < 2:
+        raise InputError(f"--samples {samples} and --cells {cells} must be at least 1 and 2; give e.g. --samples 32 --cells 128")
+    tasks = [(m, c, sorted(seeds), settings, [str(w) for w in weights], carve, samples, surface, cells) for m, (c, seeds) in sorted(meshes.items())]
     runs = [r for _, part in run_tasks(plan_mesh, tasks, workers, None, ordered=True) for r in part]
     out.mkdir(parents=True, exist_ok=True)
-    write_json_atomic(out / "evaluate.json", {"settings": settings | {"weights": ",".join(map(str, weights)), "carve": carve, "samples": samples, "surface": surface}, "runs": runs, "source": str(run)})
+    write_json_atomic(out / "evaluate.json", {"settings": settings | {"weights": ",".join(map(str, weights)), "carve": carve, "samples": samples, "surface": surface, "cells": cells}, "runs": runs, "source": str(run)})
     return len(runs)
 
 
@@ -578,11 +578,12 @@ def main(argv: list[str] | None = None) -> int:
         ap.add_argument("--max-views", type=int, help="plan to this many views (default: the run's)")
         ap.add_argument("--carve", choices=("exact", "grid"), default="exact", help="how the maps find free space (as the weights' dataset)")
         ap.add_argument("--samples", type=int, default=32, help="samples per ray of the maps")
+        ap.add_argument("--cells", type=int, default=128, help="side of the carved grid (--carve grid)")
         ap.add_argument("--surface", choices=("raster", "features"), default="raster",
                         help="where the maps' rays stop: a z-buffer of their own, or the image features' (no second z-buffer)")
         a = ap.parse_args(argv[1:])
         try:
-            n = plan_like(a.run, a.weights, a.out, a.workers, a.max_views, a.carve, a.samples, a.surface)
+            n = plan_like(a.run, a.weights, a.out, a.workers, a.max_views, a.carve, a.samples, a.surface, a.cells)
         except NbvplanError as exc:
             print(f"error: {exc}", file=sys.stderr)
             return 2
