@@ -1,7 +1,7 @@
 """Print a deterministic, category-balanced sample of mesh paths from a mesh folder.
 
 Usage: python benchmarks/sample_meshes.py ../shared/meshes --count 10 [--offset 0]
-       python benchmarks/sample_meshes.py ../shared/meshes --per-folder buildings-flightgear=25,...
+       python benchmarks/sample_meshes.py ../shared/meshes --per-folder buildings-flightgear=25,... (or =all)
            [--offset 3] [--exclude weights/vin.json] [--exclude runs/valset.txt]
 
 The picks come from :func:`nbvplan.evaluation.sample_meshes` (round-robin over the sub-folders,
@@ -9,9 +9,11 @@ evenly spaced through each sorted file list; ``--offset`` shifts them for a disj
 README's evaluation commands use it so anyone can rerun them on the same meshes.
 
 ``--per-folder`` names how many meshes to take from each sub-folder instead (the same even
-spacing and offset within each), and ``--exclude`` (repeatable) skips meshes already used: the
-meshes of a weights JSON (its ``data.meshes``) or the paths of a text file (whitespace-separated,
-as ``validation_set.py`` prints them). A pick that is excluded, or already taken, moves on to the
+spacing and offset within each; ``FOLDER=all`` takes every mesh of the folder that is not
+excluded, in sorted order: a whole category, for a figure no draw of meshes can move), and
+``--exclude`` (repeatable) skips meshes already used: the meshes of a weights JSON (its
+``data.meshes``) or the paths of a text file (whitespace-separated, as ``validation_set.py``
+prints them). A pick that is excluded, or already taken, moves on to the
 next file of its folder. Used for the extra real training meshes of the "more real meshes"
 trial and the later held-out sets in docs/vin-experiments.md.
 """
@@ -42,9 +44,10 @@ def excluded(paths: list[Path]) -> set[str]:
     return seen
 
 
-def per_folder_sample(root: Path, counts: dict[str, int], offset: int, seen: set[str]) -> list[Path]:
+def per_folder_sample(root: Path, counts: dict[str, int | None], offset: int, seen: set[str]) -> list[Path]:
     """``counts[folder]`` evenly spaced meshes of each named sub-folder of ``root``, shifted by
-    ``offset``; an excluded or repeated pick moves on to the folder's next file."""
+    ``offset``; an excluded or repeated pick moves on to the folder's next file. A count of
+    ``None`` takes every mesh of the folder that is not excluded, in sorted order."""
     out: list[Path] = []
     for name, n in counts.items():
         folder = root / name
@@ -52,6 +55,9 @@ def per_folder_sample(root: Path, counts: dict[str, int], offset: int, seen: set
             raise SystemExit(f"'{folder}' is not a folder; --per-folder names sub-folders of {root}")
         fs = folder_meshes(folder)
         free = [q for q in fs if str(q.resolve()) not in seen]
+        if n is None:
+            out += free
+            continue
         if n > len(free):
             raise SystemExit(f"'{folder}' has only {len(free)} meshes not excluded; ask for fewer")
         picks: list[Path] = []
@@ -77,8 +83,13 @@ if __name__ == "__main__":
         picks = sample_meshes(a.root, a.count, a.offset)
     else:
         try:
-            counts = {k.strip(): int(v) for k, v in (kv.split("=") for kv in a.per_folder.split(","))}
+            counts = {
+                k.strip(): None if v.strip() == "all" else int(v)
+                for k, v in (kv.split("=") for kv in a.per_folder.split(","))
+            }
         except ValueError:
-            raise SystemExit(f"--per-folder '{a.per_folder}': give FOLDER=N,... such as furniture-cc0=25")
+            raise SystemExit(
+                f"--per-folder '{a.per_folder}': give FOLDER=N,... such as furniture-cc0=25 (or furniture-cc0=all)"
+            )
         picks = per_folder_sample(a.root, counts, a.offset, excluded(a.exclude))
     print(" ".join(str(p) for p in picks))

@@ -2,7 +2,7 @@
 and no worse than the better of Cov-NBV and random at 10 and 20 views, overall and per category.
 
 Usage: python benchmarks/vin_target.py runs/validation [--bounds runs/bounds.json ...] [--vin-from RUN ...]
-           [--merge RUN ...] [--category OLD=NEW ...] [--bootstrap 10000]
+           [--merge RUN ...] [--category OLD=NEW ...] [--only LIST ...] [--skip LIST ...] [--bootstrap 10000]
 
 Prints the mean Chamfer distance (cm) per policy, VIN / coverage per category, the greedy oracle /
 coverage where the run has the oracle, VIN / coverage for each seed alone where the run has
@@ -31,6 +31,11 @@ run with all of them, up to the views both runs have. Repeated, the runs' plans 
 and they replace VIN's plans of the merged runs too, e.g. the 90 meshes of three sets with one
 other VIN: ``runs/test20 --merge runs/val6 --merge runs/test3_20 --vin-from runs/test20_x
 --vin-from runs/val6_x --vin-from runs/test3_20_x``.
+
+``--only LIST`` keeps the plans of the meshes a text file names (whitespace-separated paths, as
+``sample_meshes.py`` and ``validation_set.py`` print them; repeated, their union) and ``--skip
+LIST`` drops those of the meshes it names, after the merges: e.g. a whole category's run without
+the meshes any earlier set held, or with only those (paths compare resolved).
 """
 
 from __future__ import annotations
@@ -109,6 +114,24 @@ def merged(doc: dict, other: dict, source: Path) -> dict:
     return resummarized(doc, runs, policies, max_views) | {"seconds": doc["seconds"] + other["seconds"]}
 
 
+def path_list(paths: list[Path]) -> set[str]:
+    """Resolved mesh paths of whitespace-separated path lists; SystemExit for a missing list."""
+    for p in paths:
+        if not p.is_file():
+            raise SystemExit(f"error: '{p}' is not a file; --only and --skip take a text file of mesh paths")
+    return {str(Path(n).resolve()) for p in paths for n in p.read_text().split()}
+
+
+def selected(doc: dict, only: set[str] | None, skip: set[str]) -> dict:
+    """``doc`` with the runs of the meshes in ``only`` (resolved paths; None: every mesh) and not in
+    ``skip`` alone, every summary recomputed; SystemExit where no mesh is left."""
+    keep = lambda m: (only is None or str(Path(m).resolve()) in only) and str(Path(m).resolve()) not in skip  # noqa: E731
+    runs = [r for r in doc["runs"] if keep(r["mesh"])]
+    if not runs:
+        raise SystemExit("error: --only / --skip leave no mesh of the run; name lists of the run's mesh paths")
+    return resummarized(doc, runs, tuple(doc["summary"]), doc["settings"]["max_views"])
+
+
 def renamed(doc: dict, names: dict[str, str]) -> dict:
     """``doc`` with the categories named in ``names`` (old -> new) renamed in every run and every
     summary recomputed: two categories given one name are counted as one (e.g. the houses of two
@@ -144,6 +167,10 @@ def main() -> None:
     ap.add_argument("--bootstrap", type=int, default=0, metavar="N",
                     help="also print 95 %% intervals of VIN / coverage at 4 to 6 views from N resamples of the meshes")
     ap.add_argument("--bootstrap-seed", type=int, default=0)
+    ap.add_argument("--only", type=Path, action="append", default=[], metavar="LIST",
+                    help="keep only the meshes this path list names (repeatable: their union)")
+    ap.add_argument("--skip", type=Path, action="append", default=[], metavar="LIST",
+                    help="drop the meshes this path list names (repeatable)")
     a = ap.parse_args()
     doc = json.loads((a.run / "evaluate.json").read_text())
     for other in a.merge:
@@ -159,6 +186,10 @@ def main() -> None:
         if any(len(p) != 2 or not all(p) for p in pairs):
             raise SystemExit("error: --category takes OLD=NEW, e.g. val_houses=houses")
         doc = renamed(doc, dict(pairs))
+    if a.only or a.skip:
+        before = doc["meshes"]
+        doc = selected(doc, path_list(a.only) if a.only else None, path_list(a.skip))
+        print(f"({doc['meshes']} of the {before} meshes kept by --only / --skip)")
     summary, cats = doc["summary"], doc["by_category"]
     groups = {"overall": summary, **cats}
     for p in ("vin", "coverage"):

@@ -25,3 +25,15 @@ def test_per_folder_sample_skips_excluded_meshes(tmp_path):
     assert not seen & {str(p.resolve()) for p in again}
     with pytest.raises(SystemExit, match="only 9 meshes"):
         mod.per_folder_sample(tmp_path, {"b": 10}, 0, set())
+
+
+def test_per_folder_all_takes_every_mesh_not_excluded(tmp_path):
+    (tmp_path / "a").mkdir()
+    for i in range(5):
+        (tmp_path / "a" / f"m{i:02d}.obj").write_text("v 0 0 0\n")
+    mod = benchmark_module("sample_meshes")
+    seen = {str((tmp_path / "a" / "m01.obj").resolve()), str((tmp_path / "a" / "m03.obj").resolve())}
+    every = mod.per_folder_sample(tmp_path, {"a": None}, 2, seen)
+    assert [p.name for p in every] == ["m00.obj", "m02.obj", "m04.obj"]
+    # the same set as asking for exactly the free count
+    assert sorted(mod.per_folder_sample(tmp_path, {"a": 3}, 0, seen)) == every

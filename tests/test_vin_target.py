@@ -266,3 +266,26 @@ def test_vin_from_several_runs_replaces_the_merged_runs_plans(run_dir):
     assert np.allclose(parts["summary"]["vin"]["chamfer_cm"], 1.2 * np.asarray(doc["summary"]["vin"]["chamfer_cm"]), rtol=1e-12)
     with pytest.raises(SystemExit, match="other meshes or seeds"):
         mod.with_vin_from(doc, mod.pooled(halves[:1]), Path("half"))
+
+
+def test_only_and_skip_keep_the_named_meshes_plans(run_dir, tmp_path):
+    """--only keeps the plans of the listed meshes, --skip drops them: each gives the figures of
+    a run of the other meshes alone; a list that leaves nothing, or no list, is refused."""
+    doc = json.loads((run_dir / "evaluate.json").read_text())
+    mod = benchmark_module("vin_target")
+    rock = next(r["mesh"] for r in doc["runs"] if r["category"] == "rocks")
+    listing = tmp_path / "rock.txt"
+    listing.write_text(f"{rock}\n")
+    names = mod.path_list([listing])
+    kept, dropped = mod.selected(doc, names, set()), mod.selected(doc, None, names)
+    for part, cat in ((kept, "rocks"), (dropped, "blocks")):
+        alone = _half(doc, mod, cat)
+        assert part["meshes"] == 1 and {r["category"] for r in part["runs"]} == {cat}
+        for p in ("vin", "coverage", "random"):
+            assert np.array_equal(np.asarray(part["summary"][p]["chamfer_cm"]), np.asarray(alone["summary"][p]["chamfer_cm"]))
+    with pytest.raises(SystemExit, match="leave no mesh"):
+        mod.selected(doc, names, names)
+    r = subprocess.run([sys.executable, str(SCRIPT), str(run_dir), "--only", str(listing)], capture_output=True, text=True, check=True)
+    assert "(1 of the 2 meshes kept" in r.stdout and "1 meshes" in r.stdout
+    r = subprocess.run([sys.executable, str(SCRIPT), str(run_dir), "--skip", str(tmp_path / "none.txt")], capture_output=True, text=True)
+    assert r.returncode != 0 and "not a file" in r.stderr and "Traceback" not in r.stderr
