@@ -125,8 +125,8 @@ def path_list(paths: list[Path]) -> set[str]:
 def selected(doc: dict, only: set[str] | None, skip: set[str]) -> dict:
     """``doc`` with the runs of the meshes in ``only`` (resolved paths; None: every mesh) and not in
     ``skip`` alone, every summary recomputed; SystemExit where no mesh is left."""
-    keep = lambda m: (only is None or str(Path(m).resolve()) in only) and str(Path(m).resolve()) not in skip  # noqa: E731
-    runs = [r for r in doc["runs"] if keep(r["mesh"])]
+    names = {m: str(Path(m).resolve()) for m in {r["mesh"] for r in doc["runs"]}}  # each mesh resolved once
+    runs = [r for r in doc["runs"] if (only is None or names[r["mesh"]] in only) and names[r["mesh"]] not in skip]
     if not runs:
         raise SystemExit("error: --only / --skip leave no mesh of the run; name lists of the run's mesh paths")
     return resummarized(doc, runs, tuple(doc["summary"]), doc["settings"]["max_views"])
