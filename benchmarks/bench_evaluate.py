@@ -3,7 +3,7 @@
 Usage: python benchmarks/bench_evaluate.py [MESH_ROOT] [--count 16] [--policies coverage,random] [--max-views 10]
 
 Evaluates ``--count`` category-balanced meshes of MESH_ROOT (default ``../shared/meshes``; see
-``benchmarks/sample_meshes.py``) three times in this one run, with the same settings:
+``scripts/sample_meshes.py``) three times in this one run, with the same settings:
 
 1. ``workers=1`` (the baseline, in this process);
 2. ``workers=2`` (two spawned processes, one torch thread each);

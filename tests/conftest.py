@@ -14,10 +14,10 @@ from nbvplan.mesh import Mesh, from_arrays
 from nbvplan.scene import Scene, SceneConfig
 
 
-def benchmark_module(name: str):
-    """The script ``benchmarks/<name>.py`` imported as a module (the benchmarks are not a package)."""
-    path = Path(__file__).resolve().parents[1] / "benchmarks" / f"{name}.py"
-    spec = importlib.util.spec_from_file_location(f"benchmarks.{name}", path)
+def script_module(name: str, folder: str = "scripts"):
+    """The script ``<folder>/<name>.py`` imported as a module (the script folders are not packages)."""
+    path = Path(__file__).resolve().parents[1] / folder / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(f"{folder}.{name}", path)
     mod = importlib.util.module_from_spec(spec)
     sys.modules[spec.name] = mod  # dataclasses look their module up while the class is made
     spec.loader.exec_module(mod)

@@ -1,10 +1,10 @@
-"""benchmarks/sample_meshes.py --per-folder: the asked count per folder, excluded meshes skipped."""
+"""scripts/sample_meshes.py --per-folder: the asked count per folder, excluded meshes skipped."""
 
 import json
 
 import pytest
 
-from .conftest import benchmark_module
+from .conftest import script_module
 
 
 def test_per_folder_sample_skips_excluded_meshes(tmp_path):
@@ -12,7 +12,7 @@ def test_per_folder_sample_skips_excluded_meshes(tmp_path):
         (tmp_path / folder).mkdir()
         for i in range(n):
             (tmp_path / folder / f"m{i:02d}.obj").write_text("v 0 0 0\n")
-    mod = benchmark_module("sample_meshes")
+    mod = script_module("sample_meshes")
     fresh = mod.per_folder_sample(tmp_path, {"a": 4, "b": 2}, 0, set())
     assert [p.name for p in fresh] == ["m00.obj", "m03.obj", "m06.obj", "m09.obj", "m00.obj", "m04.obj"]
     # a weights JSON and a path list both exclude; an excluded pick moves to its folder's next file
@@ -31,7 +31,7 @@ def test_per_folder_all_takes_every_mesh_not_excluded(tmp_path):
     (tmp_path / "a").mkdir()
     for i in range(5):
         (tmp_path / "a" / f"m{i:02d}.obj").write_text("v 0 0 0\n")
-    mod = benchmark_module("sample_meshes")
+    mod = script_module("sample_meshes")
     seen = {str((tmp_path / "a" / "m01.obj").resolve()), str((tmp_path / "a" / "m03.obj").resolve())}
     every = mod.per_folder_sample(tmp_path, {"a": None}, 2, seen)
     assert [p.name for p in every] == ["m00.obj", "m02.obj", "m04.obj"]

@@ -1,7 +1,7 @@
 """Re-score the plans of an ``evaluate`` run with the other accuracy: to the mesh surface or to the
 ground-truth samples.
 
-Usage: python benchmarks/replay_accuracy.py runs/validation [--views 3,4,5,6,10,20]
+Usage: python experiments/replay_accuracy.py runs/validation [--views 3,4,5,6,10,20]
 
 A run made with ``--accuracy surface`` (the default) is replayed with accuracy to the nearest of the
 sampled ground-truth points (at most ``gt_max_points``; the paper's point-cloud Chamfer distance),

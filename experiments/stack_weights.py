@@ -1,9 +1,9 @@
 """Stack the members of several VIN weights files into one ensemble file.
 
-Usage: python benchmarks/stack_weights.py A.safetensors B.safetensors [...] --out AB.safetensors [--force]
+Usage: python experiments/stack_weights.py A.safetensors B.safetensors [...] --out AB.safetensors [--force]
 
 Every source must have the same network sizes (input channels too: 13-channel VINs, fitted with the
-free-space maps of ``benchmarks/free_space.py``, stack among themselves) and feature settings (each
+free-space maps of ``experiments/free_space.py``, stack among themselves) and feature settings (each
 member keeps its own input normalisation, so members fitted on different datasets stack too). The ensemble's score is the mean
 expected rank over all its members: a source of two members weighs twice one of one. The JSON beside
 the output is the first source's with ``model.members`` set to the total, plus ``stacked_from``

@@ -1,6 +1,6 @@
 """How good is each greedy step? The oracle RRI of each policy's choice over the best, on plan states.
 
-Usage: python benchmarks/decision_quality.py MESH... [--policy vin] [--views 8] [--seed 0]
+Usage: python experiments/decision_quality.py MESH... [--policy vin] [--views 8] [--seed 0]
        [--weights W] [--workers 2] [--out runs/decisions.json]
 
 Plans over each mesh with ``--policy`` (default VIN, the shipped weights or ``--weights``) from the

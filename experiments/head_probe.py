@@ -1,6 +1,6 @@
 """What a fresh rank head can get out of a trained VIN's encoder, with and without more context.
 
-Usage: python benchmarks/head_probe.py DATASET [--weights weights/vin.safetensors] [--epochs 10]
+Usage: python experiments/head_probe.py DATASET [--weights weights/vin.safetensors] [--epochs 10]
        [--seed 0] [--stage-weight 3=3,4=3,5=3]
 
 The encoder of member 0 of ``--weights`` is frozen. From it, for every candidate of the dataset,

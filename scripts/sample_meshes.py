@@ -1,7 +1,7 @@
 """Print a deterministic, category-balanced sample of mesh paths from a mesh folder.
 
-Usage: python benchmarks/sample_meshes.py ../shared/meshes --count 10 [--offset 0]
-       python benchmarks/sample_meshes.py ../shared/meshes --per-folder buildings-flightgear=25,... (or =all)
+Usage: python scripts/sample_meshes.py ../shared/meshes --count 10 [--offset 0]
+       python scripts/sample_meshes.py ../shared/meshes --per-folder buildings-flightgear=25,... (or =all)
            [--offset 3] [--exclude weights/vin.json] [--exclude runs/valset.txt]
 
 The picks come from :func:`nbvplan.evaluation.sample_meshes` (round-robin over the sub-folders,

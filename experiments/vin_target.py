@@ -1,14 +1,14 @@
 """Check an ``evaluate`` run against the VIN quality target: VIN <= 0.8 x Cov-NBV at 4 to 6 views,
 and no worse than the better of Cov-NBV and random at 10 and 20 views, overall and per category.
 
-Usage: python benchmarks/vin_target.py runs/validation [--bounds runs/bounds.json ...] [--vin-from RUN ...]
+Usage: python experiments/vin_target.py runs/validation [--bounds runs/bounds.json ...] [--vin-from RUN ...]
            [--merge RUN ...] [--category OLD=NEW ...] [--only LIST ...] [--skip LIST ...] [--bootstrap 10000]
 
 Prints the mean Chamfer distance (cm) per policy, VIN / coverage per category, the greedy oracle /
 coverage where the run has the oracle, VIN / coverage for each seed alone where the run has
 several (the spread a single-seed figure carries), one line per target point (met or missed, by
 how much), and, with ``--bounds`` (the JSON of
-``benchmarks/chamfer_bounds.py --out`` on the same meshes, one seed), what the target asks: at 4
+``experiments/chamfer_bounds.py --out`` on the same meshes, one seed), what the target asks: at 4
 views against the best 4-view plan of all, at 5 and 6 views against what completeness can still
 give when every candidate is captured, and (bounds made with ``--lookahead``) the greedy and the
 two-step lookahead oracle over coverage; all against the run's figures for that seed alone where
@@ -305,7 +305,7 @@ def print_bounds_over_seeds(doc: dict, bounds_docs: list[dict]) -> None:
     """:func:`bounds_over_seeds` as the target's own figures: the means over every seed of the run."""
     seeds = sorted(b["seed"] for b in bounds_docs)
     print(f"\nWhat the target asks on the means over seeds {', '.join(map(str, seeds))} (the target's own figures; "
-          "best 4-view plan of all per mesh and seed, benchmarks/chamfer_bounds.py):\n")
+          "best 4-view plan of all per mesh and seed, experiments/chamfer_bounds.py):\n")
     print("| group | target @4 | best 4-view plan | best / coverage @4 | greedy oracle @4 | vin @4 | @4 | target @5 | "
           "target @6 | all views | accuracy needed @5 / @6 |")
     print("|---|---:|---:|---:|---:|---:|---|---:|---:|---:|---:|")
@@ -381,7 +381,7 @@ def print_bootstrap(doc: dict, n: int, seed: int) -> None:
 
 
 def print_bounds(doc: dict, bounds_doc: dict, source: Path) -> None:
-    """What the target asks, against ``benchmarks/chamfer_bounds.py``'s figures for one seed: the
+    """What the target asks, against ``experiments/chamfer_bounds.py``'s figures for one seed: the
     run's figures of that seed alone where it has several."""
     seed, bounds = bounds_doc["seed"], bounds_doc["summary"]
     seeds = sorted({r["seed"] for r in doc["runs"]})
@@ -389,7 +389,7 @@ def print_bounds(doc: dict, bounds_doc: dict, source: Path) -> None:
         raise SystemExit(f"error: '{source}' is for seed {seed} on {bounds['overall']['meshes']} meshes, the run has seeds "
                          f"{seeds} on {doc['meshes']}; run chamfer_bounds.py on the run's meshes with one of its seeds")
     ref = per_seed(doc, seed) if len(seeds) > 1 else {"overall": doc["summary"], **doc["by_category"]}
-    print(f"\nWhat the target asks ({source}, benchmarks/chamfer_bounds.py; seed {seed}" + (" alone" if len(seeds) > 1 else "") + "):")
+    print(f"\nWhat the target asks ({source}, experiments/chamfer_bounds.py; seed {seed}" + (" alone" if len(seeds) > 1 else "") + "):")
     for name, s in ref.items():
         b = bounds.get(name)
         if b is None:

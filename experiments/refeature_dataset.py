@@ -1,6 +1,6 @@
 """Recompute a dataset's VIN features at other feature sizes, keeping its states and oracle labels.
 
-    python benchmarks/refeature_dataset.py runs/train/dataset --out runs/train256 --raster 256 --grid 32
+    python experiments/refeature_dataset.py runs/train/dataset --out runs/train256 --raster 256 --grid 32
 
 At the stored sizes it brings a dataset made before shards stored F_pose up to date for
 ``nbvplan train fit --pose``, the same shards as the data step makes now but for the new field.

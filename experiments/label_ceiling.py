@@ -1,6 +1,6 @@
 """How much of each decision's best gain the ordinal labels themselves can tell apart.
 
-Usage: python benchmarks/label_ceiling.py DATASET [--classes 15,30,60] [--labels stage|view]
+Usage: python experiments/label_ceiling.py DATASET [--classes 15,30,60] [--labels stage|view]
 
 VIN is fitted to classes, not to RRIs: with K equal-frequency classes a decision's best
 candidate shares its class with every other candidate that falls in the same bin, and a VIN

@@ -1,7 +1,7 @@
 """Roll out some of a dataset's meshes again into a fresh folder: the time it takes, and whether the
 shards come out bit-identical.
 
-Usage: python benchmarks/rebuild_dataset.py DATASET --out FRESH [--workers 2] [MESH ...]
+Usage: python experiments/rebuild_dataset.py DATASET --out FRESH [--workers 2] [MESH ...]
 
 Uses the settings stored in ``DATASET/manifest.json`` (so the shards must match) and the meshes
 given (keys as listed in the manifest; default: all of them). Prints the wall time, the sum of
@@ -10,7 +10,7 @@ the per-mesh times, the same sum from the stored manifest, and how many shards a
 compared without it; the count of such shards is printed).
 For example, to time the first 30 houses and 18 real meshes of ``nbvplan train all``'s dataset again:
 
-    python benchmarks/rebuild_dataset.py runs/train/dataset --out runs/retime runs/train/houses/house_00[0-2]?.obj $(python benchmarks/sample_meshes.py ../shared/meshes --count 18)
+    python experiments/rebuild_dataset.py runs/train/dataset --out runs/retime runs/train/houses/house_00[0-2]?.obj $(python scripts/sample_meshes.py ../shared/meshes --count 18)
 """
 
 from __future__ import annotations

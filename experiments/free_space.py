@@ -1,8 +1,8 @@
 """Does VIN decide the early views better when it sees the space no capture has looked through?
 
-Usage: python benchmarks/free_space.py DATASET --out DIR [--stages 3,4,5] [--rays 32] [--workers 2]
+Usage: python experiments/free_space.py DATASET --out DIR [--stages 3,4,5] [--rays 32] [--workers 2]
        [--epochs 14 --seeds 0,1] [--carve exact|grid]
-       python benchmarks/free_space.py plan RUN WEIGHTS [WEIGHTS...] --out DIR [--max-views N] [--workers 2]
+       python experiments/free_space.py plan RUN WEIGHTS [WEIGHTS...] --out DIR [--max-views N] [--workers 2]
        [--carve exact|grid] [--cells 128] [--samples 32] [--surface raster|features]
 
 VIN's image features (:mod:`nbvplan.features`) see only the reconstructed surface. They cannot
@@ -429,7 +429,7 @@ def _fit_arm(args) -> dict:
 
     path, channels, epochs, seed, out = args
     bundle = fit(path, VINConfig(in_channels=channels), FitConfig(epochs=epochs, seed=seed))
-    bundle.meta["command"] = f"benchmarks/free_space.py: fit of {path}, {epochs} epochs, seed {seed}"
+    bundle.meta["command"] = f"experiments/free_space.py: fit of {path}, {epochs} epochs, seed {seed}"
     save_weights(bundle, out)
     return bundle.meta["validation"]
 

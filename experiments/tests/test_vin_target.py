@@ -1,4 +1,4 @@
-"""benchmarks/vin_target.py: the per-seed figures are the evaluation's own summaries of each seed's runs."""
+"""experiments/vin_target.py: the per-seed figures are the evaluation's own summaries of each seed's runs."""
 
 import json
 import subprocess
@@ -12,7 +12,7 @@ from nbvplan.evaluation import EvaluateConfig, evaluate
 
 from .conftest import SMALL, benchmark_module, box_mesh, rock
 
-SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "vin_target.py"
+SCRIPT = Path(__file__).resolve().parents[1] / "vin_target.py"
 
 
 @pytest.fixture(scope="module")

@@ -1,6 +1,6 @@
 """Print one markdown table of mean Chamfer distance from several ``evaluate`` folders side by side.
 
-Usage: python benchmarks/noise_table.py runs/noise/none runs/noise/kinect runs/noise/realsense [--views 3,4,5,6,10,20]
+Usage: python experiments/noise_table.py runs/noise/none runs/noise/kinect runs/noise/realsense [--views 3,4,5,6,10,20]
 
 Columns: each folder's name x each policy; cells: mean Chamfer distance in mm; last rows: the
 VIN/coverage ratio per folder when both policies ran. The README's depth-noise table is this

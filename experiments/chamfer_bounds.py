@@ -1,6 +1,6 @@
 """How low a plan's Chamfer distance can go on a candidate set: the best 4-view plan and all views.
 
-Usage: python benchmarks/chamfer_bounds.py MESH... [--workers 2] [--seed 0] [--out runs/bounds.json]
+Usage: python experiments/chamfer_bounds.py MESH... [--workers 2] [--seed 0] [--out runs/bounds.json]
        [--lookahead K [--views 6] [--no-best4]]
 
 With the settings ``nbvplan evaluate`` uses by default (120 candidates on 3 shells, 512 x 512,
@@ -23,7 +23,7 @@ greedy oracle would leave VIN more to learn (labels of that kind would cost K mo
 per decision).
 
 Prints per-category and overall means in cm; ``--out`` writes them and the per-mesh figures as
-JSON, which ``benchmarks/vin_target.py --bounds`` sets against the VIN quality target.
+JSON, which ``experiments/vin_target.py --bounds`` sets against the VIN quality target.
 """
 
 from __future__ import annotations

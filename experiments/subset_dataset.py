@@ -1,6 +1,6 @@
 """A dataset made of some meshes of another, for a learning curve of VIN's fit or an in-sample fit.
 
-Usage: python benchmarks/subset_dataset.py DATASET --out DIR (--keep-every 2 | --train-on-val) [--stages 3,4,5] [--force]
+Usage: python experiments/subset_dataset.py DATASET --out DIR (--keep-every 2 | --train-on-val) [--stages 3,4,5] [--force]
 
 ``--keep-every n``: within each category (the manifest's), the training meshes in sorted order are
 kept at positions 0, n, 2n, ...; every validation mesh is kept, so the fit's held-out figures are

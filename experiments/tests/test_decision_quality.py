@@ -1,4 +1,4 @@
-"""benchmarks/decision_quality.py: shares of the best oracle RRI, on the driving policy's own plan."""
+"""experiments/decision_quality.py: shares of the best oracle RRI, on the driving policy's own plan."""
 
 import numpy as np
 

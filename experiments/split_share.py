@@ -1,6 +1,6 @@
 """How well does a VIN pick on the meshes it was fitted on, against the meshes it was not? Per category.
 
-Usage: python benchmarks/split_share.py DATASET [DATASET...] --weights W [--stages 3,4,5]
+Usage: python experiments/split_share.py DATASET [DATASET...] --weights W [--stages 3,4,5]
 
 For every (mesh, stage) decision of the datasets' training and validation splits at ``--stages``
 (views captured), VIN's top choice by expected rank is compared with the oracle: its RRI over

@@ -1,4 +1,4 @@
-"""benchmarks/chamfer_bounds.py: its best 4-view plan is the best of every pair, checked by brute force;
+"""experiments/chamfer_bounds.py: its best 4-view plan is the best of every pair, checked by brute force;
 its lookahead oracle over every candidate finds that plan."""
 
 import itertools

@@ -1,6 +1,6 @@
 """Print a validation set that VIN's training never saw: held-out houses and unseen real meshes.
 
-Usage: python benchmarks/validation_set.py --houses-out runs/val_houses [--houses 15]
+Usage: python scripts/validation_set.py --houses-out runs/val_houses [--houses 15]
            [--real ../shared/meshes --real-count 15] [--weights weights/vin.safetensors]
 
 Writes ``--houses`` procedural houses with seeds 1000, 1001, ... (training uses seeds from 0) into
