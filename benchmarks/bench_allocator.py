@@ -27,7 +27,8 @@ import hashlib, json, sys, time
 import torch
 torch.set_num_threads(1)
 from nbvplan.parallel import keep_freed_memory
-from nbvplan.training import TrainAllConfig, rollout_mesh
+from nbvplan.dataset import rollout_mesh
+from nbvplan.training import TrainAllConfig
 if sys.argv[2] == "1":
     assert keep_freed_memory()
 recipe = TrainAllConfig()

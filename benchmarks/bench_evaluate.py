@@ -37,7 +37,8 @@ def main() -> None:
     ap.add_argument("--thread-check", type=int, default=3, help="meshes timed in-process with 2 and 1 torch threads")
     a = ap.parse_args()
 
-    from nbvplan.evaluation import EvaluateConfig, evaluate, parse_policies, sample_meshes, without_timings
+    from nbvplan.evaluation import EvaluateConfig, evaluate, parse_policies, without_timings
+    from nbvplan.mesh_files import sample_meshes
 
     meshes = sample_meshes(a.root, a.count)
     cfg = EvaluateConfig(policies=parse_policies(a.policies), max_views=a.max_views)

@@ -51,7 +51,7 @@ def one(mesh_path: str, steps: int, naive_candidates: int) -> dict:
     from nbvplan.mesh import load_mesh
     from nbvplan.policy import plan
     from nbvplan.scene import Scene
-    from nbvplan.scoring import POLICIES, make_scorer
+    from nbvplan.scoring import SCORERS, make_scorer
     from nbvplan.scoring.oracle import naive_rri
 
     out: dict = {"mesh": Path(mesh_path).name}
@@ -65,7 +65,7 @@ def one(mesh_path: str, steps: int, naive_candidates: int) -> dict:
     out["gt_s"] = time.perf_counter() - t
     out["gt_points"] = len(scene.gt)
     step_s = {}
-    for name in POLICIES + ("vin-mirror",):
+    for name in tuple(SCORERS) + ("vin-mirror",):
         scorer = make_scorer("vin", mirror=True) if name == "vin-mirror" else make_scorer(name)
         t = time.perf_counter()
         result = plan(scene, scorer, steps + 2, seed=0, track_metrics=True)
@@ -76,7 +76,7 @@ def one(mesh_path: str, steps: int, naive_candidates: int) -> dict:
             oracle_result = result
     out["step_s"] = step_s
     # Fast vs naive oracle at the same state: after the plan's last step.
-    from nbvplan.policy import PlanState
+    from nbvplan.state import PlanState
 
     state = PlanState.start(scene, [s.candidate for s in oracle_result.steps])
     oracle = make_scorer("oracle")

@@ -22,7 +22,8 @@ import time
 CHILD = r"""
 import json, resource, sys, time
 import numpy as np
-from nbvplan.training import channel_stats, load_split, read_manifest
+from nbvplan.dataset import load_split, read_manifest
+from nbvplan.training import channel_stats
 
 dataset, way = sys.argv[1], sys.argv[2]
 train = load_split(dataset, read_manifest(dataset), "train")

@@ -36,7 +36,7 @@ import numpy as np
 
 def _after_best_next(scene, oracle, views) -> float:
     """Chamfer distance (metres) once ``views`` and then the best next candidate are captured."""
-    from nbvplan.policy import PlanState
+    from nbvplan.state import PlanState
 
     state = PlanState.start(scene, views)
     rri = oracle.rri(state)
@@ -47,7 +47,8 @@ def _after_best_next(scene, oracle, views) -> float:
 def scene_bounds(scene, seed: int) -> dict:
     """``greedy4``, ``best4`` and ``all`` Chamfer distances (metres) and the accuracy and
     completeness with every candidate captured, for one :class:`nbvplan.scene.Scene`."""
-    from nbvplan.policy import PlanState, base_views
+    from nbvplan.policy import base_views
+    from nbvplan.state import PlanState
     from nbvplan.scoring.oracle import OracleScorer
 
     base = base_views(scene, seed)
@@ -74,7 +75,8 @@ def lookahead_curves(scene, seed: int, views: int, k: int) -> dict:
     plan is ``best4``. Returns ``{"greedy": [...], "lookahead": [...]}``: Chamfer distances
     (metres) after 3, 4, ..., ``views`` views, each a list of ``views - 2`` floats.
     """
-    from nbvplan.policy import PlanState, base_views
+    from nbvplan.policy import base_views
+    from nbvplan.state import PlanState
     from nbvplan.scoring.oracle import OracleScorer
 
     base = base_views(scene, seed)

@@ -43,7 +43,8 @@ def share(rri: np.ndarray, pick: int) -> float:
 
 def decisions(scene, policy: str, views: int, seed: int, weights: str | None = None) -> list[dict]:
     """One plan's decisions: ``[{"stage", "best_rri", "share": {scorer: float}, "random": float}, ...]``."""
-    from nbvplan.policy import PlanState, base_views
+    from nbvplan.policy import base_views
+    from nbvplan.state import PlanState
     from nbvplan.scoring import make_scorer
 
     def scorer(name):

@@ -373,7 +373,7 @@ def build(source: Path, out: Path, stages: set[int], rays: int, workers: int, ca
     from nbvplan.errors import InputError
     from nbvplan.io import write_json_atomic, write_npz_atomic
     from nbvplan.parallel import run_tasks
-    from nbvplan.training import read_manifest
+    from nbvplan.dataset import read_manifest
 
     manifest = read_manifest(source)
     grid = manifest["settings"]["data"]["features"]["grid"]
@@ -469,7 +469,7 @@ class MapsVINScorer:
     def score(self, state) -> np.ndarray:
         """``(C,) float64``: the networks' mean expected rank of each candidate."""
         from nbvplan.model import score_features
-        from nbvplan.training import candidate_features
+        from nbvplan.features import candidate_features
 
         at_cells = self.maps and self.config.surface == "features"
         feats = candidate_features(state, self.bundles[0].features, cell_depth=at_cells)

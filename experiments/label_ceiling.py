@@ -23,7 +23,7 @@ import numpy as np
 
 def read_labels_only(dataset: Path, split: str) -> list[dict]:
     """The (mesh, stage) groups of ``split`` with only their ``rri`` and ``base`` read."""
-    from nbvplan.training import load_split, read_manifest
+    from nbvplan.dataset import load_split, read_manifest
 
     return load_split(dataset, read_manifest(dataset), split, keys=("base", "rri"))
 
@@ -45,7 +45,7 @@ def top_class_share(groups: list[tuple[np.ndarray, int]], binning) -> dict[int, 
 
 def main(argv: list[str] | None = None) -> int:
     from nbvplan.errors import InputError
-    from nbvplan.training import LabelBinning
+    from nbvplan.dataset import LabelBinning
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("dataset", type=Path)

@@ -23,7 +23,7 @@ import numpy as np
 
 
 def main() -> None:
-    from nbvplan.training import build_dataset, read_manifest, stored_configs
+    from nbvplan.dataset import build_dataset, read_manifest, stored_configs
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("dataset", type=Path)

@@ -36,7 +36,8 @@ def replay(args):
 
     torch.set_num_threads(1)
     from nbvplan.features import FeatureConfig
-    from nbvplan.training import candidate_features, replay_trajectory
+    from nbvplan.features import candidate_features
+    from replay import replay_trajectory
 
     t = time.perf_counter()
     stored = dict(np.load(shard))
@@ -65,7 +66,7 @@ def main() -> None:
     a = ap.parse_args()
     from nbvplan.io import write_json_atomic, write_npz_atomic
     from nbvplan.parallel import run_tasks
-    from nbvplan.training import read_manifest, stored_configs
+    from nbvplan.dataset import read_manifest, stored_configs
 
     if a.raster % a.grid:
         sys.exit(f"--grid {a.grid} must divide --raster {a.raster}")

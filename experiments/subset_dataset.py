@@ -89,7 +89,7 @@ def write_subset(source: Path, out: Path, keep_every: int | None, stages: set[in
     real folder while linking or a link while cutting, or no row is at ``stages``."""
     from nbvplan.errors import InputError
     from nbvplan.io import write_json_atomic
-    from nbvplan.training import read_manifest
+    from nbvplan.dataset import read_manifest
 
     manifest = read_manifest(source)
     link = out / "shards"

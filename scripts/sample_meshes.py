@@ -24,7 +24,7 @@ import argparse
 import json
 from pathlib import Path
 
-from nbvplan.evaluation import folder_meshes, sample_meshes, spaced_indices
+from nbvplan.mesh_files import folder_meshes, sample_meshes, spaced_indices
 
 
 def excluded(paths: list[Path]) -> set[str]:
@@ -88,7 +88,7 @@ if __name__ == "__main__":
                 for k, v in (kv.split("=") for kv in a.per_folder.split(","))
             }
         except ValueError:
-            raise SystemExit(
+            raise SystemExit(  # noqa: B904 (argparse-style exit with the message alone)
                 f"--per-folder '{a.per_folder}': give FOLDER=N,... such as furniture-cc0=25 (or furniture-cc0=all)"
             )
         picks = per_folder_sample(a.root, counts, a.offset, excluded(a.exclude))

@@ -17,8 +17,8 @@ import json
 from collections import Counter
 from pathlib import Path
 
-from nbvplan.evaluation import sample_meshes
 from nbvplan.houses import generate_house, write_mesh
+from nbvplan.mesh_files import sample_meshes
 
 
 def unseen_real(root: Path, count: int, seen: set[str]) -> list[Path]:

@@ -1,7 +1,7 @@
 import numpy as np
 
 from nbvplan.camera import Intrinsics, look_at
-from nbvplan.capture import SimulatedSensor
+from nbvplan.capture.simulated import SimulatedSensor
 
 from .conftest import box_mesh
 
@@ -27,7 +27,7 @@ def test_misses_have_zero_depth():
 
 
 def test_rays_are_the_float32_rounding_of_origins_and_directions():
-    from nbvplan.capture import _rays
+    from nbvplan.capture.simulated import _rays
 
     rng = np.random.default_rng(0)
     dirs = rng.normal(size=(1000, 3))

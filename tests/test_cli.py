@@ -255,14 +255,3 @@ def test_evaluate_time_budget_sweep(mesh_file, tmp_path):
     assert r.exit_code == 2 and "--time-budget" in r.stderr
 
 
-def test_vin_mirror_is_a_plan_setting(mesh_file, tmp_path):
-    """--vin-mirror scores each view with its mirror image; the report records it, and it replays."""
-    runs = {}
-    for name, extra in (("one", []), ("mirror", ["--vin-mirror"]), ("again", ["--vin-mirror"])):
-        out = tmp_path / name
-        r = runner.invoke(app, ["plan", str(mesh_file), "--max-views", "6", "--out", str(out), *extra, *SMALL_ARGS])
-        assert r.exit_code == 0, r.output
-        runs[name] = json.loads((out / "report.json").read_text())
-    assert runs["mirror"]["settings"]["vin_mirror"] is True and runs["one"]["settings"]["vin_mirror"] is False
-    views = {k: [v["candidate"] for v in d["steps"]] for k, d in runs.items()}
-    assert views["mirror"] == views["again"]

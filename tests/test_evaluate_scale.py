@@ -108,8 +108,7 @@ def test_categories_from_a_manifest(mesh_dir, tmp_path):
 
 
 def test_store_reruns_vin_when_its_weights_or_scoring_change(mesh_dir, tmp_path):
-    """Stored VIN results are keyed on the weights file, the JSON beside it and the mirror setting."""
-    import dataclasses
+    """Stored VIN results are keyed on the weights file and the JSON beside it."""
     import shutil
 
     from nbvplan.scoring.vin import default_weights
@@ -132,7 +131,6 @@ def test_store_reruns_vin_when_its_weights_or_scoring_change(mesh_dir, tmp_path)
     meta = json.loads(w.with_suffix(".json").read_text())
     meta["command"] = meta.get("command", "") + " (copied)"  # the same network, but the file changed
     w.with_suffix(".json").write_text(json.dumps(meta))
-    assert resumed(cfg)[0] == [False]
-    flags, mirrored = resumed(dataclasses.replace(cfg, vin_mirror=True))
-    assert flags == [False] and mirrored["settings"]["vin_mirror"] is True
-    assert mirrored["runs"][0]["steps"][0] == first["runs"][0]["steps"][0]  # the base views agree
+    again = resumed(cfg)
+    assert again[0] == [False]
+    assert again[1]["runs"][0]["steps"] == first["runs"][0]["steps"]  # the same network plans the same

@@ -5,11 +5,14 @@ import json
 import numpy as np
 import pytest
 
-from nbvplan.camera import Intrinsics, look_at
-from nbvplan.capture import Frame, SimulatedSensor
+from nbvplan.camera import GL_TO_CV, Intrinsics, look_at
+from nbvplan.capture.depth_files import read_depth, write_depth
+from nbvplan.capture.formats import read_frames
+from nbvplan.capture.frame import Frame
+from nbvplan.capture.noise import normals_from_depth
+from nbvplan.capture.simulated import SimulatedSensor
+from nbvplan.capture.transforms import write_frames
 from nbvplan.errors import InputError
-from nbvplan.frames import GL_TO_CV, read_depth, read_frames, write_depth, write_frames
-from nbvplan.noise import normals_from_depth
 
 from .conftest import box_mesh
 

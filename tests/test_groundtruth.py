@@ -1,6 +1,6 @@
 import numpy as np
 
-from nbvplan.capture import SimulatedSensor
+from nbvplan.capture.simulated import SimulatedSensor
 from nbvplan.groundtruth import sample_ground_truth
 
 from .conftest import box_mesh, merge

@@ -51,7 +51,7 @@ def test_nearest_distances_matches_brute_force():
 
 
 def test_surface_accuracy_is_the_distance_to_the_mesh_not_to_the_samples():
-    from nbvplan.capture import SimulatedSensor
+    from nbvplan.capture.simulated import SimulatedSensor
     from nbvplan.groundtruth import sample_ground_truth
 
     from .conftest import box_mesh

@@ -6,13 +6,20 @@ import numpy as np
 import pytest
 import torch
 
+from nbvplan.dataset import LabelBinning
 from nbvplan.errors import InputError
-from nbvplan.features import FeatureConfig, mirror_grid
+from nbvplan.features import FeatureConfig
 from nbvplan.model import (
-    VINBundle, VINConfig, build_model, coral_loss, expected_rank, listwise_loss, load_weights, networks, save_weights,
+    VINBundle,
+    VINConfig,
+    build_model,
+    coral_loss,
+    expected_rank,
+    load_weights,
+    networks,
+    save_weights,
     score_features,
 )
-from nbvplan.training import LabelBinning
 
 SMALL = VINConfig(hidden=8, embed=16, mlp_hidden=16, classes=5)
 
@@ -47,41 +54,6 @@ def test_labels_are_equal_frequency_and_stage_normalised():
     assert np.array_equal(back.labels(rri, stage), lab)
 
 
-def test_view_labels_rank_within_each_decision():
-    rng = np.random.default_rng(1)
-    x = rng.gamma(2.0, size=(40, 120))
-    # Decisions of one stage whose RRIs differ in scale by 100x: stage-wise z-scores would put the
-    # whole small decision in the low classes; per-decision ones give both the same classes.
-    scale = np.where(np.arange(40) % 2 == 0, 1.0, 0.01)[:, None]
-    rri, stage, group = (x * scale).ravel(), np.full(x.size, 3), np.repeat(np.arange(40), 120)
-    b = LabelBinning.fit(rri, stage, classes=15, by="view", group=group)
-    lab = b.labels(rri, stage, group).reshape(40, 120)
-    counts = np.bincount(lab.ravel(), minlength=15)
-    assert counts.min() > 0.85 * x.size / 15 and counts.max() < 1.15 * x.size / 15
-    assert np.array_equal(b.labels(x[0] * 0.01, np.full(120, 3)), lab[0])  # one decision alone, any scale
-    staged = LabelBinning.fit(rri, stage, classes=15).labels(rri, stage).reshape(40, 120)
-    assert staged[1::2].max() <= 7 and lab[1::2].max() == 14
-    back = LabelBinning.from_dict(json.loads(json.dumps(b.to_dict())))
-    assert back.by == "view" and np.array_equal(back.labels(rri, stage, group), lab.ravel())
-    with pytest.raises(InputError, match="unknown"):
-        LabelBinning.fit(rri, stage, by="mesh")
-
-
-def test_listwise_loss_rewards_the_oracle_order_at_the_top():
-    z = torch.tensor([2.0, 1.0, 0.0, -1.0, -2.0])
-    logits = lambda score: score[:, None] + torch.zeros(1, 4)  # CORAL: one score, shifted per class
-    same, reversed_ = listwise_loss(logits(z), z), listwise_loss(logits(-z), z)
-    assert float(same) < float(reversed_)
-    # Swapping the top two costs more than swapping the bottom two.
-    top = listwise_loss(logits(torch.tensor([1.0, 2.0, 0.0, -1.0, -2.0])), z)
-    bottom = listwise_loss(logits(torch.tensor([2.0, 1.0, 0.0, -2.0, -1.0])), z)
-    assert float(top) > float(bottom) > float(same)
-    # Its minimum is at score = z / temperature (the target distribution itself).
-    best = logits(z / 0.5).requires_grad_(True)
-    listwise_loss(best, z, 0.5).backward()
-    assert float(best.grad.abs().max()) < 1e-6
-
-
 def _bundle():
     torch.manual_seed(0)
     return VINBundle(build_model(SMALL), SMALL, FeatureConfig(32, 8), {"labels": {"stats": {}, "edges": []}})
@@ -97,23 +69,6 @@ def test_weights_round_trip(tmp_path):
     b.model.eval()
     assert np.allclose(score_features(b, grid, empty, 3.0), score_features(back, grid, empty, 3.0))
     assert back.features == FeatureConfig(32, 8) and back.config == SMALL
-
-
-def test_dropout_acts_only_while_training(tmp_path):
-    cfg = dataclasses.replace(SMALL, dropout=0.5)
-    torch.manual_seed(0)
-    drop = build_model(cfg)
-    plain = build_model(SMALL)
-    plain.load_state_dict(drop.state_dict())  # the same parameters: dropout adds none
-    grid = torch.randn(6, 11, 8, 8)
-    empty, base = torch.rand(6, 2), torch.full((6,), 3.0)
-    drop.eval(), plain.eval()
-    assert torch.equal(drop(grid, empty, base), plain(grid, empty, base))
-    drop.train(), plain.train()
-    assert torch.equal(plain(grid, empty, base), plain(grid, empty, base))
-    assert not torch.equal(drop(grid, empty, base), plain(grid, empty, base))
-    save_weights(VINBundle(drop, cfg, FeatureConfig(32, 8), {}), tmp_path / "vin.safetensors")
-    assert load_weights(tmp_path / "vin.safetensors").config.dropout == 0.5
 
 
 def test_a_failed_weights_write_leaves_the_old_pair(tmp_path, monkeypatch):
@@ -199,46 +154,3 @@ def test_an_ensemble_averages_independent_members(tmp_path):
         load_weights(tmp_path / "one.safetensors")
 
 
-def test_the_mirror_pass_averages_a_view_and_its_mirror_image():
-    b = _bundle()
-    b.model.eval()
-    # 16 x 16 cells: SMALL's last convolution still has 2 x 2 of them (at 1 x 1 its GroupNorm of one
-    # channel per group would zero the encoder's output, whatever the input).
-    grid = np.random.default_rng(1).normal(size=(6, 11, 16, 16)).astype(np.float32)
-    empty = np.random.default_rng(2).uniform(size=(6, 2)).astype(np.float32)
-    plain, mirrored = score_features(b, grid, empty, 3.0), score_features(b, mirror_grid(grid), empty, 3.0)
-    assert not np.allclose(plain, mirrored)  # the network itself is not mirror-symmetric
-    both = score_features(b, grid, empty, 3.0, mirror=True)
-    assert np.allclose(both, 0.5 * (plain + mirrored), atol=1e-6)
-    # With the mirror pass a view and its mirror image score alike.
-    assert np.allclose(score_features(b, mirror_grid(grid), empty, 3.0, mirror=True), both, atol=1e-6)
-
-
-def test_a_pose_vin_reads_f_pose_and_round_trips(tmp_path):
-    from nbvplan.features import POSE_FEATURES
-
-    cfg = dataclasses.replace(SMALL, pose=POSE_FEATURES)
-    torch.manual_seed(0)
-    b = VINBundle(build_model(cfg), cfg, FeatureConfig(32, 8), {})
-    b.model.eval()
-    rng = np.random.default_rng(4)
-    grid = rng.normal(size=(6, 11, 8, 8)).astype(np.float32)
-    empty = rng.uniform(size=(6, 2)).astype(np.float32)
-    pose = rng.uniform(-1, 1, size=(6, POSE_FEATURES)).astype(np.float32)
-    with torch.no_grad():  # the pose input reaches the score
-        b.model.mlp[0].weight[:, -POSE_FEATURES:] = 1.0
-    a = score_features(b, grid, empty, 3.0, pose=pose)
-    assert not np.allclose(a, score_features(b, grid, empty, 3.0, pose=pose[::-1].copy()))
-    with pytest.raises(ValueError, match="F_pose"):
-        score_features(b, grid, empty, 3.0)
-    # The mirror pass gives both images the same F_pose.
-    assert np.allclose(score_features(b, grid, empty, 3.0, mirror=True, pose=pose), 0.5 * (a + score_features(b, mirror_grid(grid), empty, 3.0, pose=pose)))
-    p = tmp_path / "vin.safetensors"
-    save_weights(b, p)
-    back = load_weights(p)
-    assert back.config.pose == POSE_FEATURES and np.allclose(score_features(back, grid, empty, 3.0, pose=pose), a)
-    meta = json.loads((tmp_path / "vin.json").read_text())
-    meta["model"]["pose"] = 5
-    (tmp_path / "vin.json").write_text(json.dumps(meta))
-    with pytest.raises(InputError, match="expect 5 pose features"):
-        load_weights(p)

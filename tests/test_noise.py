@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from nbvplan.camera import Intrinsics, look_at
-from nbvplan.capture import SimulatedSensor
+from nbvplan.capture.noise import noise_model
+from nbvplan.capture.simulated import SimulatedSensor
 from nbvplan.errors import InputError
-from nbvplan.noise import noise_model
 
 from .conftest import box_mesh
 

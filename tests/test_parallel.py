@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from nbvplan.camera import Intrinsics, look_at
-from nbvplan.capture import SimulatedSensor
+from nbvplan.capture.simulated import SimulatedSensor
 from nbvplan.parallel import keep_freed_memory
 
 from .conftest import box_mesh

@@ -2,14 +2,15 @@ import numpy as np
 import pytest
 
 from nbvplan.errors import InputError
-from nbvplan.pipeline import PlanConfig, run_plan, write_plan
+from nbvplan.outputs import write_plan
+from nbvplan.pipeline import PlanConfig, run_plan
 from nbvplan.policy import base_views, plan
-from nbvplan.scoring import POLICIES, make_scorer
+from nbvplan.scoring import SCORERS, make_scorer
 
 from .conftest import SMALL, fenced_block
 
 
-@pytest.mark.parametrize("policy", POLICIES)
+@pytest.mark.parametrize("policy", tuple(SCORERS))
 def test_plan_respects_max_views_and_never_revisits(house_scene, policy):
     result = plan(house_scene, make_scorer(policy), 7, seed=2)
     cands = [s.candidate for s in result.steps]

@@ -44,7 +44,7 @@ def test_points_lie_near_the_surface(block_scene):
 
 
 def test_the_planning_cloud_is_the_same_views_fused_into_the_coarser_grid(two_grid_scene):
-    from nbvplan.policy import PlanState
+    from nbvplan.state import PlanState
 
     scene = two_grid_scene
     assert np.isclose(scene.score_voxel_size, 2 * scene.voxel_size) and scene.score_grid is not scene.grid
@@ -62,7 +62,7 @@ def test_the_planning_cloud_is_the_same_views_fused_into_the_coarser_grid(two_gr
 
 
 def test_one_grid_when_the_planning_voxel_is_not_coarser(house_scene):
-    from nbvplan.policy import PlanState
+    from nbvplan.state import PlanState
 
     # SMALL's reconstruction voxel (1/80 of the diagonal) is coarser than the planning default (1/200):
     # the planning voxel is raised to it and both clouds are one.

@@ -2,11 +2,11 @@ import numpy as np
 import pytest
 import torch
 
-from nbvplan.policy import PlanState
-from nbvplan.scoring import POLICIES, make_scorer
-from nbvplan.scoring.oracle import naive_rri
-from nbvplan.scoring.raster import coverage_counts, nearest_point_index, splat
 from nbvplan.errors import InputError
+from nbvplan.raster import coverage_counts, nearest_point_index, splat
+from nbvplan.scoring import SCORERS, make_scorer
+from nbvplan.scoring.oracle import naive_rri
+from nbvplan.state import PlanState
 
 
 def _state(scene, views):
@@ -101,13 +101,12 @@ def test_random_is_seeded_and_uniform_spreads(house_scene):
 
 
 def test_unknown_policy_is_refused_by_name():
-    with pytest.raises(InputError, match="unknown policy 'foo'; choose one of: " + ", ".join(POLICIES)):
+    with pytest.raises(InputError, match="unknown policy 'foo'; choose one of: " + ", ".join(tuple(SCORERS))):
         make_scorer("foo")
 
 
 def test_scorers_without_ground_truth_read_the_planning_cloud(two_grid_scene):
-    from nbvplan.features import FeatureConfig, view_features
-    from nbvplan.training import candidate_features
+    from nbvplan.features import FeatureConfig, candidate_features, view_features
 
     scene = two_grid_scene
     st = _state(scene, [0, 7, 13])

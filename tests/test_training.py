@@ -1,13 +1,12 @@
 import dataclasses
 import json
-import re
 
 import numpy as np
 import pytest
 
+from nbvplan.dataset import build_dataset, load_split, read_manifest, stored_configs
 from nbvplan.errors import InputError
-from nbvplan.training import TrainAllConfig, build_dataset, channel_stats, fit, load_split, read_manifest, stored_configs, train_all
-
+from nbvplan.training import TrainAllConfig, channel_stats, fit, train_all
 
 QUICK = TrainAllConfig(quick=True, workers=1)
 
@@ -97,7 +96,7 @@ def test_dataset_resumes_without_redoing_meshes(quick):
     manifest = read_manifest(out / "dataset")
     before = {k: v["seconds"] for k, v in manifest["meshes"].items()}
     listed = [(k, v["category"], v["split"]) for k, v in manifest["meshes"].items()]
-    from nbvplan.training import DataConfig
+    from nbvplan.dataset import DataConfig
 
     assert stored_configs(manifest) == (QUICK.data_config(), QUICK.scene_config())
     again = build_dataset(listed, out / "dataset", QUICK.data_config(), 1, scene_config=QUICK.scene_config())
@@ -231,8 +230,8 @@ def test_classes_sets_the_label_bins_and_the_coral_outputs_and_plans(quick, tmp_
     from typer.testing import CliRunner
 
     from nbvplan.cli import app
+    from nbvplan.dataset import LabelBinning, read_manifest
     from nbvplan.model import load_weights
-    from nbvplan.training import LabelBinning, open_datasets, load_groups
 
     out, _ = quick
     runner = CliRunner()
@@ -241,7 +240,7 @@ def test_classes_sets_the_label_bins_and_the_coral_outputs_and_plans(quick, tmp_
     assert r.exit_code == 0, r.output
     meta = json.loads(w.with_suffix(".json").read_text())
     assert meta["model"]["classes"] == 30 and len(meta["labels"]["edges"]) == 29
-    train = load_groups(open_datasets(out / "dataset"), "train")
+    train = load_split(out / "dataset", read_manifest(out / "dataset"), "train")
     rri = np.concatenate([g["rri"] for g in train])
     stage = np.concatenate([g["base"] for g in train])
     binning = LabelBinning.fit(rri, stage, 30)

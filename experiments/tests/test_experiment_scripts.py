@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from nbvplan.errors import InputError
-from nbvplan.training import TrainAllConfig, build_dataset, channel_stats, fit, load_split, read_manifest, stored_configs, train_all
+from nbvplan.dataset import build_dataset, load_split, read_manifest, stored_configs
+from nbvplan.training import TrainAllConfig, channel_stats, fit, train_all
 
 
 QUICK = TrainAllConfig(quick=True, workers=1)
@@ -194,7 +195,7 @@ def test_free_space_is_all_unknown_before_any_capture_and_known_along_a_captured
     through all of it; with the carved grid, up to the cells its surface cuts), others do; the maps
     are shares in [0, 1] with unknown <= visible."""
     from .conftest import benchmark_module
-    from nbvplan.policy import PlanState
+    from nbvplan.state import PlanState
 
     fs = benchmark_module("free_space")
     scene = block_scene
@@ -225,7 +226,7 @@ def test_the_carved_grid_carves_each_view_once_and_follows_the_exact_maps(block_
     no new view changes nothing), carving only adds free space, the grid carved view by view with
     one cloud equals one carved with all views at once, and its maps follow the exact method's."""
     from .conftest import benchmark_module
-    from nbvplan.policy import PlanState
+    from nbvplan.state import PlanState
 
     fs = benchmark_module("free_space")
     scene = block_scene
@@ -257,7 +258,7 @@ def test_the_carved_grid_carves_each_view_once_and_follows_the_exact_maps(block_
     # the rays stopped at the image features' own surface (no second z-buffer): the same maps but
     # for the cells where the two z-buffers' footprints differ; without that depth it is refused
     from nbvplan.features import FeatureConfig
-    from nbvplan.training import candidate_features
+    from nbvplan.features import candidate_features
 
     hit = candidate_features(state, FeatureConfig(raster=32, grid=8), cell_depth=True).cell_depth
     at = fs.FreeSpaceConfig(rays=8, samples=16, depth_raster=64, carve="grid", cells=96, surface="features")
@@ -370,7 +371,7 @@ def test_free_space_ab_datasets_hold_the_same_rows_with_and_without_the_maps(qui
     assert fs.main(["plan", str(tmp_path / "run"), str(out / "vin.safetensors"), str(weights13), "--out", str(tmp_path / "mix"), "--workers", "1"]) == 0
     mix = json.loads((tmp_path / "mix" / "evaluate.json").read_text())
     assert len(mix["runs"]) == 2 and mix["settings"]["weights"] == f"{out / 'vin.safetensors'},{weights13}"
-    from nbvplan.policy import PlanState
+    from nbvplan.state import PlanState
     from nbvplan.scene import Scene
 
     scorer = fs.MapsVINScorer([load_weights(out / "vin.safetensors"), load_weights(weights13, channels=None)])
@@ -439,7 +440,7 @@ def test_head_probe_scores_every_head_on_the_validation_decisions(quick, tmp_pat
 
 def test_label_ceiling_is_the_mean_gain_of_the_top_class_over_the_best():
     from .conftest import benchmark_module
-    from nbvplan.training import LabelBinning
+    from nbvplan.dataset import LabelBinning
 
     ceiling = benchmark_module("label_ceiling")
     # Labels by view: each decision is cut into K equal-frequency classes of its own candidates.

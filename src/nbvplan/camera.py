@@ -20,6 +20,23 @@ import numpy as np
 
 from .errors import InputError
 
+CONVENTIONS = {
+    "world": "Z up, metres",
+    "pose": "4x4 camera-to-world matrix (x_world = T @ x_cam)",
+    "camera_axes": "OpenCV: x right, y down, z forward",
+    "pixels": "(u, v) = (column, row); pixel centres at integer coordinates",
+    "depth": "camera z in metres",
+}
+"""The convention above as every output file states it."""
+
+GL_TO_CV = np.diag([1.0, -1.0, -1.0, 1.0])
+"""Right-multiplying a camera-to-world matrix flips its camera axes between OpenGL (y up, z back) and OpenCV."""
+
+
+def opengl_to_opencv(pose: np.ndarray) -> np.ndarray:
+    """``(4, 4) float64`` OpenCV camera-to-world matrix of an OpenGL one (and back: it is an involution)."""
+    return np.asarray(pose, dtype=np.float64) @ GL_TO_CV
+
 
 @dataclass(frozen=True)
 class Intrinsics:

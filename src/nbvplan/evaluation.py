@@ -3,33 +3,34 @@
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import json
 import time
+import zlib
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
 from . import __version__
+from .budget import Budget
 from .errors import InputError, MeshError
-from .io import output_dir, write_json_atomic, write_text_atomic
-from .mesh import MESH_SUFFIXES, load_mesh
-from .pipeline import MeshOptions
+from .io import file_digest, json_safe, write_json_atomic
+from .mesh import MeshOptions, load_mesh
+from .mesh_files import find_meshes_with_categories
+from .parallel import check_backend, run_tasks
 from .policy import check_max_views, plan
-from .report import json_safe
 from .scene import Scene, SceneConfig
-from .scoring import POLICIES, make_scorer
-
-EVALUATE_OUTPUTS = ("evaluate.json", "evaluate.md")
-TABLE_METRICS = (("chamfer_cm", "Chamfer distance (cm)", 2), ("chamfer_rel", "Chamfer distance / bbox diagonal (per mille)", 2), ("coverage", "coverage %", 1), ("f1", "F1", 3))
+from .scoring import SCORERS, make_scorer
+from .scoring.vin import default_weights
 
 
 @dataclass(frozen=True)
 class EvaluateConfig:
     """Settings of ``nbvplan evaluate``."""
 
-    policies: tuple[str, ...] = ("vin", "coverage", "random", "uniform", "oracle")
+    policies: tuple[str, ...] = tuple(SCORERS)
     """Policies to compare; each runs on every mesh with every seed."""
     seeds: tuple[int, ...] = (0,)
     """Seeds (base views) shared by all policies."""
@@ -47,14 +48,10 @@ class EvaluateConfig:
     """Selection rules compared in the sweep."""
     speed_mps: float = 4 * 0.44704
     capture_s: float = 0.0
-    vin_mirror: bool = False
-    """VIN scores each view as the mean over it and its mirror image (off: one pass, as the paper)."""
 
 
 def _budget_runs(config: EvaluateConfig):
     """(label, Budget or None) for every plan variant of one policy."""
-    from .budget import Budget
-
     if not config.time_budgets:
         return [(None, None)]
     out = []
@@ -66,90 +63,15 @@ def _budget_runs(config: EvaluateConfig):
     return out
 
 
-def sample_meshes(root: Path, count: int, offset: int = 0) -> list[Path]:
-    """A deterministic, category-balanced sample of ``count`` meshes from the sub-folders of ``root``.
-
-    Meshes are taken round-robin over the sub-folders, evenly spaced through each one's sorted
-    file list; ``offset`` shifts the picks (a different offset below the spacing gives a disjoint
-    sample).
-    """
-    root = Path(root)
-    if not root.is_dir():
-        raise InputError(f"mesh folder '{root}' does not exist; give a folder of mesh sub-folders")
-    folders = sorted(p for p in root.iterdir() if p.is_dir())
-    if not folders:
-        raise InputError(f"'{root}' has no sub-folders of meshes")
-    per = [count // len(folders) + (1 if i < count % len(folders) else 0) for i in range(len(folders))]
-    out: list[Path] = []
-    for f, n in zip(folders, per):
-        fs = folder_meshes(f)
-        if n == 0 or not fs:
-            continue
-        out.extend(fs[j] for j in spaced_indices(len(fs), n, offset))
-    return out
-
-
-def folder_meshes(folder: Path) -> list[Path]:
-    """The mesh files directly in ``folder`` (by suffix), sorted by path."""
-    return sorted(q for q in Path(folder).iterdir() if q.suffix.lower() in MESH_SUFFIXES)
-
-
-def spaced_indices(length: int, n: int, offset: int = 0) -> list[int]:
-    """``n`` indices evenly spaced through ``range(length)``, shifted by ``offset`` (modulo
-    ``length``): the picks of :func:`sample_meshes` within one folder."""
-    if n <= 0:
-        return []
-    step = length / n
-    return [(int(i * step) + offset) % length for i in range(n)]
-
-
 def parse_policies(text: str) -> tuple[str, ...]:
+    """``"vin,coverage"`` -> ``("vin", "coverage")``; an :class:`InputError` naming an unknown policy."""
     names = tuple(p.strip() for p in text.split(",") if p.strip())
     if not names:
         raise InputError("--policies is empty; give a comma-separated list such as coverage,random,oracle")
     for n in names:
-        if n not in POLICIES:
-            raise InputError(f"unknown policy '{n}'; choose one of: {', '.join(POLICIES)}")
+        if n not in SCORERS:
+            raise InputError(f"unknown policy '{n}'; choose one of: {', '.join(SCORERS)}")
     return names
-
-
-def read_categories(path: str | Path) -> dict[Path, str]:
-    """Categories from a manifest: a JSON list of ``{"file": ..., "category": ...}`` entries (as
-    ``../shared/meshes/manifest.json``) or an object ``{file: category}``; files are relative to
-    the manifest's folder. Returns resolved path -> category."""
-    from .io import read_json
-
-    path = Path(path)
-    doc = read_json(path, "categories manifest", 'a list of {"file": ..., "category": ...}')
-    pairs = doc.items() if isinstance(doc, dict) else ((e.get("file"), e.get("category")) for e in doc if isinstance(e, dict)) if isinstance(doc, list) else None
-    if pairs is None:
-        raise InputError(f"categories manifest '{path}' is neither a list nor an object; give a list of {{\"file\": ..., \"category\": ...}}")
-    out = {(path.parent / str(f)).resolve(): str(c) for f, c in pairs if f and c}
-    if not out:
-        raise InputError(f"categories manifest '{path}' names no file with a category; give entries with \"file\" and \"category\"")
-    return out
-
-
-def find_meshes_with_categories(paths: list[str | Path], categories: str | Path | None = None) -> list[tuple[Path, str]]:
-    """Mesh files under ``paths`` with a category: from the ``categories`` manifest when it names
-    the file, else the sub-folder under a given folder, else the parent folder's name."""
-    found: list[tuple[Path, str]] = []
-    for p in map(Path, paths):
-        if p.is_dir():
-            for q in sorted(p.rglob("*")):
-                if q.is_file() and q.suffix.lower() in MESH_SUFFIXES:
-                    rel = q.relative_to(p)
-                    found.append((q, rel.parts[0] if len(rel.parts) > 1 else (p.resolve().name or "meshes")))
-        elif p.is_file():
-            found.append((p, p.resolve().parent.name))
-        else:
-            raise MeshError(f"'{p}' does not exist; give mesh files or folders that hold them")
-    if not found:
-        raise MeshError(f"no mesh files ({', '.join(MESH_SUFFIXES)}) found in {', '.join(map(str, paths))}")
-    if categories is not None:
-        table = read_categories(categories)
-        found = [(p, table.get(p.resolve(), c)) for p, c in found]
-    return found
 
 
 _SCORERS: dict = {}
@@ -157,17 +79,15 @@ _SCORERS: dict = {}
 
 def _weights_digest(weights: str | None) -> bytes:
     """Digest of VIN's weights file and the JSON beside it (the shipped ones for None)."""
-    from .scoring.vin import default_weights
-
     path = Path(weights) if weights is not None else default_weights()
     return _file_digest(path) + _file_digest(path.with_suffix(".json"))
 
 
-def _scorer(policy: str, weights: str | None, mirror: bool = False):
+def _scorer(policy: str, weights: str | None):
     """One scorer per policy and process (VIN's weights load once per worker, again if their files change)."""
-    key = (policy, weights, mirror, _weights_digest(weights) if policy == "vin" else None)
+    key = (policy, weights, _weights_digest(weights) if policy == "vin" else None)
     if key not in _SCORERS:
-        _SCORERS[key] = make_scorer(policy, weights=weights, mirror=mirror)
+        _SCORERS[key] = make_scorer(policy, weights=weights)
     return _SCORERS[key]
 
 
@@ -205,7 +125,7 @@ def evaluate_mesh(task: tuple[str, str, EvaluateConfig]) -> dict:
     runs = []
     for seed, policy, (label, budget) in ((sd, po, bu) for sd in config.seeds for po in config.policies for bu in _budget_runs(config)):
         t = time.perf_counter()
-        result = plan(scene, _scorer(policy, config.weights, config.vin_mirror), views, seed, budget=budget)
+        result = plan(scene, _scorer(policy, config.weights), views, seed, budget=budget)
         run = run_record(path, mesh, category, policy, seed, result, time.perf_counter() - t)
         if label is not None:
             run |= {"budget": label, "flight_s": result.flight_seconds, "travel_m": result.steps[-1].travel, "unsafe_legs": result.unsafe_legs()}
@@ -214,8 +134,6 @@ def evaluate_mesh(task: tuple[str, str, EvaluateConfig]) -> dict:
 
 
 def _file_digest(path: str | Path) -> bytes:
-    from .io import file_digest
-
     try:
         return file_digest(path)
     except OSError:
@@ -226,8 +144,6 @@ def _fingerprint(settings: dict, path: str, category: str, weights_digest: bytes
     """What a stored per-mesh result must match to be reused: ``settings`` (the config as a dict),
     version, mesh file and category, and the digest of the VIN weights and their JSON (None when
     VIN does not run)."""
-    import hashlib
-
     h = hashlib.sha256()
     h.update(json.dumps([settings, __version__, str(path), category], sort_keys=True, default=str).encode())
     h.update(_file_digest(path))
@@ -237,8 +153,6 @@ def _fingerprint(settings: dict, path: str, category: str, weights_digest: bytes
 
 
 def _store_path(store: Path, path: str) -> Path:
-    import zlib
-
     return store / f"{zlib.crc32(str(path).encode()):08x}_{Path(path).stem}.json"
 
 
@@ -251,6 +165,10 @@ def _load_stored(store: Path | None, path: str, fingerprint: str) -> dict | None
     except (OSError, ValueError):
         return None
     return doc.get("result") if doc.get("fingerprint") == fingerprint else None
+
+
+EVALUATE_OUTPUTS = ("evaluate.json", "evaluate.md")
+"""What an evaluation writes into its output folder (before the HTML report)."""
 
 
 def evaluate(
@@ -275,16 +193,14 @@ def evaluate(
     skipped mesh, ``on_mesh`` with each mesh's result (``"resumed": True`` if it was reused).
     ``categories``: a manifest naming each file's category (:func:`read_categories`).
     """
-    from .parallel import check_backend, run_tasks
-
     for p in config.policies:
-        if p not in POLICIES:
-            raise InputError(f"unknown policy '{p}'; choose one of: {', '.join(POLICIES)}")
+        if p not in SCORERS:
+            raise InputError(f"unknown policy '{p}'; choose one of: {', '.join(SCORERS)}")
     check_backend(workers, ray_address)
     meshes = find_meshes_with_categories(paths, categories)
     weights_digest = None
     if "vin" in config.policies:  # bad weights fail before any work
-        _scorer("vin", config.weights, config.vin_mirror)
+        _scorer("vin", config.weights)
         weights_digest = _weights_digest(config.weights)
     store = Path(store) if store is not None else None
     if store is not None:
@@ -350,8 +266,9 @@ def _report(res: dict, on_run, on_skip, on_mesh, resumed: bool) -> None:
         on_mesh({**res, "resumed": resumed})
 
 
-def _series(run: dict, key: str, max_views: int) -> np.ndarray:
-    """Metric after 1..max_views views; a plan that stopped early keeps its last value."""
+def metric_series(run: dict, key: str, max_views: int) -> np.ndarray:
+    """``(max_views,) float64`` metric ``key`` of one run after 1..max_views views; a plan that
+    stopped early keeps its last value (NaN before its first step)."""
     vals = {s["step"]: s[key] for s in run["steps"]}
     out = np.full(max_views, np.nan)
     last = np.nan
@@ -371,11 +288,11 @@ def summarize(runs: list[dict], policies: tuple[str, ...], max_views: int) -> di
             continue
         entry = {"runs": len(rs), "views": list(range(2, max_views + 1))}
         for key in ("chamfer_cm", "coverage", "f1", "accuracy", "completeness"):
-            arr = np.stack([_series(r, key, max_views) for r in rs])
+            arr = np.stack([metric_series(r, key, max_views) for r in rs])
             entry[key] = arr.mean(axis=0)[1:]
             if key == "chamfer_cm":
                 entry["chamfer_cm_std"] = arr.std(axis=0)[1:]
-        rel = np.stack([_series(r, "chamfer", max_views) / r["diagonal_m"] * 1000.0 for r in rs])
+        rel = np.stack([metric_series(r, "chamfer", max_views) / r["diagonal_m"] * 1000.0 for r in rs])
         entry["chamfer_rel"] = rel.mean(axis=0)[1:]
         out[policy] = entry
     return out
@@ -400,70 +317,3 @@ def summarize_sweep(runs: list[dict]) -> list[dict]:
     return out
 
 
-def sweep_markdown(sweep: list[dict]) -> str:
-    """Rows: time budgets; columns: policy (with clearance and selection rule); cells: mean final
-    Chamfer distance in cm with the mean number of views in brackets."""
-    cols = sorted({(e["policy"], e["clearance_m"], e["select"]) for e in sweep}, key=lambda c: (c[0], c[1], c[2]))
-    budgets = sorted({e["time_s"] for e in sweep})
-    cell = {(e["policy"], e["clearance_m"], e["select"], e["time_s"]): e for e in sweep}
-    name = lambda c: c[0] + (f", {c[1]:g} m clearance" if c[1] else "") + (", gain/s" if c[2] == "gain-per-second" else "")  # noqa: E731
-    lines = ["| time budget (s) | " + " | ".join(name(c) for c in cols) + " |", "|---:|" + "---:|" * len(cols)]
-    for tb in budgets:
-        lines.append(f"| {tb:g} | " + " | ".join(
-            f"{cell[c + (tb,)]['chamfer_cm']:.2f} [{cell[c + (tb,)]['views']:.1f}]" if c + (tb,) in cell else "-" for c in cols
-        ) + " |")
-    unsafe = [f"{name(c)}: {sum(cell[c + (tb,)]['unsafe_legs'] for tb in budgets if c + (tb,) in cell)}" for c in cols]
-    lines += ["", "Legs that came closer than the clearance to the true mesh (all budgets): " + "; ".join(unsafe)]
-    return "\n".join(lines)
-
-
-def markdown_table(summary: dict, key: str, digits: int) -> str:
-    policies = list(summary)
-    views = summary[policies[0]]["views"]
-    lines = ["| views | " + " | ".join(policies) + " |", "|---:|" + "---:|" * len(policies)]
-    for i, v in enumerate(views):
-        lines.append(f"| {v} | " + " | ".join(f"{summary[p][key][i]:.{digits}f}" for p in policies) + " |")
-    return "\n".join(lines)
-
-
-def evaluate_markdown(doc: dict) -> str:
-    s = doc["settings"]
-    views = f"time budgets {s['time_budgets']} s at {s['speed_mps']:.3f} m/s, no view cap" if s.get("time_budgets") else f"{s['max_views']} views"
-    lines = [
-        "# nbvplan evaluate",
-        "",
-        f"- {doc['meshes']} meshes, policies {', '.join(s['policies'])}, seeds {s['seeds']}, "
-        f"{views}; mean over meshes and seeds; nbvplan {doc['nbvplan_version']}, {doc['seconds']:.0f} s",
-    ]
-    if doc["skipped"]:
-        lines.append(f"- skipped {len(doc['skipped'])} unreadable meshes (see evaluate.json)")
-    if doc.get("sweep"):
-        lines += ["", "## Time-budget sweep: mean final Chamfer distance (cm) [mean views]", "", sweep_markdown(doc["sweep"])]
-    for key, title, digits in TABLE_METRICS if doc["summary"] else ():
-        lines += ["", f"## {title}", "", markdown_table(doc["summary"], key, digits)]
-    for cat, summary in doc["by_category"].items():
-        lines += ["", f"## {cat}: Chamfer distance (cm)", "", markdown_table(summary, "chamfer_cm", 2)]
-    return "\n".join(lines) + "\n"
-
-
-def evaluate_outputs(html: bool = True) -> tuple[str, ...]:
-    """The names an evaluation writes into its output folder."""
-    return EVALUATE_OUTPUTS + (("report.html", "plots") if html else ())
-
-
-def write_evaluation(doc: dict, out: str | Path, force: bool = False, html: bool = True) -> Path:
-    """Write evaluate.json and evaluate.md (and with ``html``, report.html and plots/*.png) into ``out``."""
-    names = evaluate_outputs(html)
-    with output_dir(out, names, force) as tmp:
-        write_json_atomic(tmp / "evaluate.json", doc)
-        write_text_atomic(tmp / "evaluate.md", evaluate_markdown(doc))
-        if html:
-            from .html_report import evaluation_html
-            from .plots import evaluation_plots
-
-            plots = evaluation_plots(doc)
-            (tmp / "plots").mkdir()
-            for name, png in plots.items():
-                (tmp / "plots" / f"{name}.png").write_bytes(png)
-            write_text_atomic(tmp / "report.html", evaluation_html(doc, plots))
-    return Path(out)

@@ -18,8 +18,9 @@ from pathlib import Path
 
 import numpy as np
 
+from .camera import opengl_to_opencv
+from .capture.transforms import nerfstudio_intrinsics
 from .errors import InputError
-from .frames import _nerfstudio_intrinsics_dict, opengl_to_opencv
 from .io import write_json_atomic, write_text_atomic
 
 EXPORTS = ("nerfstudio", "csv")
@@ -58,7 +59,7 @@ def nerfstudio_documents(poses: np.ndarray, intrinsics) -> tuple[dict, dict]:
     """The ``transforms.json`` and ``camera_path.json`` of the planned views."""
     gl = [opengl_to_opencv(p) for p in poses]
     transforms = {
-        **_nerfstudio_intrinsics_dict(intrinsics),
+        **nerfstudio_intrinsics(intrinsics),
         "frames": [{"file_path": f"images/frame_{i:05d}.png", "transform_matrix": m.tolist()} for i, m in enumerate(gl, start=1)],
     }
     fov = math.degrees(2.0 * math.atan(0.5 * intrinsics.height / intrinsics.fy))

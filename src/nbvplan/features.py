@@ -11,12 +11,6 @@ each feature. F_empty counts empty pixels inside and outside the convex hull of 
 pixels (holes against unseen space; SciPy's Qhull), as shares of the image. F_base is the number
 of views captured so far. The paper rasterises at 512 and pools to 256; the sizes are settings
 with CPU defaults (128 and 32).
-
-Beyond the paper, F_pose (:func:`pose_features`) places each candidate against the views captured
-so far: how close its direction from the scene centre is to theirs, its shell and elevation, and
-its distance to the nearest capture. The image features see only what was reconstructed; F_pose
-says where the candidate stands relative to where the camera has been (a VIN uses it when its
-config asks for it, see :class:`nbvplan.model.VINConfig`).
 """
 
 from __future__ import annotations
@@ -26,11 +20,13 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from .camera import Intrinsics
+from .errors import InputError
+from .raster import default_device, nearest_point_index
+
+# torch is imported inside view_features: importing this module (as the CLI does) stays fast.
 
 CHANNELS = 11
 """F_p (5 means + covered share) and F_v (5 variances)."""
-POSE_FEATURES = 7
-"""F_pose: the 3 largest cosines to captured directions, their mean cosine, radius, elevation, nearest capture."""
 
 
 @dataclass(frozen=True)
@@ -56,61 +52,6 @@ class ViewFeatures:
     """(C, 2) float32: F_empty, empty shares inside and outside the hull."""
     base: float
     """F_base: number of views captured so far."""
-    pose: np.ndarray | None = None
-    """(C, 7) float32 F_pose (:func:`pose_features`), or None where not computed."""
-    cell_depth: np.ndarray | None = None
-    """(C, G, G) float32: camera-z depth (metres) of the nearest surface pixel in each cell, +inf
-    for a cell with no covered pixel; None unless asked for (``view_features(cell_depth=True)``)."""
-
-
-def mirror_grid(grid):
-    """The feature grid of the same view of the scene mirrored left to right (in the camera's x).
-
-    grid (C, 11, G, G), a numpy array or torch tensor, -> the same type and shape: the cells'
-    columns reversed and the mean normal's x (channel 0) negated; depth, visibility, covered share
-    and every variance are unchanged, and F_empty is the same for both. Exact where the principal
-    point is the image centre, as :meth:`nbvplan.camera.Intrinsics.from_fov` makes it (a test checks
-    this against the features of a mirrored cloud).
-    """
-    sign = np.ones((CHANNELS, 1, 1), dtype=np.float32)
-    sign[0] = -1.0
-    if isinstance(grid, np.ndarray):
-        return grid[..., ::-1] * sign
-    import torch
-
-    return grid.flip(-1) * torch.as_tensor(sign, device=grid.device)
-
-
-def pose_features(positions: np.ndarray, captured: np.ndarray, center: np.ndarray, radius: float) -> np.ndarray:
-    """F_pose: each candidate's place against the captures so far.
-
-    positions (C, 3) float candidate camera centres, captured (V, 3) float camera centres of the
-    views so far, center (3,) the scene centre, radius the scene radius (metres) -> (C, 7) float32:
-    the 3 largest cosines between the candidate's direction from the centre and the captures'
-    (padded with -1 where fewer than 3 views), the mean of all those cosines (0 with no views),
-    the candidate's distance from the centre over ``radius``, its elevation (the z of its unit
-    direction; Z up) and the distance to the nearest capture over ``radius`` (4 with no views).
-    Unchanged when the scene is mirrored through a vertical plane through the centre.
-    """
-    pos = np.asarray(positions, dtype=np.float64) - np.asarray(center, dtype=np.float64)
-    cap = np.asarray(captured, dtype=np.float64).reshape(-1, 3)
-    r = np.linalg.norm(pos, axis=1)
-    u = pos / np.maximum(r, 1e-12)[:, None]
-    out = np.empty((len(pos), POSE_FEATURES), dtype=np.float64)
-    out[:, :3] = -1.0
-    out[:, 3] = 0.0
-    out[:, 6] = 4.0
-    if len(cap):
-        rel = cap - np.asarray(center, dtype=np.float64)
-        v = rel / np.maximum(np.linalg.norm(rel, axis=1), 1e-12)[:, None]
-        cos = u @ v.T  # CxV
-        k = min(3, cap.shape[0])
-        out[:, :k] = -np.sort(-cos, axis=1)[:, :k]
-        out[:, 3] = cos.mean(axis=1)
-        out[:, 6] = np.linalg.norm(pos[:, None, :] - rel[None, :, :], axis=2).min(axis=1) / radius
-    out[:, 4] = r / radius
-    out[:, 5] = u[:, 2]
-    return out.astype(np.float32)
 
 
 def raster_intrinsics(intrinsics: Intrinsics, raster: int) -> Intrinsics:
@@ -173,7 +114,6 @@ def view_features(
     intrinsics: Intrinsics,
     config: FeatureConfig = FeatureConfig(),
     device=None,
-    cell_depth: bool = False,
 ) -> ViewFeatures:
     """Compute VIN's features of every candidate.
 
@@ -193,17 +133,14 @@ def view_features(
         Each candidate's look-at point, metres.
     intrinsics : Intrinsics
         The sensor; rasterised at ``config.raster`` with the same field of view.
-    cell_depth : bool
-        Also return :attr:`ViewFeatures.cell_depth`, read off the same z-buffer (the first surface
-        along each cell's rays, for a consumer that samples the rays through the cells).
+    config : FeatureConfig
+        Raster and grid sizes.
+    device : torch.device, optional
+        Where the z-buffer runs (default: CUDA when torch sees it, else the CPU).
     """
     import torch
 
-    from .scoring.raster import default_device, nearest_point_index
-
     if config.raster % config.grid:
-        from .errors import InputError
-
         raise InputError(f"feature grid {config.grid} does not divide raster {config.raster}; use e.g. 128 and 32")
     device = device or default_device()
     c = len(poses)
@@ -212,8 +149,7 @@ def view_features(
     kr = raster_intrinsics(intrinsics, r)
     if len(points) == 0:
         grid = np.zeros((c, CHANNELS, g, g), dtype=np.float32)
-        none = np.full((c, g, g), np.inf, dtype=np.float32) if cell_depth else None
-        return ViewFeatures(grid, np.tile(np.array([[0.0, 1.0]], dtype=np.float32), (c, 1)), float(views), cell_depth=none)
+        return ViewFeatures(grid, np.tile(np.array([[0.0, 1.0]], dtype=np.float32), (c, 1)), float(views))
     idx = nearest_point_index(points, voxel_size, poses, kr, device)  # CxRxR, -1 empty
     mask = idx >= 0
     safe = idx.clamp_min(0)
@@ -240,8 +176,18 @@ def view_features(
     var = (sq - mean * mean).clamp_min(0.0)
     grid = torch.cat([mean, share, var], dim=1).cpu().numpy().astype(np.float32)
     empty = hull_counts(mask.cpu().numpy()).astype(np.float32) / float(r * r)
-    near = None
-    if cell_depth:
-        z_img = torch.where(mask.view(c, -1), zc, torch.full_like(zc, float("inf"))).view(c, 1, r, r)
-        near = (-torch.nn.functional.max_pool2d(-z_img, k)).view(c, g, g).cpu().numpy().astype(np.float32)
-    return ViewFeatures(grid, empty, float(views), cell_depth=near)
+    return ViewFeatures(grid, empty, float(views))
+
+
+def candidate_features(state, config: FeatureConfig = FeatureConfig(), device=None) -> ViewFeatures:
+    """VIN's features of every candidate at a plan state, from its planning cloud (``state.score_recon``).
+
+    ``state`` is a :class:`nbvplan.state.PlanState`; the result holds ``(C, 11, G, G)`` grids for
+    all C candidates, visited ones included.
+    """
+    scene, recon = state.scene, state.score_recon
+    cs = scene.candidates
+    return view_features(
+        recon.points, recon.normals, recon.visibility, state.views, scene.score_voxel_size,
+        cs.poses, cs.targets, cs.intrinsics, config, device,
+    )

@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable, Literal
+from typing import Literal
 
 import numpy as np
 
 from .candidates import fibonacci_band
-from .capture import SimulatedSensor
+from .capture.simulated import SimulatedSensor
 from .neighbours import PointIndex, QuerySet
 
 GTMode = Literal["visible", "surface"]

@@ -13,7 +13,8 @@ import html
 
 import numpy as np
 
-from .report import _fmt
+from .plots import plan_plots
+from .report import TABLE_METRICS, fmt_number
 
 _STYLE = """
 body{font-family:system-ui,sans-serif;margin:2em auto;max-width:1100px;color:#222;padding:0 1em}
@@ -101,8 +102,6 @@ def view3d_figure(points: np.ndarray, colors: np.ndarray | None, poses: np.ndarr
 
 def plan_html(report: dict, points: np.ndarray, colors, poses: np.ndarray, intrinsics, radius: float) -> str:
     """The ``report.html`` of one plan."""
-    from .plots import plan_plots
-
     fig = view3d_figure(points, colors, poses, intrinsics, radius)
     div = fig.to_html(full_html=False, include_plotlyjs=False, div_id="view3d", config={"responsive": True})
     t = report["totals"]
@@ -112,8 +111,8 @@ def plan_html(report: dict, points: np.ndarray, colors, poses: np.ndarray, intri
         f"nbvplan {html.escape(report['nbvplan_version'])}</p>"
     )
     rows = [
-        [str(s["step"]), str(s["candidate"]), s["kind"], ("-" if s["score"] is None else f"{s['score']:.5g}"), _fmt(None if s["chamfer"] is None else 100 * s["chamfer"]),
-         _fmt(s["coverage"], 1), _fmt(s["f1"], 3), _fmt(s["travel_m"], 1)]
+        [str(s["step"]), str(s["candidate"]), s["kind"], ("-" if s["score"] is None else f"{s['score']:.5g}"), fmt_number(None if s["chamfer"] is None else 100 * s["chamfer"]),
+         fmt_number(s["coverage"], 1), fmt_number(s["f1"], 3), fmt_number(s["travel_m"], 1)]
         for s in report["steps"]
     ]
     table = _table(["views", "candidate", "kind", "score", "Chamfer (cm)", "coverage %", "F1", "travel (m)"], rows)
@@ -124,8 +123,6 @@ def plan_html(report: dict, points: np.ndarray, colors, poses: np.ndarray, intri
 
 def evaluation_html(doc: dict, plots: dict[str, bytes]) -> str:
     """The ``report.html`` of an evaluation: settings, tables and plots, per policy and category."""
-    from .evaluation import TABLE_METRICS
-
     s = doc["settings"]
     meta = (
         f"<p class='meta'>{doc['meshes']} meshes, policies {html.escape(', '.join(s['policies']))}, seeds {s['seeds']}, "
@@ -135,7 +132,7 @@ def evaluation_html(doc: dict, plots: dict[str, bytes]) -> str:
     parts = [meta]
     if "sweep" in plots:
         parts.append("<h2>Time-budget sweep</h2>" + _img("sweep", plots["sweep"]))
-        rows = [[e["policy"], _fmt(e["clearance_m"], 1), e["select"], _fmt(e["time_s"], 0), _fmt(e["chamfer_cm"]), _fmt(e["coverage"], 1), _fmt(e["views"], 1), str(e["unsafe_legs"])]
+        rows = [[e["policy"], fmt_number(e["clearance_m"], 1), e["select"], fmt_number(e["time_s"], 0), fmt_number(e["chamfer_cm"]), fmt_number(e["coverage"], 1), fmt_number(e["views"], 1), str(e["unsafe_legs"])]
                 for e in doc["sweep"]]
         parts.append(_table(["policy", "clearance (m)", "select", "budget (s)", "Chamfer (cm)", "coverage %", "views", "unsafe legs"], rows))
     for key in ("chamfer_cm", "coverage", "f1"):
@@ -145,12 +142,12 @@ def evaluation_html(doc: dict, plots: dict[str, bytes]) -> str:
     if summary:
         policies = list(summary)
         for key, title, digits in TABLE_METRICS:
-            rows = [[str(v)] + [_fmt(summary[p][key][i], digits) for p in policies] for i, v in enumerate(summary[policies[0]]["views"])]
+            rows = [[str(v)] + [fmt_number(summary[p][key][i], digits) for p in policies] for i, v in enumerate(summary[policies[0]]["views"])]
             parts.append(f"<h2>{html.escape(title)}</h2>" + _table(["views", *policies], rows))
     if doc["by_category"]:
         parts.append("<h2>Per category</h2>" + (_img("by_category", plots["by_category"]) if "by_category" in plots else ""))
         for cat, summ in doc["by_category"].items():
             policies = list(summ)
-            rows = [[str(v)] + [_fmt(summ[p]["chamfer_cm"][i]) for p in policies] for i, v in enumerate(summ[policies[0]]["views"])]
+            rows = [[str(v)] + [fmt_number(summ[p]["chamfer_cm"][i]) for p in policies] for i, v in enumerate(summ[policies[0]]["views"])]
             parts.append(f"<h3>{html.escape(cat)}: Chamfer distance (cm)</h3>" + _table(["views", *policies], rows))
     return _page("nbvplan evaluate", "".join(parts))

@@ -15,6 +15,16 @@ MESH_SUFFIXES = (".obj", ".ply", ".stl", ".off", ".glb", ".gltf")
 
 
 @dataclass(frozen=True)
+class MeshOptions:
+    """How a mesh file is read."""
+
+    up: Literal["z", "y"] = "z"
+    """The file's up axis."""
+    scale_to: float | None = None
+    """Rescale so the longest side has this length, metres."""
+
+
+@dataclass(frozen=True)
 class Mesh:
     """A triangle mesh in the world frame (Z up, metres)."""
 

@@ -1,15 +1,10 @@
 """The View Introspection Network: a small CNN with a CORAL ordinal head (paper section 3.3, appendix).
 
-VIN(q) = MLP(Encoder(F_v + F_p) + F_empty + F_base [+ F_pose]), ending in a CORAL layer: one shared weight
+VIN(q) = MLP(Encoder(F_v + F_p) + F_empty + F_base), ending in a CORAL layer: one shared weight
 vector and K-1 ordered biases, so that the K-1 logits are "class > k" decisions. The policy's
-score is the expected rank, the sum of the K-1 sigmoids (0..K-1). With ``pose`` > 0 the MLP also
-reads F_pose (:func:`nbvplan.features.pose_features`), the candidate's place against the captures
-so far; 0 is the paper's input. With ``members`` > 1 the model
+score is the expected rank, the sum of the K-1 sigmoids (0..K-1). With ``members`` > 1 the model
 is a deep ensemble: that many VINs trained side by side from different initial weights on the same
-batches, whose expected ranks are averaged (Lakshminarayanan et al. 2017). With ``mirror``,
-:func:`score_features` gives a view the mean over its features and their mirror image
-(:func:`nbvplan.features.mirror_grid`, the same view of the scene mirrored left to right): test-time
-use of an exact symmetry of the input (a mirrored scene is as likely a scene as the original).
+batches, whose expected ranks are averaged (Lakshminarayanan et al. 2017).
 
 Weights are stored as safetensors (no pickle) with a JSON beside them holding the model config,
 the feature settings, the label bins and the training summary; loading checks all of it.
@@ -24,7 +19,11 @@ from pathlib import Path
 import numpy as np
 
 from .errors import InputError
-from .features import CHANNELS, POSE_FEATURES, FeatureConfig
+from .features import CHANNELS, FeatureConfig
+from .io import file_digest, write_json_atomic
+
+# torch and safetensors are imported inside the functions that use them: importing this module
+# (as the CLI does for every command) stays fast.
 
 FORMAT = "nbvplan-vin-1"
 
@@ -46,18 +45,12 @@ class VINConfig:
     in_channels: int = CHANNELS
     members: int = 1
     """Networks in the ensemble; the score is the mean of their expected ranks (1: one VIN, as the paper)."""
-    pose: int = 0
-    """F_pose inputs of the MLP: 0 (the paper's VIN) or :data:`nbvplan.features.POSE_FEATURES`."""
-    dropout: float = 0.0
-    """Dropout probability on the rank MLP's hidden activations while training (0: none, as the
-    paper); a VIN in eval mode, as every scorer runs it, is the same network either way."""
 
 
 def build_model(cfg: VINConfig):
     """A VIN, or with ``cfg.members`` > 1 an ensemble of that many, initialised from torch's RNG.
 
-    A VIN's ``forward(grid, empty, base, pose=None)`` gives ``(B, K-1)`` CORAL logits (``pose``
-    (B, cfg.pose) float, needed when ``cfg.pose`` > 0, ignored otherwise), an ensemble's
+    A VIN's ``forward(grid, empty, base)`` gives ``(B, K-1)`` CORAL logits, an ensemble's
     ``(M, B, K-1)`` (its first member is the VIN a single-model build would give: same RNG draws).
     """
     import torch
@@ -83,7 +76,7 @@ def build_model(cfg: VINConfig):
                 ch = cfg.hidden
             self.encoder = nn.Sequential(*layers, nn.AdaptiveAvgPool2d(1), nn.Flatten(), nn.Linear(cfg.hidden, cfg.embed), nn.ReLU())
             self.mlp = nn.Sequential(
-                nn.Linear(cfg.embed + 3 + cfg.pose, cfg.mlp_hidden), nn.ReLU(),
+                nn.Linear(cfg.embed + 3, cfg.mlp_hidden), nn.ReLU(),
                 nn.Linear(cfg.mlp_hidden, cfg.mlp_hidden), nn.ReLU(),
                 nn.Linear(cfg.mlp_hidden, cfg.mlp_hidden), nn.ReLU(),
             )
@@ -100,26 +93,19 @@ def build_model(cfg: VINConfig):
             """empty (B, 2), base (B,) -> (B, 3): F_empty and F_base as the MLP reads them."""
             return torch.cat([empty * 4.0 - 1.0, (torch.log1p(base) / 3.0)[:, None]], dim=1)
 
-        def forward(self, grid, empty, base, pose=None):
-            """grid (B, C, G, G), empty (B, 2), base (B,), pose (B, P) or None -> logits (B, K-1)."""
-            extra = [self.encoder(self.normalise(grid)), self.side_inputs(empty, base)]
-            if cfg.pose:
-                extra.append(pose)
-            x = torch.cat(extra, dim=1)
-            for layer in self.mlp:
-                x = layer(x)
-                if cfg.dropout and isinstance(layer, nn.ReLU):
-                    x = nn.functional.dropout(x, cfg.dropout, self.training)
-            return self.coral(x)
+        def forward(self, grid, empty, base):
+            """grid (B, C, G, G) float32, empty (B, 2) float32, base (B,) float32 -> logits (B, K-1)."""
+            x = torch.cat([self.encoder(self.normalise(grid)), self.side_inputs(empty, base)], dim=1)
+            return self.coral(self.mlp(x))
 
     class Ensemble(nn.Module):
         def __init__(self) -> None:
             super().__init__()
             self.members = nn.ModuleList([VIN() for _ in range(cfg.members)])
 
-        def forward(self, grid, empty, base, pose=None):
-            """grid (B, C, G, G), empty (B, 2), base (B,), pose (B, P) or None -> logits (M, B, K-1)."""
-            return torch.stack([m(grid, empty, base, pose) for m in self.members])
+        def forward(self, grid, empty, base):
+            """grid (B, C, G, G), empty (B, 2), base (B,) -> logits (M, B, K-1)."""
+            return torch.stack([m(grid, empty, base) for m in self.members])
 
     return VIN() if cfg.members == 1 else Ensemble()
 
@@ -144,24 +130,6 @@ def coral_loss(logits, labels):
     levels = (labels[:, None] > k[None, :]).to(logits.dtype)
     per = F.logsigmoid(logits) * levels + (F.logsigmoid(logits) - logits) * (1.0 - levels)
     return -per.sum(dim=1).mean()
-
-
-def listwise_loss(logits, z, temperature: float = 0.5):
-    """ListNet cross-entropy of one decision's candidates: the softmax of the policy's score
-    against the softmax of ``z / temperature`` (the oracle RRI as a within-decision z-score), so the
-    loss puts its weight on the candidates near the top, where the greedy choice is made.
-
-    logits (B, K-1) float (CORAL logits of the B candidates of one (mesh, stage) group; they share
-    one score ``w . x``, so column 0 ranks as the expected rank does), or (M, B, K-1) of an
-    ensemble (summed over the members), z (B,) float.
-    """
-    import torch
-
-    if logits.ndim == 3:
-        return sum(listwise_loss(member, z, temperature) for member in logits)
-
-    target = torch.softmax(z / temperature, dim=0)
-    return -(target * torch.log_softmax(logits[:, 0], dim=0)).sum()
 
 
 def expected_rank(logits):
@@ -189,8 +157,6 @@ def save_weights(bundle: VINBundle, path: str | Path) -> None:
     """Write ``path`` (safetensors) and ``path`` with ``.json`` (config, bins, summary), atomically."""
     from safetensors.torch import save_file
 
-    from .io import write_json_atomic
-
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     state = {k: v.detach().cpu().contiguous() for k, v in bundle.model.state_dict().items()}
@@ -214,18 +180,12 @@ def weights_sha256(path: str | Path) -> str:
     with them (the tensors, and the model and feature config). OSError if either cannot be read."""
     import hashlib
 
-    from .io import file_digest
-
     path = Path(path)
     return hashlib.sha256(file_digest(path) + file_digest(_meta_path(path))).hexdigest()
 
 
-def load_weights(path: str | Path, device=None, channels: int | None = CHANNELS) -> VINBundle:
-    """Load and check a VIN; a clear :class:`InputError` for a missing, corrupt or mismatched file.
-
-    ``channels``: the feature channels the caller makes, which the VIN must read (the planner's
-    :data:`nbvplan.features.CHANNELS`); None takes a VIN of any channel count, for an experiment
-    that makes its own input (``benchmarks/free_space.py``)."""
+def load_weights(path: str | Path, device=None) -> VINBundle:
+    """Load and check a VIN; a clear :class:`InputError` for a missing, corrupt or mismatched file."""
     from safetensors import SafetensorError
     from safetensors.torch import load_file
 
@@ -241,21 +201,20 @@ def load_weights(path: str | Path, device=None, channels: int | None = CHANNELS)
         raise InputError(f"'{meta_path}' is not valid JSON ({exc}); restore it from the weights' source") from None
     if meta.get("format") != FORMAT:
         raise InputError(f"'{meta_path}' is format {meta.get('format')!r}, expected {FORMAT!r}; retrain with this nbvplan version")
+    model_meta = dict(meta.get("model") or {})
+    model_meta.pop("dropout", None)  # a training-only setting some weights record; eval is the same network
+    if model_meta.pop("pose", 0):
+        raise InputError(f"VIN weights '{path}' read pose features, which this nbvplan does not make; retrain them with 'nbvplan train all'")
     try:
-        cfg = VINConfig(**meta["model"])
+        cfg = VINConfig(**model_meta)
         feats = FeatureConfig(**meta["features"])
     except (KeyError, TypeError) as exc:
         raise InputError(f"'{meta_path}' has an incomplete model or feature config ({exc}); retrain or restore it") from None
     if cfg.members < 1:
         raise InputError(f"'{meta_path}' has {cfg.members} ensemble members; restore it from the weights' source or retrain")
-    if cfg.pose not in (0, POSE_FEATURES):
+    if cfg.in_channels != CHANNELS:
         raise InputError(
-            f"VIN weights '{path}' expect {cfg.pose} pose features, this nbvplan makes {POSE_FEATURES}; "
-            "retrain them with 'nbvplan train all'"
-        )
-    if channels is not None and cfg.in_channels != channels:
-        raise InputError(
-            f"VIN weights '{path}' expect {cfg.in_channels} feature channels, this nbvplan makes {channels}; "
+            f"VIN weights '{path}' expect {cfg.in_channels} feature channels, this nbvplan makes {CHANNELS}; "
             "retrain them with 'nbvplan train all'"
         )
     try:
@@ -274,34 +233,16 @@ def load_weights(path: str | Path, device=None, channels: int | None = CHANNELS)
     return VINBundle(model, cfg, feats, {k: v for k, v in meta.items() if k not in ("format", "model", "features")})
 
 
-def score_features(
-    bundle: VINBundle, grid: np.ndarray, empty: np.ndarray, base: float, device=None, mirror: bool = False,
-    pose: np.ndarray | None = None,
-) -> np.ndarray:
+def score_features(bundle: VINBundle, grid: np.ndarray, empty: np.ndarray, base: float, device=None) -> np.ndarray:
     """``(C,) float64`` expected rank of each candidate from its features.
 
-    grid (C, 11, G, G) float32, empty (C, 2) float32, base: views so far, pose (C, 7) float32
-    F_pose (needed when the VIN reads it, ``bundle.config.pose`` > 0). With ``mirror`` the
-    features and their mirror image go through the network as one batch of 2C and each
-    candidate's two expected ranks are averaged.
+    grid (C, 11, G, G) float32, empty (C, 2) float32, base: views captured so far (F_base).
     """
     import torch
 
-    from .features import mirror_grid
-
     device = device or next(bundle.model.parameters()).device
-    c = len(grid)
-    if bundle.config.pose and pose is None:
-        raise ValueError("this VIN reads F_pose; pass pose=")
     with torch.no_grad():
         g = torch.as_tensor(grid, device=device)
         e = torch.as_tensor(empty, device=device)
-        q = None if not bundle.config.pose else torch.as_tensor(np.asarray(pose, dtype=np.float32), device=device)
-        if mirror:  # F_empty and F_pose are the same for the mirror image
-            g, e = torch.cat([g, mirror_grid(g)]), torch.cat([e, e])
-            q = None if q is None else torch.cat([q, q])
         b = torch.full((len(g),), float(base), device=device)
-        rank = expected_rank(bundle.model(g, e, b, q)).double()
-        if mirror:
-            rank = 0.5 * (rank[:c] + rank[c:])
-        return rank.cpu().numpy()
+        return expected_rank(bundle.model(g, e, b)).double().cpu().numpy()

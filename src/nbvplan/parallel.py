@@ -17,11 +17,10 @@ nbvplan installed and the mesh paths readable.
 from __future__ import annotations
 
 import os
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
-from typing import Callable, Iterator, Sequence
 
 from .errors import InputError
-
 
 ONE_THREAD_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 """Environment of worker processes: the native thread pools of NumPy's BLAS, Open3D and torch at one thread."""

@@ -11,6 +11,8 @@ import io
 
 import numpy as np
 
+from .evaluation import metric_series
+
 CURVE_METRICS = (("chamfer_cm", "Chamfer distance (cm)"), ("coverage", "coverage (%)"), ("f1", "F1"))
 _COLORS = {"vin": "#d62728", "coverage": "#1f77b4", "random": "#7f7f7f", "uniform": "#2ca02c", "oracle": "#ff7f0e"}
 
@@ -33,9 +35,7 @@ def png_bytes(fig) -> bytes:
 
 def curve_stats(runs: list[dict], key: str, max_views: int) -> dict:
     """``{views, mean, q25, q75}`` of metric ``key`` after 2..max_views views over ``runs``."""
-    from .evaluation import _series
-
-    arr = np.stack([_series(r, key, max_views) for r in runs])[:, 1:]
+    arr = np.stack([metric_series(r, key, max_views) for r in runs])[:, 1:]
     return {
         "views": np.arange(2, max_views + 1),
         "mean": arr.mean(axis=0),

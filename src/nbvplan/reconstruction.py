@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from .camera import backproject
-from .capture import Frame
+from .capture.frame import Frame
 
 _BITS = 21
 _OFFSET = 1 << (_BITS - 1)

@@ -1,122 +1,15 @@
-"""What a plan or an evaluation writes: poses.json, report.json, report.md, evaluate.json/.md."""
+"""Rendering for people: the markdown of a plan and of an evaluation, and the tables they share.
+
+The HTML pages (:mod:`nbvplan.html_report`) and the figures (:mod:`nbvplan.plots`) build on this.
+"""
 
 from __future__ import annotations
 
 import math
-from typing import Any
-
-import numpy as np
-
-from . import __version__
-from .policy import PlanResult
-from .scene import Scene
-
-CONVENTIONS = {
-    "world": "Z up, metres",
-    "pose": "4x4 camera-to-world matrix (x_world = T @ x_cam)",
-    "camera_axes": "OpenCV: x right, y down, z forward",
-    "pixels": "(u, v) = (column, row); pixel centres at integer coordinates",
-    "depth": "camera z in metres",
-}
-
-METRIC_KEYS = ("chamfer", "accuracy", "completeness", "coverage", "precision", "recall", "f1")
 
 
-def json_safe(x: Any) -> Any:
-    """JSON-safe copy: numpy scalars to Python, non-finite floats to None."""
-    if isinstance(x, dict):
-        return {k: json_safe(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [json_safe(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return json_safe(x.tolist())
-    if isinstance(x, (np.floating, float)):
-        x = float(x)
-        return x if math.isfinite(x) else None
-    if isinstance(x, np.integer):
-        return int(x)
-    return x
-
-
-def poses_document(result: PlanResult, scene: Scene) -> dict:
-    """The ``poses.json`` content: chosen views in capture order (no timings: it is reproducible)."""
-    cands = scene.candidates
-    views = []
-    for s in result.steps:
-        views.append(
-            {
-                "step": s.step,
-                "candidate": s.candidate,
-                "kind": s.kind,
-                "camera_to_world": cands.poses[s.candidate],
-                "position": cands.positions[s.candidate],
-                "look_at": cands.targets[s.candidate],
-                "intrinsics": cands.intrinsics.to_dict(),
-                "score": s.score,
-                "travel_m": s.travel,
-                "leg": s.leg or None,
-            }
-        )
-    return json_safe(
-        {
-            "nbvplan_version": __version__,
-            "conventions": CONVENTIONS,
-            "mesh": scene.mesh.name,
-            "policy": result.policy,
-            "seed": result.seed,
-            "views": views,
-        }
-    )
-
-
-def report_document(result: PlanResult, scene: Scene, settings: dict, timings: dict) -> dict:
-    """The ``report.json`` content: settings, per-step metrics and timings."""
-    return json_safe(
-        {
-            "nbvplan_version": __version__,
-            "mesh": scene.mesh.name,
-            "policy": result.policy,
-            "seed": result.seed,
-            "stop_reason": result.stop_reason,
-            "totals": {
-                "views": len(result.steps),
-                "travel_m": result.steps[-1].travel if result.steps else 0.0,
-                "flight_s": result.flight_seconds,
-                "legs_closer_than_clearance_to_mesh": result.unsafe_legs(),
-                "least_clearance_mesh_m": min((s.leg["clearance_mesh_m"] for s in result.steps if s.leg), default=None),
-            },
-            "settings": settings,
-            "scene": {
-                "bounds": scene.mesh.bounds,
-                "diagonal_m": scene.mesh.diagonal,
-                "voxel_m": scene.voxel_size,
-                "score_voxel_m": scene.score_voxel_size,
-                "tau_m": scene.tau,
-                "candidates": len(scene.candidates),
-                "gt_points": len(scene.gt),
-                "gt_mode": scene.config.gt,
-                "accuracy": scene.config.accuracy,
-            },
-            "steps": [
-                {
-                    "step": s.step,
-                    "candidate": s.candidate,
-                    "kind": s.kind,
-                    "score": s.score,
-                    "travel_m": s.travel,
-                    "leg": s.leg or None,
-                    **s.metrics.to_dict(),
-                    "seconds": s.timings,
-                }
-                for s in result.steps
-            ],
-            "final": result.steps[-1].metrics.to_dict() if result.steps else None,
-            "timings": timings,
-        }
-    )
-
-
-def _fmt(x: float | None, digits: int = 2) -> str:
+def fmt_number(x: float | None, digits: int = 2) -> str:
+    """``x`` with ``digits`` decimals, ``-`` for None or a non-finite value."""
     return "-" if x is None or (isinstance(x, float) and not math.isfinite(x)) else f"{x:.{digits}f}"
 
 
@@ -139,7 +32,59 @@ def report_markdown(report: dict) -> str:
     for s in report["steps"]:
         cm = lambda v: None if v is None else 100 * v  # noqa: E731
         lines.append(
-            f"| {s['step']} | {s['candidate']} | {_fmt(cm(s['chamfer']))} | {_fmt(cm(s['accuracy']))} | "
-            f"{_fmt(cm(s['completeness']))} | {_fmt(s['coverage'], 1)} | {_fmt(s['f1'], 3)} | {_fmt(s['travel_m'], 1)} |"
+            f"| {s['step']} | {s['candidate']} | {fmt_number(cm(s['chamfer']))} | {fmt_number(cm(s['accuracy']))} | "
+            f"{fmt_number(cm(s['completeness']))} | {fmt_number(s['coverage'], 1)} | {fmt_number(s['f1'], 3)} | {fmt_number(s['travel_m'], 1)} |"
         )
+    return "\n".join(lines) + "\n"
+
+
+TABLE_METRICS = (("chamfer_cm", "Chamfer distance (cm)", 2), ("chamfer_rel", "Chamfer distance / bbox diagonal (per mille)", 2), ("coverage", "coverage %", 1), ("f1", "F1", 3))
+"""``(key, title, digits)`` of the evaluation tables, in the order they are shown."""
+
+
+def sweep_markdown(sweep: list[dict]) -> str:
+    """Rows: time budgets; columns: policy (with clearance and selection rule); cells: mean final
+    Chamfer distance in cm with the mean number of views in brackets."""
+    cols = sorted({(e["policy"], e["clearance_m"], e["select"]) for e in sweep}, key=lambda c: (c[0], c[1], c[2]))
+    budgets = sorted({e["time_s"] for e in sweep})
+    cell = {(e["policy"], e["clearance_m"], e["select"], e["time_s"]): e for e in sweep}
+    name = lambda c: c[0] + (f", {c[1]:g} m clearance" if c[1] else "") + (", gain/s" if c[2] == "gain-per-second" else "")  # noqa: E731
+    lines = ["| time budget (s) | " + " | ".join(name(c) for c in cols) + " |", "|---:|" + "---:|" * len(cols)]
+    for tb in budgets:
+        lines.append(f"| {tb:g} | " + " | ".join(
+            f"{cell[c + (tb,)]['chamfer_cm']:.2f} [{cell[c + (tb,)]['views']:.1f}]" if c + (tb,) in cell else "-" for c in cols
+        ) + " |")
+    unsafe = [f"{name(c)}: {sum(cell[c + (tb,)]['unsafe_legs'] for tb in budgets if c + (tb,) in cell)}" for c in cols]
+    lines += ["", "Legs that came closer than the clearance to the true mesh (all budgets): " + "; ".join(unsafe)]
+    return "\n".join(lines)
+
+
+def markdown_table(summary: dict, key: str, digits: int) -> str:
+    """Rows: views; columns: policies; cells: the mean of ``key`` with ``digits`` decimals."""
+    policies = list(summary)
+    views = summary[policies[0]]["views"]
+    lines = ["| views | " + " | ".join(policies) + " |", "|---:|" + "---:|" * len(policies)]
+    for i, v in enumerate(views):
+        lines.append(f"| {v} | " + " | ".join(f"{summary[p][key][i]:.{digits}f}" for p in policies) + " |")
+    return "\n".join(lines)
+
+
+def evaluate_markdown(doc: dict) -> str:
+    """A person's version of ``evaluate.json``."""
+    s = doc["settings"]
+    views = f"time budgets {s['time_budgets']} s at {s['speed_mps']:.3f} m/s, no view cap" if s.get("time_budgets") else f"{s['max_views']} views"
+    lines = [
+        "# nbvplan evaluate",
+        "",
+        f"- {doc['meshes']} meshes, policies {', '.join(s['policies'])}, seeds {s['seeds']}, "
+        f"{views}; mean over meshes and seeds; nbvplan {doc['nbvplan_version']}, {doc['seconds']:.0f} s",
+    ]
+    if doc["skipped"]:
+        lines.append(f"- skipped {len(doc['skipped'])} unreadable meshes (see evaluate.json)")
+    if doc.get("sweep"):
+        lines += ["", "## Time-budget sweep: mean final Chamfer distance (cm) [mean views]", "", sweep_markdown(doc["sweep"])]
+    for key, title, digits in TABLE_METRICS if doc["summary"] else ():
+        lines += ["", f"## {title}", "", markdown_table(doc["summary"], key, digits)]
+    for cat, summary in doc["by_category"].items():
+        lines += ["", f"## {cat}: Chamfer distance (cm)", "", markdown_table(summary, "chamfer_cm", 2)]
     return "\n".join(lines) + "\n"

@@ -13,7 +13,8 @@ import numpy as np
 
 from .camera import Intrinsics
 from .candidates import CandidateSet, ShellConfig, hemisphere_shells
-from .capture import Frame, SimulatedSensor
+from .capture.frame import Frame
+from .capture.simulated import SimulatedSensor
 from .errors import InputError
 from .groundtruth import Accuracy, GroundTruth, GTMode, sample_ground_truth
 from .mesh import Mesh

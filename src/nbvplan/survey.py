@@ -17,12 +17,17 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .budget import Budget
+from .budget import Budget, segment_clearance
+from .camera import CONVENTIONS, backproject
 from .candidates import CandidateSet, ShellConfig, hemisphere_shells
+from .capture.frame import FrameSet
 from .errors import InputError, PlanningError
-from .frames import FrameSet
+from .io import json_safe
+from .policy import eligible as eligible_candidates
 from .reconstruction import Reconstruction, VoxelGrid, grid_pair, observe_grids
 from .scene import SceneConfig
+from .scoring import make_scorer
+from .state import PlanState
 
 DEFAULT_VOXEL_REL = SceneConfig.voxel_rel
 DEFAULT_SCORE_VOXEL_REL = SceneConfig.score_voxel_rel
@@ -34,8 +39,7 @@ class NextConfig:
 
     policy: str = "vin"
     weights: str | None = None
-    vin_mirror: bool = False
-    """VIN scores each view as the mean over it and its mirror image (off: one pass, as the paper)."""
+    """VIN weights file (None: the shipped ones)."""
     top: int = 5
     """How many candidates the ranking lists."""
     seed: int = 0
@@ -137,8 +141,6 @@ def cloud_center(fs: FrameSet) -> np.ndarray:
 
 
 def _points(frame) -> np.ndarray:
-    from .camera import backproject
-
     return backproject(frame.depth, frame.pose, frame.intrinsics)[0]
 
 
@@ -155,10 +157,7 @@ def _matches(frames_pos: np.ndarray, frames_rot: np.ndarray, cands: CandidateSet
 
 def next_view(fs: FrameSet, config: NextConfig = NextConfig(), scorer=None) -> NextView:
     """Reconstruct from ``fs``, score the candidates and pick the next view within the budget."""
-    from .policy import PlanState, _eligible
-    from .scoring import make_scorer
-
-    scorer = scorer or make_scorer(config.policy, weights=config.weights, mirror=config.vin_mirror)
+    scorer = scorer or make_scorer(config.policy, weights=config.weights)
     if scorer.needs_ground_truth:
         raise InputError(f"policy '{scorer.name}' needs the true mesh, which next does not have; use vin, coverage, random or uniform")
     if config.top < 1:
@@ -191,7 +190,7 @@ def next_view(fs: FrameSet, config: NextConfig = NextConfig(), scorer=None) -> N
     if config.max_views is not None and len(fs) >= config.max_views:
         out.stop_reason = "max views reached"
         return out
-    eligible, reason = _eligible(state, budget, spent)
+    eligible, reason = eligible_candidates(state, budget, spent)
     if not eligible.any():
         out.stop_reason = reason
         return out
@@ -206,8 +205,6 @@ def next_view(fs: FrameSet, config: NextConfig = NextConfig(), scorer=None) -> N
     if not np.isfinite(masked[best]):
         out.stop_reason = "no candidate left with a finite score"
         return out
-    from .budget import segment_clearance
-
     length = float(np.linalg.norm(cands.positions[best] - state.position))
     out.done, out.stop_reason, out.choice = False, "", best
     out.scores = np.where(eligible, scores, np.nan)
@@ -222,8 +219,6 @@ def next_view(fs: FrameSet, config: NextConfig = NextConfig(), scorer=None) -> N
 
 def next_document(nv: NextView, fs: FrameSet, config: NextConfig) -> dict:
     """The JSON ``next`` prints: the view to fly to (``camera_to_world`` OpenCV axes), the ranking, what was spent."""
-    from .report import CONVENTIONS, json_safe
-
     c = nv.scene.candidates
 
     def view(i: int) -> dict:

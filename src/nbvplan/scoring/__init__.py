@@ -1,55 +1,41 @@
 """Scorers: each gives every candidate view a fitness, higher is better, behind one interface.
 
-``SCORERS`` maps the ``--policy`` names to their classes; a plain dict, no registry machinery.
+``SCORERS`` is the one place a policy is named: ``--policy`` and ``--policies``, their help and
+defaults, and the evaluation cache all read it. Adding a policy is one module with a
+:class:`Scorer` subclass and one line here.
 """
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
-import numpy as np
-
 from ..errors import InputError
+from .base import Scorer
+from .baselines import RandomScorer, UniformScorer
+from .coverage import CoverageScorer
+from .oracle import OracleScorer
+from .vin import VINScorer
 
-if TYPE_CHECKING:
-    from ..policy import PlanState
-    from ..scene import Scene
+SCORERS: dict[str, type[Scorer]] = {
+    "vin": VINScorer,
+    "coverage": CoverageScorer,
+    "random": RandomScorer,
+    "uniform": UniformScorer,
+    "oracle": OracleScorer,
+}
+"""Policy name -> scorer class, in the order help texts and reports list them."""
 
 
-class Scorer:
-    """Base class: ``reset`` once per plan, then ``score`` at every step."""
-
-    name = "scorer"
-    needs_ground_truth = False
-    """True for scorers that read the ground truth (the oracle): planning needs a mesh then."""
-
-    def reset(self, scene: "Scene", seed: int) -> None:
-        """Prepare for a new plan over ``scene`` with ``seed``."""
-
-    def score(self, state: "PlanState") -> np.ndarray:
-        """``(C,) float64`` fitness of every candidate (visited ones are ignored by the loop)."""
-        raise NotImplementedError
+def policy_names(ground_truth: bool = True) -> tuple[str, ...]:
+    """The policy names, without those that need the ground truth when ``ground_truth`` is False."""
+    return tuple(n for n, cls in SCORERS.items() if ground_truth or not cls.needs_ground_truth)
 
 
 def make_scorer(name: str, **options) -> Scorer:
-    """The scorer called ``name`` (one of :data:`POLICIES`); ``options`` go to VIN (``weights``, ``device``, ``mirror``)."""
-    from .baselines import RandomScorer, UniformScorer
-    from .coverage import CoverageScorer
-    from .oracle import OracleScorer
-    from .vin import VINScorer
-
-    scorers: dict[str, type[Scorer]] = {
-        "vin": VINScorer,
-        "coverage": CoverageScorer,
-        "random": RandomScorer,
-        "uniform": UniformScorer,
-        "oracle": OracleScorer,
-    }
-    cls = scorers.get(name)
+    """The scorer called ``name`` (a key of :data:`SCORERS`); ``options`` go to its constructor
+    (VIN takes ``weights`` and ``device``; a scorer that takes none ignores them)."""
+    cls = SCORERS.get(name)
     if cls is None:
-        raise InputError(f"unknown policy '{name}'; choose one of: {', '.join(POLICIES)}")
-    return cls(**options) if name == "vin" else cls()
+        raise InputError(f"unknown policy '{name}'; choose one of: {', '.join(SCORERS)}")
+    return cls(**options) if options and cls is VINScorer else cls()
 
 
-POLICIES = ("vin", "coverage", "random", "uniform", "oracle")
-"""Policy names accepted by ``--policy`` and ``--policies``."""
+__all__ = ["SCORERS", "Scorer", "make_scorer", "policy_names"]

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import Scorer
+from .base import Scorer
 
 
 class RandomScorer(Scorer):

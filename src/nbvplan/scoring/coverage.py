@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import Scorer
-from .raster import CoverageRaster
+from ..raster import CoverageRaster
+from .base import Scorer
 
 
 class CoverageScorer(Scorer):

@@ -19,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..metrics import cloud_metrics
-from . import Scorer
+from .base import Scorer
 
 
 def _rri(cd_base: float, cd_new: np.ndarray) -> np.ndarray:

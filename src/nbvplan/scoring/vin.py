@@ -6,7 +6,10 @@ from pathlib import Path
 
 import numpy as np
 
-from . import Scorer
+from ..features import candidate_features
+from ..model import load_weights, score_features
+from ..raster import default_device
+from .base import Scorer
 
 
 def default_weights() -> Path:
@@ -21,24 +24,17 @@ def default_weights() -> Path:
 class VINScorer(Scorer):
     """Expected rank of VIN's CORAL output for every candidate (higher: larger predicted improvement).
 
-    ``mirror``: score each view as the mean over it and its mirror image (``--vin-mirror``; see
-    :func:`nbvplan.model.score_features`); off, one pass as the paper.
+    ``weights``: a ``.safetensors`` file with its ``.json`` beside it (default: the shipped ones);
+    ``device``: where the network and the z-buffer run (default: CUDA when torch sees it).
     """
 
     name = "vin"
 
-    def __init__(self, weights: str | Path | None = None, device=None, mirror: bool = False) -> None:
-        from ..model import load_weights
-        from .raster import default_device
-
+    def __init__(self, weights: str | Path | None = None, device=None) -> None:
         self.device = device or default_device()
         self.weights = Path(weights) if weights is not None else default_weights()
         self.bundle = load_weights(self.weights, self.device)
-        self.mirror = mirror
 
     def score(self, state) -> np.ndarray:
-        from ..model import score_features
-        from ..training import candidate_features
-
         feats = candidate_features(state, self.bundle.features, self.device)
-        return score_features(self.bundle, feats.grid, feats.empty, feats.base, self.device, self.mirror, feats.pose)
+        return score_features(self.bundle, feats.grid, feats.empty, feats.base, self.device)

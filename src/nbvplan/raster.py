@@ -9,11 +9,11 @@ so a surface that was seen densely projects without false holes. A pixel ``(i, j
 
 from __future__ import annotations
 
-from typing import Iterator
+from collections.abc import Iterator
 
 import numpy as np
 
-from ..camera import Intrinsics
+from .camera import Intrinsics
 
 
 def default_device():

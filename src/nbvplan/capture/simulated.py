@@ -2,43 +2,13 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
-from ._open3d import import_open3d
-from .camera import Intrinsics, pixel_directions
-from .mesh import Mesh
-
-
-@dataclass
-class Frame:
-    """One depth capture."""
-
-    depth: np.ndarray
-    """(H, W) float32 depth (camera z) in metres; 0 where the ray hit nothing."""
-    normals: np.ndarray
-    """(H, W, 3) float32 unit surface normals in the world frame, turned towards the camera;
-    0 where the ray hit nothing."""
-    pose: np.ndarray
-    """(4, 4) float64 camera-to-world matrix (OpenCV axes)."""
-    intrinsics: Intrinsics
-    """The camera's intrinsics."""
-    color: np.ndarray | None = None
-    """(H, W, 3) uint8 colour image, when the frame has one (read from files; never required)."""
-
-    def shaded(self) -> np.ndarray:
-        """``(H, W, 3) uint8`` grey image shaded by the normals (headlight at the camera).
-
-        The simulator has no textures; this stands in for the colour image of saved frames.
-        """
-        from .camera import pixel_directions
-
-        rays = pixel_directions(self.intrinsics) @ self.pose[:3, :3].T
-        rays /= np.linalg.norm(rays, axis=2, keepdims=True)
-        lit = np.clip(-np.einsum("hwk,hwk->hw", self.normals.astype(np.float64), rays), 0.0, 1.0)
-        grey = np.where(self.depth > 0, 40.0 + 200.0 * lit, 255.0)
-        return np.repeat(grey[..., None], 3, axis=2).round().astype(np.uint8)
+from .._open3d import import_open3d
+from ..camera import Intrinsics, pixel_directions
+from ..mesh import Mesh
+from .frame import Frame
+from .noise import apply_noise, noise_model
 
 
 def _rays(origins: np.ndarray, directions: np.ndarray) -> np.ndarray:
@@ -58,14 +28,12 @@ class SimulatedSensor:
     mesh : Mesh
         The scene. The Embree BVH is built once here.
     noise : str
-        ``none``, ``kinect`` or ``realsense`` (see :mod:`nbvplan.noise`).
+        ``none``, ``kinect`` or ``realsense`` (see :mod:`nbvplan.capture.noise`).
     noise_seed : int
         Seeds the noise; each view's noise is fixed by this seed and its pose.
     """
 
     def __init__(self, mesh: Mesh, noise: str = "none", noise_seed: int = 0) -> None:
-        from .noise import noise_model
-
         self.noise = noise_model(noise)
         self.noise_seed = noise_seed
         o3d = import_open3d()
@@ -104,8 +72,6 @@ class SimulatedSensor:
         frame = self.render_clean(pose, intrinsics)
         if self.noise is None:
             return frame
-        from .noise import apply_noise
-
         return apply_noise(self.noise, frame, self.noise_seed)
 
     def render_clean(self, pose: np.ndarray, intrinsics: Intrinsics) -> Frame:

@@ -41,8 +41,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .camera import Intrinsics, pixel_directions
-from .errors import InputError
+from ..camera import Intrinsics, pixel_directions
+from ..errors import InputError
 
 NOISE_MODELS = ("none", "kinect", "realsense")
 """Names accepted by ``--depth-noise``."""

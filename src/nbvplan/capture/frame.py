@@ -1,0 +1,60 @@
+"""A depth capture and a sequence of them: the unit every capture source gives the pipeline."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..camera import Intrinsics, pixel_directions
+
+
+@dataclass
+class Frame:
+    """One depth capture."""
+
+    depth: np.ndarray
+    """(H, W) float32 depth (camera z) in metres; 0 where the ray hit nothing."""
+    normals: np.ndarray
+    """(H, W, 3) float32 unit surface normals in the world frame, turned towards the camera;
+    0 where the ray hit nothing."""
+    pose: np.ndarray
+    """(4, 4) float64 camera-to-world matrix (OpenCV axes)."""
+    intrinsics: Intrinsics
+    """The camera's intrinsics."""
+    color: np.ndarray | None = None
+    """(H, W, 3) uint8 colour image, when the frame has one (read from files; never required)."""
+
+    def shaded(self) -> np.ndarray:
+        """``(H, W, 3) uint8`` grey image shaded by the normals (headlight at the camera).
+
+        The simulator has no textures; this stands in for the colour image of saved frames.
+        """
+        rays = pixel_directions(self.intrinsics) @ self.pose[:3, :3].T
+        rays /= np.linalg.norm(rays, axis=2, keepdims=True)
+        lit = np.clip(-np.einsum("hwk,hwk->hw", self.normals.astype(np.float64), rays), 0.0, 1.0)
+        grey = np.where(self.depth > 0, 40.0 + 200.0 * lit, 255.0)
+        return np.repeat(grey[..., None], 3, axis=2).round().astype(np.uint8)
+
+
+@dataclass
+class FrameSet:
+    """Frames read from a folder, in capture order."""
+
+    frames: list[Frame]
+    """The frames; every one has depth, normals (estimated when the folder has none) and a pose."""
+    source: Path
+    """The transforms.json or the Redwood folder they came from."""
+    names: list[str] = field(default_factory=list)
+    """The depth file of each frame (for messages)."""
+    meta: dict = field(default_factory=dict)
+    """The ``nbvplan`` block of a transforms.json written by nbvplan (empty otherwise)."""
+
+    def __len__(self) -> int:
+        return len(self.frames)
+
+    @property
+    def positions(self) -> np.ndarray:
+        """(F, 3) float64 camera centres, metres."""
+        return np.stack([f.pose[:3, 3] for f in self.frames])

@@ -1,0 +1,42 @@
+"""``nbvplan capture``: render simulated frames of a mesh into a frames folder."""
+
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+
+from ..candidates import load_pose
+from ..errors import InputError
+from ..mesh import MeshOptions, load_mesh
+from ..pipeline import capture_frames
+from ..policy import base_views as plan_base_views
+from ..scene import Scene, SceneConfig
+from .app import app, console, handle_errors
+from .options import DepthFormat, DepthFormatOpt, WrittenDepthScaleOpt, mesh_options, sensor_scene_options
+
+
+@app.command()
+@handle_errors
+@mesh_options
+@sensor_scene_options
+def capture(
+    mesh: Annotated[Path, typer.Argument(help="Mesh file to render (the simulated world).")],
+    out: Annotated[Path, typer.Option("--out", help="Frames folder; its transforms.json is created or appended to.")],
+    pose: Annotated[Optional[Path], typer.Option("--pose", help="JSON pose: {camera_to_world}, {position, look_at}, or the output of 'nbvplan next --json'.")] = None,
+    base_views: Annotated[bool, typer.Option("--base-views", help="Capture the two base views a plan with --seed starts from.")] = False,
+    seed: Annotated[int, typer.Option("--seed", help="Seeds the base views.")] = 0,
+    depth_format: DepthFormatOpt = DepthFormat.npy,
+    depth_scale: WrittenDepthScaleOpt = 1000.0,
+    *,
+    mesh_options: MeshOptions,
+    scene_config: SceneConfig,
+) -> None:
+    """Render one simulated frame (or the two base views) of MESH into a frames folder."""
+    if (pose is None) == (not base_views):
+        raise InputError("give either --pose POSE.json or --base-views")
+    poses = [load_pose(pose)] if pose is not None else None
+    scene = Scene(load_mesh(mesh, mesh_options.up, mesh_options.scale_to), scene_config)
+    if poses is None:
+        poses = [scene.candidates.poses[i] for i in plan_base_views(scene, seed)]
+    n = capture_frames(scene, poses, out, depth_format.value, depth_scale)
+    console().print(f"{len(poses)} frame(s) -> {out / 'transforms.json'} ({n} in all)")

@@ -1,0 +1,110 @@
+"""``nbvplan next``: the next view to capture after the frames recorded so far."""
+
+import json
+import sys
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+from rich.table import Table
+
+from ..budget import Budget
+from ..candidates import ShellConfig, load_candidates
+from ..capture.formats import read_frames
+from ..errors import InputError, OutputExistsError
+from ..io import write_atomic
+from ..scoring import make_scorer, policy_names
+from ..survey import NextConfig, cloud_center, next_document, next_view
+from .app import app, console, handle_errors
+from .options import (
+    GRID_OPTIONS,
+    Policy,
+    WeightsOpt,
+    budget_options,
+    check_grid,
+    next_shell_options,
+    parse_numbers,
+    positive_length,
+)
+
+VoxelOpt, ScoreVoxelOpt = GRID_OPTIONS["voxel"][0], GRID_OPTIONS["score_voxel"][0]
+
+
+@app.command("next")
+@handle_errors
+@next_shell_options
+@budget_options
+def next_cmd(
+    frames: Annotated[Path, typer.Argument(help="A transforms.json (or its folder), or an Open3D/Redwood folder (depth/, trajectory.log).")],
+    policy: Annotated[Policy, typer.Option("--policy", help=f"The policy ({', '.join(policy_names(ground_truth=False))}; the oracle needs the mesh).")] = Policy.vin,
+    top: Annotated[int, typer.Option("--top", help="How many ranked candidates to list.")] = 5,
+    max_views: Annotated[Optional[int], typer.Option("--max-views", help="No next view once this many frames are in.")] = None,
+    seed: Annotated[int, typer.Option("--seed", help="Seeds the random policy.")] = 0,
+    json_out: Annotated[bool, typer.Option("--json", help="Print the result as one line of JSON to stdout.")] = False,
+    cloud: Annotated[Optional[Path], typer.Option("--cloud", help="Also write the fused reconstruction (with colours, if the frames have them) as PLY.")] = None,
+    force: Annotated[bool, typer.Option("--force", help="Overwrite an existing --cloud file.")] = False,
+    center: Annotated[Optional[str], typer.Option("--center", help="Centre of the candidate shells x,y,z in metres (default: the frames' scene, else the cloud's box).")] = None,
+    radius: Annotated[Optional[float], typer.Option("--radius", help="Bounding radius the shell radii multiply, metres.")] = None,
+    voxel: VoxelOpt = None,
+    score_voxel: ScoreVoxelOpt = None,
+    candidates_file: Annotated[Optional[Path], typer.Option("--candidates-file", help="JSON list of candidate poses replacing the shells.")] = None,
+    depth_scale: Annotated[Optional[float], typer.Option("--depth-scale", help="Integer depth units per metre (default: the file's own, else 1000).")] = None,
+    weights: WeightsOpt = None,
+    *,
+    shell_config: Optional[ShellConfig],
+    budget: Budget,
+) -> None:
+    """Print the next view to capture after FRAMES: pose, position, look-at, score and the ranking.
+
+    Exits 0 with a next view, 3 when there is none (the budget or --max-views is spent), 2 on bad input.
+    """
+    name = policy.value
+    scorer = make_scorer(name, weights=weights)
+    c = None
+    if center is not None:
+        c = parse_numbers(center, "--center")
+        if len(c) != 3:
+            raise InputError(f"--center '{center}' needs three numbers x,y,z in metres")
+    positive_length(radius, "--radius", "5")
+    if max_views is not None and max_views < 1:
+        raise InputError(f"--max-views {max_views} is not positive")
+    check_grid(voxel, score_voxel)
+    fs = read_frames(frames, depth_scale)
+    cands = None
+    if candidates_file is not None:
+        centre = c if c is not None else cloud_center(fs)  # the default look-at of entries without one
+        cands = load_candidates(candidates_file, fs.frames[-1].intrinsics, centre)
+    cfg = NextConfig(
+        policy=name, weights=str(scorer.weights) if name == "vin" else None, top=top, seed=seed, max_views=max_views,
+        budget=budget, center=c, radius=radius, shells=shell_config, voxel=voxel, score_voxel=score_voxel, candidates=cands,
+    )
+    if cloud is not None and cloud.exists() and not force:
+        raise OutputExistsError(f"'{cloud}' exists; pass --force to overwrite it or give another --cloud")
+    nv = next_view(fs, cfg, scorer)
+    doc = next_document(nv, fs, cfg)
+    if cloud is not None:
+        write_atomic(cloud, nv.recon.write_ply)
+    con = console()
+    if nv.done:
+        con.print(f"{nv.frames} frames, {len(nv.recon)} points: no next view ({nv.stop_reason})")
+    else:
+        nxt = doc["next"]
+
+        def fmt(v):
+            return ", ".join(f"{x:.3f}" for x in v)
+
+        con.print(
+            f"{nv.frames} frames, {len(nv.recon)} points (voxel {nv.scene.voxel_size:.3f} m), spent {nv.spent_s:.1f} s / {nv.spent_m:.1f} m\n"
+            f"next: candidate {nxt['candidate']}, score {nxt['score']:.4g}, position ({fmt(nxt['position'])}), "
+            f"look-at ({fmt(nxt['look_at'])}), leg {nv.leg['length_m']:.2f} m"
+        )
+        table = Table(title=f"top {len(doc['ranking'])} of {doc['candidates']} candidates ({name})")
+        for col in ("rank", "candidate", "score", "position (m)"):
+            table.add_column(col, justify="right")
+        for r, v in enumerate(doc["ranking"], start=1):
+            table.add_row(str(r), str(v["candidate"]), f"{v['score']:.4g}", fmt(v["position"]))
+        con.print(table)
+    if json_out:
+        sys.stdout.write(json.dumps(doc) + "\n")
+    if nv.done:
+        raise typer.Exit(3)

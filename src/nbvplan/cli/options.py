@@ -1,0 +1,220 @@
+"""Options several commands share, each declared once.
+
+typer has no option groups, so a group is a list of parameters plus a function that turns their
+values into one library config; :func:`option_group` adds the parameters to a command's signature
+and hands the command the config instead. The choices of the enums come from the library's own
+tables (:data:`nbvplan.scoring.SCORERS`, the noise models, the depth formats).
+"""
+
+import functools
+import inspect
+import math
+from collections.abc import Callable
+from enum import Enum
+from pathlib import Path
+from typing import Annotated, Any, Optional
+
+import typer
+
+from ..budget import Budget, parse_speed
+from ..candidates import ShellConfig
+from ..capture.depth_files import DEPTH_FORMATS
+from ..capture.noise import NOISE_MODELS
+from ..errors import InputError
+from ..mesh import MeshOptions
+from ..scene import SceneConfig
+from ..scoring import SCORERS
+
+Up = Enum("Up", {"z": "z", "y": "y"}, type=str)
+GTChoice = Enum("GTChoice", {"visible": "visible", "surface": "surface"}, type=str)
+AccuracyChoice = Enum("AccuracyChoice", {"surface": "surface", "samples": "samples"}, type=str)
+NoiseChoice = Enum("NoiseChoice", {n: n for n in NOISE_MODELS}, type=str)
+SelectChoice = Enum("SelectChoice", {"gain": "gain", "gain-per-second": "gain-per-second"}, type=str)
+DepthFormat = Enum("DepthFormat", {n: n for n in DEPTH_FORMATS}, type=str)
+Policy = Enum("Policy", {n: n for n in SCORERS}, type=str)
+
+
+def parse_numbers(text: str, what: str, kind: type = float) -> tuple:
+    """``"1.5,2,2.5"`` -> ``(1.5, 2.0, 2.5)`` (``kind`` int or float); an :class:`InputError` naming ``what``."""
+    example = "0,1,2" if kind is int else "1.5,2.0,2.5"
+    noun = "integers" if kind is int else "numbers"
+    try:
+        vals = tuple(kind(x) for x in text.split(",") if x.strip())
+    except ValueError:
+        raise InputError(f"{what} '{text}' is not a comma-separated list of {noun}; give e.g. {example}") from None
+    if not vals:
+        raise InputError(f"{what} is empty; give e.g. {example}")
+    return vals
+
+
+def positive_length(value: float | None, flag: str, example: str = "0.05") -> None:
+    """Refuse a length option that is set but not a positive finite number of metres."""
+    if value is not None and not (value > 0 and math.isfinite(value)):
+        raise InputError(f"{flag} {value} is not a positive length; give metres, e.g. {example}")
+
+
+def option_group(params: dict[str, tuple[Any, Any]], build: Callable[..., Any], name: str):
+    """A decorator adding the options ``params`` (``{name: (Annotated type, default)}``) to a command
+    and calling it with ``name=build(**their values)`` instead of them."""
+
+    def decorate(fn):
+        sig = inspect.signature(fn)
+        extra = [inspect.Parameter(k, inspect.Parameter.KEYWORD_ONLY, default=d, annotation=a) for k, (a, d) in params.items()]
+        kept = [p.replace(kind=inspect.Parameter.KEYWORD_ONLY) if p.kind == p.POSITIONAL_OR_KEYWORD and p.default is not p.empty else p
+                for p in sig.parameters.values() if p.name != name]
+        positional = [p for p in kept if p.kind != p.KEYWORD_ONLY]
+        keyword = [p for p in kept if p.kind == p.KEYWORD_ONLY]
+
+        @functools.wraps(fn)
+        def wrapper(*args, **kwargs):
+            values = {k: kwargs.pop(k) for k in params}
+            return fn(*args, **kwargs, **{name: build(**values)})
+
+        wrapper.__signature__ = sig.replace(parameters=positional + keyword + extra)
+        wrapper.__annotations__ = {**fn.__annotations__, **{k: a for k, (a, _) in params.items()}}
+        return wrapper
+
+    return decorate
+
+
+# --------------------------------------------------------------------------------- mesh file
+
+MESH_OPTIONS = {
+    "up": (Annotated[Up, typer.Option("--up", help="Up axis of the mesh file; y rotates +Y onto +Z.")], Up.z),
+    "scale_to": (Annotated[Optional[float], typer.Option("--scale-to", help="Rescale so the longest side is this many metres.")], None),
+}
+
+
+def _mesh_options(up: Up, scale_to: float | None) -> MeshOptions:
+    positive_length(scale_to, "--scale-to", "20")
+    return MeshOptions(up.value, scale_to)
+
+
+mesh_options = option_group(MESH_OPTIONS, _mesh_options, "mesh_options")
+"""Adds --up and --scale-to; the command receives ``mesh_options: MeshOptions``."""
+
+# ----------------------------------------------------------------------- candidates and scene
+
+_SHELL_HELP = {
+    "candidates": "Number of candidate views.",
+    "shells": "Number of hemispherical shells.",
+    "radii": "Shell radii as multiples of the bounding-sphere radius.",
+    "elevation": "Elevation range of the candidates in degrees, MIN,MAX.",
+}
+_SHELL_DEFAULTS = {"candidates": 120, "shells": 3, "radii": "1.5,2.0,2.5", "elevation": "10,80"}
+
+
+def _shell_param(key: str, kind: type, default: bool) -> tuple[Any, Any]:
+    flag = f"--{key}"
+    if default:
+        return Annotated[kind, typer.Option(flag, help=_SHELL_HELP[key])], _SHELL_DEFAULTS[key]
+    return Annotated[Optional[kind], typer.Option(flag, help=f"{_SHELL_HELP[key]} [default: {_SHELL_DEFAULTS[key]} unless the frames say]")], None
+
+
+SHELL_TYPES = {"candidates": int, "shells": int, "radii": str, "elevation": str}
+
+
+def shell_config(candidates: int | None, shells: int | None, radii: str | None, elevation: str | None) -> ShellConfig:
+    """The candidate shells from the option values (None: the default)."""
+    d = ShellConfig()
+    elev = parse_numbers(elevation, "--elevation") if elevation is not None else (d.min_elevation_deg, d.max_elevation_deg)
+    if len(elev) != 2:
+        raise InputError(f"--elevation '{elevation}' needs two numbers MIN,MAX in degrees, e.g. 10,80")
+    return ShellConfig(
+        d.count if candidates is None else candidates, d.shells if shells is None else shells,
+        d.radii if radii is None else parse_numbers(radii, "--radii"), elev[0], elev[1],
+    )
+
+
+SHELL_OPTIONS = {k: _shell_param(k, t, True) for k, t in SHELL_TYPES.items()}
+SENSOR_OPTIONS = {
+    "width": (Annotated[int, typer.Option("--width", help="Image width, pixels.")], 512),
+    "height": (Annotated[int, typer.Option("--height", help="Image height, pixels.")], 512),
+    "fov": (Annotated[float, typer.Option("--fov", help="Horizontal field of view, degrees.")], 60.0),
+}
+GRID_OPTIONS = {
+    "voxel": (Annotated[Optional[float], typer.Option("--voxel", help="Reconstruction voxel edge in metres (default: bbox diagonal / 500).")], None),
+    "score_voxel": (Annotated[Optional[float], typer.Option("--score-voxel", help="Voxel edge of the planning cloud the scorers read, metres (default: bbox diagonal / 200; at least --voxel).")], None),
+}
+METRIC_OPTIONS = {
+    "tau": (Annotated[Optional[float], typer.Option("--tau", help="Metric threshold in metres (default: bbox diagonal / 100).")], None),
+    "gt": (Annotated[GTChoice, typer.Option("--gt", help="Ground truth: surface visible from above the ground, or all of it.")], GTChoice.visible),
+    "accuracy": (Annotated[AccuracyChoice, typer.Option("--accuracy", help="Accuracy of a reconstruction point: distance to the mesh surface (exact), or to the nearest ground-truth sample (the paper's point-cloud Chamfer).")], AccuracyChoice.surface),
+}
+NOISE_OPTIONS = {
+    "depth_noise": (Annotated[NoiseChoice, typer.Option("--depth-noise", help="Simulated depth noise.")], NoiseChoice.none),
+    "noise_seed": (Annotated[int, typer.Option("--noise-seed", help="Seeds the depth noise (fixed per view and pose).")], 0),
+}
+
+
+def check_grid(voxel: float | None, score_voxel: float | None) -> None:
+    """Refuse a set --voxel or --score-voxel that is not a positive length."""
+    positive_length(voxel, "--voxel")
+    positive_length(score_voxel, "--score-voxel", "0.1")
+
+
+def _scene_config(
+    candidates: int, shells: int, radii: str, elevation: str, width: int, height: int, fov: float,
+    voxel: float | None, score_voxel: float | None, depth_noise: NoiseChoice, noise_seed: int,
+    tau: float | None = None, gt: GTChoice = GTChoice.visible, accuracy: AccuracyChoice = AccuracyChoice.surface,
+) -> SceneConfig:
+    check_grid(voxel, score_voxel)
+    positive_length(tau, "--tau")
+    return SceneConfig(
+        width=width, height=height, fov_deg=fov, shells=shell_config(candidates, shells, radii, elevation), tau=tau,
+        gt=gt.value, voxel=voxel, score_voxel=score_voxel, depth_noise=depth_noise.value, noise_seed=noise_seed,
+        accuracy=accuracy.value,
+    )
+
+
+scene_options = option_group(
+    {**SHELL_OPTIONS, **SENSOR_OPTIONS, **GRID_OPTIONS, **METRIC_OPTIONS, **NOISE_OPTIONS}, _scene_config, "scene_config"
+)
+"""Adds the candidate, sensor, voxel, metric and noise options; the command receives ``scene_config: SceneConfig``."""
+
+sensor_scene_options = option_group({**SHELL_OPTIONS, **SENSOR_OPTIONS, **GRID_OPTIONS, **NOISE_OPTIONS}, _scene_config, "scene_config")
+"""As :data:`scene_options` without the metric options (for ``capture``, which measures nothing)."""
+
+NEXT_SHELL_OPTIONS = {k: _shell_param(k, t, False) for k, t in SHELL_TYPES.items()}
+
+
+def _next_shells(candidates: int | None, shells: int | None, radii: str | None, elevation: str | None) -> ShellConfig | None:
+    if (candidates, shells, radii, elevation) == (None, None, None, None):
+        return None  # the frames' own shells, else the defaults
+    return shell_config(candidates, shells, radii, elevation)
+
+
+next_shell_options = option_group(NEXT_SHELL_OPTIONS, _next_shells, "shell_config")
+"""Adds the candidate options with no default of their own; the command receives ``shell_config: ShellConfig | None``."""
+
+# ------------------------------------------------------------------------------------- budget
+
+SPEED_OPTION = (Annotated[str, typer.Option("--speed", help="Flight speed: 4mph, 1.8m/s, 6.5km/h.")], "4mph")
+CAPTURE_TIME_OPTION = (Annotated[float, typer.Option("--capture-time", help="Seconds each capture costs against the time budget.")], 0.0)
+BUDGET_OPTIONS = {
+    "time_budget": (Annotated[Optional[float], typer.Option("--time-budget", help="Flight time budget in seconds (plus capture times).")], None),
+    "distance_budget": (Annotated[Optional[float], typer.Option("--distance-budget", help="Travel distance budget in metres.")], None),
+    "speed": SPEED_OPTION,
+    "capture_time": CAPTURE_TIME_OPTION,
+    "clearance": (Annotated[Optional[float], typer.Option("--clearance", help="Least distance each leg keeps from the reconstruction, metres.")], None),
+    "select": (Annotated[SelectChoice, typer.Option("--select", help="gain, or gain-per-second (score over leg and capture time).")], SelectChoice.gain),
+}
+
+
+def _budget(time_budget: float | None, distance_budget: float | None, speed: str, capture_time: float, clearance: float | None, select: SelectChoice) -> Budget:
+    return Budget(time_budget, distance_budget, parse_speed(speed), capture_time, clearance, select.value)
+
+
+budget_options = option_group(BUDGET_OPTIONS, _budget, "budget")
+"""Adds the time, distance, speed, clearance and selection options; the command receives ``budget: Budget``."""
+
+# -------------------------------------------------------------------------- single options
+
+WeightsOpt = Annotated[Optional[Path], typer.Option("--weights", help="VIN weights (.safetensors with its .json); default: the shipped ones.")]
+WorkersOpt = Annotated[int, typer.Option("--workers", help="Meshes run in this many parallel processes.")]
+RayOpt = Annotated[Optional[str], typer.Option("--ray", help="Run the meshes on Ray: local (a private instance), auto, or a cluster address (needs nbvplan[ray]).")]
+ForceOpt = Annotated[bool, typer.Option("--force", help="Overwrite results already in --out.")]
+JsonOpt = Annotated[bool, typer.Option("--json", help="Print a one-line JSON summary to stdout.")]
+QuietOpt = Annotated[bool, typer.Option("--quiet", "-q", help="No progress display.")]
+DepthFormatOpt = Annotated[DepthFormat, typer.Option("--depth-format", help="Depth files written: npy (exact float), png (16-bit) or exr.")]
+WrittenDepthScaleOpt = Annotated[float, typer.Option("--depth-scale", help="Depth units per metre of --depth-format png.")]

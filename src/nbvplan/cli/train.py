@@ -1,0 +1,170 @@
+"""``nbvplan train data|fit|all``: VIN's oracle data, its fit, and the whole recipe of the shipped weights."""
+
+import math
+import os
+import sys
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+
+from ..dataset import DataConfig, assign_splits, build_dataset
+from ..errors import InputError, OutputExistsError
+from ..mesh_files import find_meshes_with_categories
+from ..model import VINConfig, save_weights
+from ..parallel import check_backend
+from ..scene import SceneConfig
+from ..training import FitConfig, TrainAllConfig, fit, train_all
+from .app import console, handle_errors, train_app
+from .options import AccuracyChoice, RayOpt
+
+EpochsOpt = Annotated[int, typer.Option("--epochs", help="Training epochs.")]
+HiddenOpt = Annotated[int, typer.Option("--hidden", help="Encoder channels (paper 256).")]
+ClassesOpt = Annotated[int, typer.Option("--classes", help="Ordinal classes of the RRI labels, equal-frequency (the paper and the shipped weights: 15).")]
+MembersOpt = Annotated[int, typer.Option("--members", help="An ensemble of this many VINs, member k fitted on its own at one thread with the fit's seed + k (train all: seed 0); the policy averages their scores (1: one VIN, as the paper).")]
+LrOpt = Annotated[float, typer.Option("--lr", help="AdamW learning rate (cosine annealed).")]
+StageWeightOpt = Annotated[str, typer.Option("--stage-weight", help="Loss weights of capture stages, e.g. '3=3,4=3,5=3' (the shipped recipe's; stage = views before the decision; others 1).")]
+AccuracyOpt = Annotated[AccuracyChoice, typer.Option("--accuracy", help="Accuracy of the labels' metric: distance to the mesh surface, or to the nearest ground-truth sample.")]
+
+
+def _check_fit_settings(epochs: int, hidden: int, members: int, lr: float, classes: int) -> None:
+    """The sizes, number of classes and learning rate ``train fit`` and ``train all`` share."""
+    if epochs < 1 or hidden < 8 or members < 1:
+        raise InputError("--epochs and --members must be at least 1 and --hidden at least 8")
+    if classes < 2:
+        raise InputError(f"--classes {classes} leaves nothing to rank; give at least 2 (the paper: 15)")
+    if not (lr > 0 and math.isfinite(lr)):
+        raise InputError(f"--lr {lr} is not a positive number; give e.g. --lr 1e-3")
+
+
+def parse_stage_weights(text: str) -> tuple[tuple[int, float], ...]:
+    """``'3=3,4=2'`` -> ``((3, 3.0), (4, 2.0))``, sorted; an :class:`InputError` naming the bad part."""
+    pairs = []
+    for part in filter(None, (p.strip() for p in text.split(","))):
+        name, _, weight = part.partition("=")
+        try:
+            stage, value = int(name.strip()), float(weight)
+        except ValueError:
+            stage, value = 0, float("nan")
+        if stage < 1 or not (value >= 0 and math.isfinite(value)):
+            raise InputError(f"--stage-weight part {part!r} is not STAGE=WEIGHT (stage an integer >= 1, weight a number >= 0), e.g. '3=3,4=3'")
+        pairs.append((stage, value))
+    if len({k for k, _ in pairs}) < len(pairs):
+        raise InputError("--stage-weight names a stage twice; give each once")
+    return tuple(sorted(pairs))
+
+
+def _epoch_printer(con):
+    def show(e):
+        if "epoch" not in e:
+            con.print(f"data: {e['mesh']} ({e['split']}) {e['samples']} samples, {e['seconds']:.0f} s")
+            return
+        v = e["val"] or {}
+        member = f"member {e['member']} " if "member" in e else ""
+        con.print(
+            f"{member}epoch {e['epoch']}: loss {e['train_loss']:.3f} (first quarter {e['train_loss_first_quarter']:.3f}, "
+            f"last {e['train_loss_last_quarter']:.3f}); val loss {v.get('loss', float('nan')):.3f}, "
+            f"Spearman {v.get('spearman', float('nan')):.3f}, top-1 in oracle top-5 {v.get('top1_in_oracle_top5', float('nan')):.2f}, "
+            f"top-1 RRI / best {v.get('top1_rri_share', float('nan')):.2f} "
+            f"[{e['seconds']:.0f} s]"
+        )
+
+    return show
+
+
+@train_app.command("data")
+@handle_errors
+def train_data(
+    meshes: Annotated[list[Path], typer.Argument(help="Mesh files or folders (searched recursively).")],
+    out: Annotated[Path, typer.Option("--out", help="Dataset folder (shards and manifest.json); reruns resume.")] = Path("runs/dataset"),
+    workers: Annotated[int, typer.Option("--workers", help="Parallel processes.")] = 2,
+    stages: Annotated[int, typer.Option("--stages", help="Capture stages recorded per mesh.")] = 9,
+    seed: Annotated[int, typer.Option("--seed", help="Seeds the trajectories.")] = 0,
+    accuracy: AccuracyOpt = AccuracyChoice.surface,
+    ray: RayOpt = None,
+) -> None:
+    """Roll out oracle trajectories and store VIN features with exact oracle RRI labels."""
+    if workers < 1:
+        raise InputError(f"--workers {workers} is not positive; give at least 1")
+    check_backend(workers, ray)
+    data = DataConfig(stages=stages, seed=seed)
+    listed = assign_splits(find_meshes_with_categories(meshes), TrainAllConfig.val_every)
+    con = console()
+    manifest = build_dataset(
+        listed, out, data, workers,
+        lambda e: con.print(f"{e['mesh']} ({e['split']}): {e['samples']} samples, {e['seconds']:.0f} s"),
+        SceneConfig(accuracy=accuracy.value), ray_address=ray,
+    )
+    con.print(f"{len(manifest['meshes'])} meshes -> {out}")
+
+
+@train_app.command("fit")
+@handle_errors
+def train_fit(
+    dataset: Annotated[Path, typer.Argument(help="Dataset folder made by 'nbvplan train data'.")],
+    out: Annotated[Path, typer.Option("--out", help="Weights file (.safetensors; a .json is written beside it).")] = Path("weights/vin.safetensors"),
+    epochs: EpochsOpt = 14,
+    lr: LrOpt = 1e-3,
+    hidden: HiddenOpt = 32,
+    classes: ClassesOpt = 15,
+    members: MembersOpt = 1,
+    stage_weight: StageWeightOpt = "",
+    workers: Annotated[int, typer.Option("--workers", help="Ensemble members fitted side by side in this many processes.")] = 1,
+    device: Annotated[str, typer.Option("--device", help="auto, cpu or cuda.")] = "auto",
+    seed: Annotated[int, typer.Option("--seed", help="Seeds the initial weights and the batch order.")] = 0,
+    force: Annotated[bool, typer.Option("--force", help="Overwrite existing weights.")] = False,
+) -> None:
+    """Train VIN with the CORAL loss on a dataset and write the weights.
+
+    Data-parallel over processes or machines with torch DDP: launch it with torchrun, e.g.
+    torchrun --nproc-per-node 2 -m nbvplan.cli train fit DATASET (add --nnodes and --rdzv-endpoint
+    for several machines).
+    """
+    if out.exists() and not force:
+        raise OutputExistsError(f"weights '{out}' exist; pass --force to overwrite them or give another --out")
+    _check_fit_settings(epochs, hidden, members, lr, classes)
+    check_backend(workers, None)
+    con = console()
+    show = _epoch_printer(con) if os.environ.get("RANK", "0") == "0" else None
+    fit_cfg = FitConfig(epochs=epochs, lr=lr, device=device, seed=seed, stage_weights=parse_stage_weights(stage_weight))
+    bundle = fit(dataset, VINConfig(hidden=hidden, members=members, classes=classes), fit_cfg, show, workers)
+    bundle.meta["command"] = "nbvplan train fit " + " ".join(sys.argv[3:])
+    if os.environ.get("RANK", "0") == "0":  # under torchrun, rank 0 writes
+        save_weights(bundle, out)
+        con.print(f"-> {out}")
+
+
+@train_app.command("all")
+@handle_errors
+def train_all_cmd(
+    out: Annotated[Path, typer.Option("--out", help="Working folder (houses, dataset); reruns resume.")] = Path("runs/train"),
+    weights: Annotated[Path, typer.Option("--weights", help="Where to write the weights.")] = Path("weights/vin.safetensors"),
+    real: Annotated[Optional[Path], typer.Option("--real", help="Folder of real mesh sub-folders to add (e.g. ../shared/meshes).")] = None,
+    houses: Annotated[int, typer.Option("--houses", help="Procedural training houses.")] = 120,
+    real_count: Annotated[int, typer.Option("--real-count", help="Real meshes taken from --real.")] = 36,
+    workers: Annotated[int, typer.Option("--workers", help="Parallel processes for the data step and the ensemble members.")] = 2,
+    epochs: EpochsOpt = 14,
+    hidden: HiddenOpt = 32,
+    classes: ClassesOpt = 15,
+    members: MembersOpt = 1,
+    stage_weight: StageWeightOpt = "",
+    lr: LrOpt = 1e-3,
+    accuracy: AccuracyOpt = AccuracyChoice.surface,
+    seed: Annotated[int, typer.Option("--seed", help="Seeds the rollouts and the fit.")] = 0,
+    quick: Annotated[bool, typer.Option("--quick", help="2 meshes, 1 epoch: a smoke test of the recipe.")] = False,
+    force: Annotated[bool, typer.Option("--force", help="Overwrite existing weights.")] = False,
+) -> None:
+    """Generate houses, roll out oracle data and fit VIN: the recipe of the shipped weights."""
+    if weights.exists() and not force:
+        raise OutputExistsError(f"weights '{weights}' exist; pass --force to overwrite them or give another --weights")
+    _check_fit_settings(epochs, hidden, members, lr, classes)
+    cfg = TrainAllConfig(
+        houses=houses, real_root=str(real) if real else None, real_count=real_count, workers=workers,
+        accuracy=accuracy.value, data=DataConfig(seed=seed),
+        fit=FitConfig(epochs=epochs, lr=lr, seed=seed, stage_weights=parse_stage_weights(stage_weight)), quick=quick,
+    )
+    con = console()
+    model = VINConfig(hidden=hidden, members=members, classes=classes)
+    bundle = train_all(cfg, out, weights, model, "nbvplan train " + " ".join(sys.argv[2:]), _epoch_printer(con))
+    sec = bundle.meta["seconds"]
+    con.print(f"-> {weights} (generate {sec['generate']:.0f} s, data {sec['data']:.0f} s, fit {sec['fit']:.0f} s)")

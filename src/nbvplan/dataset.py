@@ -1,0 +1,299 @@
+"""VIN's training data: oracle rollouts, stage-wise ordinal labels, shards on disk, train/val splits.
+
+For each mesh, one capture trajectory mixes oracle, coverage and random steps (so that VIN sees the
+states it meets when planning); at each stage it stores, for every unvisited candidate, its
+features and its exact oracle RRI. One shard per mesh plus a manifest; a finished mesh is not
+redone, so an interrupted run resumes; meshes run in parallel processes.
+
+Labels (paper section 3.4): group the RRIs by capture stage (number of views so far), turn each
+into a z-score within its group, soft-clip with tanh, and cut into 15 equal-frequency classes.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import time
+import zlib
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from . import __version__
+from .errors import InputError
+from .features import FeatureConfig, candidate_features
+from .io import write_json_atomic, write_npz_atomic
+from .mesh import load_mesh
+from .parallel import run_tasks
+from .policy import base_views
+from .scene import Scene, SceneConfig
+from .scoring import make_scorer
+from .state import PlanState
+
+DATASET_FORMAT = "nbvplan-dataset-1"
+
+
+@dataclass(frozen=True)
+class DataConfig:
+    """How oracle data is rolled out."""
+
+    stages: int = 9
+    """Capture stages recorded per trajectory: 2 base views, then up to ``2 + stages - 1`` views."""
+    p_oracle: float = 0.5
+    """Probability that a step follows the oracle; else coverage (``p_coverage``) or random."""
+    p_coverage: float = 0.25
+    features: FeatureConfig = field(default_factory=FeatureConfig)
+    seed: int = 0
+
+    def __post_init__(self):
+        if self.stages < 1:
+            raise InputError(f"--stages {self.stages}: must be at least 1; record at least one stage per mesh")
+        shares = (self.p_oracle, self.p_coverage)
+        if not all(math.isfinite(x) and x >= 0 for x in shares) or sum(shares) > 1 + 1e-9:
+            raise InputError(f"step shares p_oracle {self.p_oracle} and p_coverage {self.p_coverage} must be at least 0 and add up to at most 1")
+
+
+@dataclass
+class LabelBinning:
+    """The paper's labels: the RRI's z-score over its capture stage, a tanh soft clip, equal-frequency bins.
+
+    The z-score is taken over all RRIs of a capture stage (views so far), across meshes, with the
+    mean and std saved.
+    """
+
+    stats: dict[int, tuple[float, float]]
+    """Stage (views so far) -> (mean, std) of the RRI."""
+    edges: np.ndarray
+    """(K-1,) increasing bin edges on tanh(z)."""
+
+    @classmethod
+    def fit(cls, rri: np.ndarray, stage: np.ndarray, classes: int = 15) -> "LabelBinning":
+        """Fit on ``rri`` ``(N,) float`` with the stage ``(N,) int`` of each sample."""
+        rri, stage = np.asarray(rri, dtype=np.float64), np.asarray(stage)
+        if len(rri) < classes:
+            raise InputError(f"only {len(rri)} training samples; need at least {classes}: add meshes to the dataset")
+        stats = {}
+        for s in np.unique(stage):
+            v = rri[stage == s]
+            stats[int(s)] = (float(v.mean()), float(max(v.std(), 1e-12)))
+        b = cls(stats, np.zeros(classes - 1))
+        b.edges = np.quantile(b.squash(rri, stage), np.arange(1, classes) / classes)
+        return b
+
+    @classmethod
+    def from_groups(cls, groups: list[dict], classes: int = 15) -> "LabelBinning":
+        """:meth:`fit` on the (mesh, stage) ``groups`` of :func:`load_split` (each with ``rri``
+        ``(n,)`` and ``base`` ``(n,)``), as ``train fit`` fits its labels."""
+        return cls.fit(np.concatenate([g["rri"] for g in groups]), np.concatenate([g["base"] for g in groups]), classes)
+
+    def squash(self, rri: np.ndarray, stage: np.ndarray) -> np.ndarray:
+        """``(N,) float64`` tanh of the z-score (stages not seen in fitting use the nearest stage)."""
+        rri = np.asarray(rri, dtype=np.float64)
+        known = np.array(sorted(self.stats))
+        near = known[np.abs(np.asarray(stage)[:, None] - known[None, :]).argmin(axis=1)]
+        mean = np.array([self.stats[int(s)][0] for s in near])
+        std = np.array([self.stats[int(s)][1] for s in near])
+        return np.tanh((rri - mean) / std)
+
+    def labels(self, rri: np.ndarray, stage: np.ndarray) -> np.ndarray:
+        """``(N,) int64`` class 0..K-1 of each RRI."""
+        return np.searchsorted(self.edges, self.squash(rri, stage), side="right").astype(np.int64)
+
+    def to_dict(self) -> dict:
+        return {"by": "stage", "stats": {str(k): list(v) for k, v in self.stats.items()}, "edges": self.edges.tolist()}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "LabelBinning":
+        if d.get("by", "stage") != "stage":
+            raise InputError(f"labels by {d.get('by')!r} are not made by this nbvplan; retrain the weights with 'nbvplan train all'")
+        stats = {int(k): (float(v[0]), float(v[1])) for k, v in d["stats"].items()}
+        return cls(stats, np.asarray(d["edges"], dtype=np.float64))
+
+
+def assign_splits(meshes: list[tuple[Path, str]], val_every: int) -> list[tuple[Path, str, str]]:
+    """Sort ``[(path, category)]`` by path and hold out every ``val_every``-th mesh for validation."""
+    ordered = sorted(meshes, key=lambda m: str(m[0]))
+    return [(p, c, "val" if i % val_every == val_every - 1 else "train") for i, (p, c) in enumerate(ordered)]
+
+
+def _mesh_seed(name: str, seed: int) -> int:
+    return zlib.crc32(f"{name}:{seed}".encode()) & 0x7FFFFFFF
+
+
+def rollout_mesh(path: str, config: DataConfig, scene_config: SceneConfig | None = None) -> dict[str, np.ndarray]:
+    """Oracle data of one mesh: features and exact RRI of every unvisited candidate at every stage.
+
+    Returns ``grid`` (N, 11, G, G) float16, ``empty`` (N, 2) float32, ``base`` (N,) int16 (views
+    before the decision), ``rri`` (N,) float32, ``group`` (N,) int32 (one per stage) and
+    ``candidate`` (N,) int16.
+    """
+    mesh = load_mesh(path)
+    scene = Scene(mesh, scene_config or SceneConfig())
+    oracle, coverage = make_scorer("oracle"), make_scorer("coverage")
+    oracle.reset(scene, 0)
+    coverage.reset(scene, 0)
+    rng = np.random.default_rng(_mesh_seed(mesh.name, config.seed))
+    out: dict[str, list] = {k: [] for k in ("grid", "empty", "base", "rri", "group", "candidate")}
+    n = len(scene.candidates)
+    state = PlanState.start(scene, base_views(scene, int(rng.integers(1 << 30))))
+    for group in range(config.stages):
+        rri = oracle.score(state)
+        feats = candidate_features(state, config.features)
+        keep = np.flatnonzero(~state.visited)
+        out["grid"].append(feats.grid[keep].astype(np.float16))
+        out["empty"].append(feats.empty[keep])
+        out["base"].append(np.full(len(keep), len(state.order), dtype=np.int16))
+        out["rri"].append(rri[keep].astype(np.float32))
+        out["group"].append(np.full(len(keep), group, dtype=np.int32))
+        out["candidate"].append(keep.astype(np.int16))
+        u = rng.random()
+        if u < config.p_oracle:
+            scores = rri
+        elif u < config.p_oracle + config.p_coverage:
+            scores = coverage.score(state)
+        else:
+            scores = rng.random(n)
+        scores = np.where(state.visited, -np.inf, scores)
+        state.add_view(int(np.argmax(scores)))
+    return {k: np.concatenate(v) for k, v in out.items()}
+
+
+def _dataset_worker(args) -> dict:
+    path, shard, config, scene_config = args
+    import torch
+
+    torch.set_num_threads(1)
+    t = time.perf_counter()
+    data = rollout_mesh(path, config, scene_config)
+    write_npz_atomic(shard, data)
+    return {"samples": int(len(data["rri"])), "seconds": time.perf_counter() - t}
+
+
+_ADDED_AS = {"scene": {"accuracy": "samples"}}
+"""Settings whose default changed after they were added: a dataset that lacks one was made with the
+value given here (datasets before ``accuracy`` existed used the samples), not with today's default."""
+
+_REMOVED = {"data": {"trajectories": 1, "p_vin": 0.0, "vin_weights": None, "vin_sha256": None}}
+"""Settings this nbvplan no longer has, at the value that makes a dataset as this nbvplan makes it:
+a dataset recorded with that value reads as one made today; with another it is refused."""
+
+
+def _with_defaults(stored: dict, where: str = "the dataset") -> dict:
+    """Stored dataset settings as this nbvplan reads them: fields added since (absent there) at the
+    value they were added with, removed fields dropped where they hold the value this nbvplan uses
+    (an :class:`InputError` naming the setting where they do not)."""
+    defaults = {"data": json.loads(json.dumps(dataclasses.asdict(DataConfig()))), "scene": json.loads(json.dumps(dataclasses.asdict(SceneConfig())))}
+    for part, fields in _ADDED_AS.items():
+        defaults[part].update(fields)
+    out = json.loads(json.dumps(stored))
+    for part, d in defaults.items():
+        if isinstance(out.get(part), dict):
+            out[part] = {**{k: v for k, v in d.items() if k not in out[part]}, **out[part]}
+    for part, fields in _REMOVED.items():
+        for k, same in fields.items():
+            if isinstance(out.get(part), dict) and k in out[part] and out[part].pop(k) != same:
+                raise InputError(f"{where} was made with {k} = {stored[part][k]!r}, a setting this nbvplan no longer has; rebuild it with 'nbvplan train data'")
+    return out
+
+
+def stored_configs(manifest: dict) -> tuple[DataConfig, SceneConfig]:
+    """``(DataConfig, SceneConfig)`` a dataset was made with, from its manifest's settings (fields
+    added since at their defaults): rolling its meshes out again with them gives the same shards."""
+    settings = _with_defaults(manifest["settings"])
+    data = dict(settings["data"])
+    return DataConfig(**{**data, "features": FeatureConfig(**data["features"])}), SceneConfig.from_dict(settings["scene"])
+
+
+def build_dataset(
+    meshes: list[tuple[Path, str, str]],
+    out: str | Path,
+    config: DataConfig = DataConfig(),
+    workers: int = 1,
+    on_mesh: Callable[[dict], None] | None = None,
+    scene_config: SceneConfig | None = None,
+    ray_address: str | None = None,
+) -> dict:
+    """Roll out oracle data for ``meshes`` ``[(path, category, split)]`` into ``out``; resumable.
+
+    Meshes run in ``workers`` processes or on Ray at ``ray_address`` (:mod:`nbvplan.parallel`).
+
+    Returns the manifest. A mesh whose shard is already listed in the manifest is skipped; the
+    manifest is rewritten atomically after each mesh, so an interrupted run loses at most the
+    meshes in flight.
+    """
+    out = Path(out)
+    (out / "shards").mkdir(parents=True, exist_ok=True)
+    scene_config = scene_config or SceneConfig()
+    settings = {"data": dataclasses.asdict(config), "scene": dataclasses.asdict(scene_config)}
+    manifest_path = out / "manifest.json"
+    if manifest_path.exists():
+        manifest = read_manifest(out)
+        if _with_defaults(manifest["settings"], f"dataset '{out}'") != json.loads(json.dumps(settings)):
+            raise InputError(f"dataset '{out}' was made with other settings; give a new --out or the same settings")
+        manifest["settings"] = json.loads(json.dumps(settings))
+    else:
+        manifest = {"format": DATASET_FORMAT, "nbvplan_version": __version__, "settings": settings, "meshes": {}}
+    todo = []
+    for path, category, split in meshes:
+        key = str(path)
+        shard = out / "shards" / f"{zlib.crc32(key.encode()):08x}_{Path(path).stem}.npz"
+        entry = manifest["meshes"].get(key)
+        if entry is not None and (out / entry["shard"]).exists():
+            # A shard does not depend on its split or category, but a grown mesh list re-deals
+            # the splits: the resumed manifest must read as a from-scratch one would.
+            entry["category"], entry["split"] = category, split
+            continue
+        todo.append((key, shard, category, split))
+    args = [(k, s, config, scene_config) for k, s, _, _ in todo]
+
+    def record(item, res):
+        key, shard, category, split = item
+        manifest["meshes"][key] = {"shard": str(shard.relative_to(out)), "category": category, "split": split, **res}
+        write_json_atomic(manifest_path, manifest)
+        if on_mesh is not None:
+            on_mesh({"mesh": key, "category": category, "split": split, **res})
+
+    write_json_atomic(manifest_path, manifest)
+    for i, res in run_tasks(_dataset_worker, args, workers, ray_address, ordered=True):
+        record(todo[i], res)
+    return manifest
+
+
+def read_manifest(path: str | Path) -> dict:
+    """The ``manifest.json`` of the dataset folder ``path``; an :class:`InputError` for anything else."""
+    path = Path(path)
+    mp = path / "manifest.json"
+    if not mp.is_file():
+        raise InputError(f"'{path}' is not an nbvplan dataset (no manifest.json); make one with 'nbvplan train data'")
+    try:
+        manifest = json.loads(mp.read_text())
+    except ValueError as exc:
+        raise InputError(f"'{mp}' is not valid JSON ({exc}); rebuild the dataset") from None
+    if manifest.get("format") != DATASET_FORMAT:
+        raise InputError(
+            f"dataset '{path}' has format {manifest.get('format')!r}, this nbvplan reads {DATASET_FORMAT!r}; "
+            "rebuild it with 'nbvplan train data'"
+        )
+    return manifest
+
+
+def load_split(
+    path: str | Path, manifest: dict, split: str, keys: tuple[str, ...] = ("grid", "empty", "base", "rri"),
+) -> list[dict]:
+    """Groups ``[{grid, empty, base, rri, mesh}]`` (one per mesh and stage) of one split (``"train"``
+    or ``"val"``) of the dataset at ``path``; ``keys`` names the arrays read (e.g. ``("base", "rri")``
+    to skip the features)."""
+    path = Path(path)
+    groups = []
+    for key, entry in sorted(manifest["meshes"].items()):
+        if entry["split"] != split:
+            continue
+        with np.load(path / entry["shard"]) as d:
+            data = {k: d[k] for k in (*keys, "group") if k in d.files}
+        for gid in np.unique(data["group"]):
+            m = data["group"] == gid
+            groups.append({k: data[k][m] for k in keys if k in data} | {"mesh": key})
+    return groups
