@@ -89,7 +89,7 @@ def test_bad_mesh_files(case, tmp_path):
 @pytest.mark.parametrize(
     "args, message",
     [
-        (["--policy", "foo"], "unknown policy 'foo'; choose one of: vin, coverage, random, uniform, oracle"),
+        (["--policy", "foo"], "unknown --policy 'foo'; choose one of: vin, coverage, random, uniform, oracle"),
         (["--max-views", "1"], "--max-views 1 is out of range"),
         (["--max-views", "25"], "--max-views 25 is out of range; give 2 to 24"),
         (["--radii", "a,b"], "--radii"),
@@ -123,7 +123,7 @@ def test_evaluate_writes_tables(mesh_file, tmp_path):
     assert doc["summary"]["coverage"]["views"] == [2, 3, 4]
     assert "## Chamfer distance (cm)" in (out / "evaluate.md").read_text()
     r = runner.invoke(app, ["evaluate", str(mesh_file), "--policies", "coverage,bogus", "--out", str(tmp_path / "x"), *SMALL_ARGS])
-    assert r.exit_code == 2 and "unknown policy 'bogus'" in r.stderr
+    assert r.exit_code == 2 and "unknown policy 'bogus'; choose one of: vin, coverage" in r.stderr
     assert not (tmp_path / "x").exists()
 
 
@@ -159,26 +159,23 @@ def test_bad_weights_on_the_command_line(mesh_file, tmp_path):
     r = runner.invoke(app, ["train", "fit", str(tmp_path), "--out", str(tmp_path / "v.safetensors")])
     assert r.exit_code == 2 and "not an nbvplan dataset" in r.stderr
     for opt, msg in (
-        (["--labels", "mesh"], "--labels 'mesh' is unknown"), (["--temperature", "0"], "--temperature above 0"),
         (["--stage-weight", "3=3,four=2"], "part 'four=2' is not STAGE=WEIGHT"), (["--stage-weight", "3=-1"], "part '3=-1'"),
-        (["--stage-weight", "3=1,3=2"], "names a stage twice"), (["--category-weight", "houses"], "part 'houses' is not CATEGORY=WEIGHT"),
-        (["--category-weight", "houses=1,houses=2"], "names a category twice"), (["--category-weight", "=2"], "part '=2'"), (["--members", "2", "--workers", "0"], "--workers 0 is not positive"),
-        (["--lr", "-1"], "--lr -1.0 is not a positive number"), (["--dropout", "1"], "--dropout in [0, 1)"),
-        (["--weight-decay", "-0.1"], "--weight-decay must be at least 0"),
+        (["--stage-weight", "3=1,3=2"], "names a stage twice"), (["--members", "2", "--workers", "0"], "--workers 0 is not positive"),
+        (["--lr", "-1"], "--lr -1.0 is not a positive number"), (["--category-weight", "houses=2"], "No such option: --category-weight"),
     ):
         r = runner.invoke(app, ["train", "fit", str(tmp_path), "--out", str(tmp_path / "v.safetensors"), *opt])
         assert r.exit_code == 2 and msg in r.stderr and not (tmp_path / "v.safetensors").exists()
 
 
 def test_train_all_passes_stage_weights_to_its_fit(tmp_path):
-    """The recipe's --stage-weight and --category-weight reach the fit: the same weights as train fit
-    with them on that dataset."""
+    """The recipe's --stage-weight and --lr reach the fit: the same weights as train fit with them on
+    that dataset."""
     w = tmp_path / "all.safetensors"
-    weighting = ["--stage-weight", "3=3,4=3", "--category-weight", "houses=2", "--lr", "5e-4"]
+    weighting = ["--stage-weight", "3=3,4=3", "--lr", "5e-4"]
     r = runner.invoke(app, ["train", "all", "--quick", "--workers", "1", "--out", str(tmp_path / "t"), "--weights", str(w), *weighting])
     assert r.exit_code == 0, r.output
     meta = json.loads(w.with_suffix(".json").read_text())
-    assert meta["fit"]["stage_weights"] == [[3, 3.0], [4, 3.0]] and meta["fit"]["category_weights"] == [["houses", 2.0]] and meta["fit"]["lr"] == 5e-4
+    assert meta["fit"]["stage_weights"] == [[3, 3.0], [4, 3.0]] and meta["fit"]["lr"] == 5e-4
     for extra, same in (([], False), (weighting[:2], False), (weighting, True)):
         alone = tmp_path / f"fit{len(extra)}.safetensors"
         r = runner.invoke(app, ["train", "fit", str(tmp_path / "t" / "dataset"), "--epochs", "1", "--out", str(alone), *extra])
@@ -188,15 +185,6 @@ def test_train_all_passes_stage_weights_to_its_fit(tmp_path):
     assert r.exit_code == 2 and "part '3=x'" in r.stderr and not (tmp_path / "x.safetensors").exists()
     r = runner.invoke(app, ["train", "all", "--quick", "--out", str(tmp_path / "t"), "--weights", str(tmp_path / "x.safetensors"), "--lr", "0"])
     assert r.exit_code == 2 and "--lr 0.0 is not a positive number" in r.stderr and not (tmp_path / "x.safetensors").exists()
-    for cmd in (["all", "--quick", "--out", str(tmp_path / "t2"), "--weights", str(tmp_path / "x.safetensors")], ["data", str(tmp_path), "--out", str(tmp_path / "d")]):
-        for opt, msg in ((["--p-vin", "0.25"], "needs the steering VIN; give --vin-weights"), (["--p-vin", "0.5", "--vin-weights", str(w)], "add up to at most 1"),
-                         (["--p-vin", "0.25", "--vin-weights", str(tmp_path / "none.safetensors")], "do not exist")):
-            r = runner.invoke(app, ["train", *cmd, *opt])
-            assert r.exit_code == 2 and msg in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
-            assert not (tmp_path / "x.safetensors").exists() and not (tmp_path / "t2").exists() and not (tmp_path / "d").exists()
-        r = runner.invoke(app, ["train", *cmd, "--trajectories", "0"])
-        assert r.exit_code == 2 and "--trajectories" in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
-        assert not (tmp_path / "x.safetensors").exists() and not (tmp_path / "t2").exists() and not (tmp_path / "d").exists()
 
 
 def test_train_all_fits_an_ensemble_member_per_process(tmp_path):

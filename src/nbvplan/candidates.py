@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
-from .camera import Intrinsics, look_at
+from .camera import Intrinsics, check_pose, look_at
 from .errors import InputError
+from .io import read_json
 
 GOLDEN_ANGLE = math.pi * (3.0 - math.sqrt(5.0))
 
@@ -133,11 +135,6 @@ def load_candidates(path, intrinsics: Intrinsics, center: np.ndarray) -> Candida
     point on the optical axis nearest to ``center``). Entries may carry ``intrinsics``; if they do,
     all must agree and they replace ``intrinsics``.
     """
-    from pathlib import Path
-
-    from .camera import check_pose
-    from .io import read_json
-
     path = Path(path)
     doc = read_json(path, "candidates file", "a poses.json or a list of poses")
     entries = doc.get("views") if isinstance(doc, dict) else doc
@@ -172,11 +169,6 @@ def load_pose(path) -> np.ndarray:
     Accepted: ``{"camera_to_world": 4x4}``, the JSON ``nbvplan next --json`` prints (its
     ``next`` view), ``{"position": [x, y, z], "look_at": [x, y, z]}``, or a bare 4x4 list.
     """
-    from pathlib import Path
-
-    from .camera import check_pose
-    from .io import read_json
-
     path = Path(path)
     doc = read_json(path, "pose file", '{"camera_to_world": 4x4}')
     if isinstance(doc, dict) and "next" in doc and "frames" in doc:

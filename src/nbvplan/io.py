@@ -3,6 +3,7 @@ and file digests, to know an input again by its content."""
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import os
@@ -15,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import OutputExistsError
+from .errors import InputError, OutputExistsError
 
 
 def json_safe(x: Any) -> Any:
@@ -36,8 +37,6 @@ def json_safe(x: Any) -> Any:
 
 def file_digest(path: str | Path) -> bytes:
     """``(32,) bytes`` SHA-256 of a file's bytes, read in 1 MiB blocks. OSError if it cannot be read."""
-    import hashlib
-
     h = hashlib.sha256()
     with open(path, "rb") as f:
         for block in iter(lambda: f.read(1 << 20), b""):
@@ -83,16 +82,12 @@ def write_atomic(path: str | Path, writer) -> None:
 def write_npz_atomic(path: str | Path, arrays: dict) -> None:
     """Write ``arrays`` (name -> numpy array) to ``path`` as a compressed ``.npz``, atomically
     (:func:`write_atomic`): a reader sees the old file or the whole new one, never a part."""
-    import numpy as np
-
     write_atomic(path, lambda tmp: np.savez_compressed(tmp, **arrays))
 
 
 def read_json(path: str | Path, what: str, expected: str):
     """The JSON document at ``path``; a missing or broken file is an :class:`InputError` that names
     ``what`` it was (e.g. ``"pose file"``) and the ``expected`` content."""
-    from .errors import InputError
-
     path = Path(path)
     try:
         return json.loads(path.read_text())

@@ -12,6 +12,7 @@ the feature settings, the label bins and the training summary; loading checks al
 
 from __future__ import annotations
 
+import hashlib
 import json
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -178,8 +179,6 @@ def _meta_path(path: Path) -> Path:
 def weights_sha256(path: str | Path) -> str:
     """Hex SHA-256 over the SHA-256 digests of a weights file and the JSON beside it: what scores
     with them (the tensors, and the model and feature config). OSError if either cannot be read."""
-    import hashlib
-
     path = Path(path)
     return hashlib.sha256(file_digest(path) + file_digest(_meta_path(path))).hexdigest()
 

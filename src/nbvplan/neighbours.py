@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._open3d import import_open3d
+from .open3d_loader import import_open3d
 
 SORT_MIN = 4096
 """Fewest queries of an array that are put in Morton order first (a round threshold, not tuned:

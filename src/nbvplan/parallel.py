@@ -16,6 +16,7 @@ nbvplan installed and the mesh paths readable.
 
 from __future__ import annotations
 
+import importlib.util
 import os
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
@@ -78,11 +79,8 @@ def check_backend(workers: int, ray_address: str | None) -> None:
     """Refuse a worker count below 1, and ``--ray`` without Ray installed, before any work."""
     if workers < 1:
         raise InputError(f"--workers {workers} is not positive; give 1 or more processes")
-    if ray_address is not None:
-        import importlib.util
-
-        if importlib.util.find_spec("ray") is None:
-            raise InputError('--ray needs Ray; install it with: pip install "nbvplan[ray]"')
+    if ray_address is not None and importlib.util.find_spec("ray") is None:
+        raise InputError('--ray needs Ray; install it with: pip install "nbvplan[ray]"')
 
 
 def run_tasks(fn: Callable, args: Sequence, workers: int = 1, ray_address: str | None = None, ordered: bool = False) -> Iterator[tuple[int, object]]:

@@ -16,6 +16,7 @@ import numpy as np
 
 from .camera import backproject
 from .capture.frame import Frame
+from .open3d_loader import import_open3d
 
 _BITS = 21
 _OFFSET = 1 << (_BITS - 1)
@@ -219,8 +220,6 @@ class Reconstruction:
 
     def write_ply(self, path: str | Path) -> None:
         """Write the points with their normals (and colours, if any) as binary PLY (Open3D writes it)."""
-        from ._open3d import import_open3d
-
         o3d = import_open3d()
         pcd = o3d.geometry.PointCloud()
         pcd.points = o3d.utility.Vector3dVector(self.points)

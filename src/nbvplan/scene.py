@@ -7,7 +7,7 @@ or oracle evaluations use it.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
@@ -119,8 +119,6 @@ class Scene:
         ``grid_origin`` and ``score_grid_origin`` (3,), ``shells`` (the :class:`ShellConfig`
         fields), ``mesh`` (the mesh name).
         """
-        from dataclasses import asdict
-
         return {
             "mesh": self.mesh.name,
             "center": [float(x) for x in self.center],

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._open3d import import_open3d
 from ..camera import Intrinsics, pixel_directions
 from ..mesh import Mesh
+from ..open3d_loader import import_open3d
 from .frame import Frame
 from .noise import apply_noise, noise_model
 

@@ -1,15 +1,53 @@
 """The typer application, the one rich console and the error handling every command shares."""
 
 import functools
+import re
+import sys
 from typing import Annotated
 
 import typer
 from rich.console import Console
+from typer.core import TyperGroup
+from typer.exceptions import TyperException
 
 from .. import __version__
 from ..errors import NbvplanError
 
+class OneLineErrors(TyperGroup):
+    """The root command group: a bad option value or a misspelt option is one ``error:`` line and exit 2,
+    like the library's own errors, instead of click's usage block."""
+
+    def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True, **extra):
+        try:
+            code = super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
+        except TyperException as exc:  # click's usage errors, as typer vendors click
+            console().print(f"[bold red]error:[/] {usage_message(exc)}", markup=True, soft_wrap=True)
+            code = getattr(exc, "exit_code", 2)
+        except typer.Abort:
+            code = 130
+        if not standalone_mode:
+            return code
+        sys.exit(code if isinstance(code, int) else 0)
+
+
+def usage_message(exc: TyperException) -> str:
+    """One line for a parser error: the choices of a bad choice, else the parser's message and where to look."""
+    message = exc.format_message() if hasattr(exc, "format_message") else str(exc)
+    param, ctx = getattr(exc, "param", None), getattr(exc, "ctx", None)
+    flag = param.opts[0] if param is not None and getattr(param, "opts", None) else None
+    found = re.search(r"'([^']*)' is not one of (.*)\.$", message)
+    if found and flag:
+        choices = ", ".join(re.findall(r"'([^']*)'", found.group(2)))
+        return f"unknown {flag} '{found.group(1)}'; choose one of: {choices}"
+    message = re.sub(r"^Value error, ", "", message)
+    if flag and not message.startswith(("Invalid value", "No such option", "Missing")):
+        message = f"invalid value for {flag}: {message}"
+    command = ctx.command_path.partition(" ")[2] if ctx is not None else ""
+    return f"{message} (see 'nbvplan {command + ' ' if command else ''}--help')"
+
+
 app = typer.Typer(
+    cls=OneLineErrors,
     name="nbvplan",
     help="Next-best-view planning for 3D reconstruction (VIN-NBV and its baselines).",
     add_completion=False,
