@@ -6,8 +6,7 @@ For the shipped example (examples/house.obj) and a generated 200k-face mesh it p
 measured in its own process so that peak memory is per mesh:
 
 - scene set-up and ground-truth time;
-- the median time of one planning step (scoring all 120 candidates) for every scorer, and for VIN
-  with ``--vin-mirror`` as well (``vin-mirror``: each view and its mirror image, one batch of 240 through the network);
+- the median time of one planning step (scoring all 120 candidates) for every scorer;
 - the fast oracle against the naive oracle (fuse each candidate, recompute Chamfer from scratch)
   at the same plan state, in the same run, and their ratio;
 - peak resident memory of the process.
@@ -65,8 +64,8 @@ def one(mesh_path: str, steps: int, naive_candidates: int) -> dict:
     out["gt_s"] = time.perf_counter() - t
     out["gt_points"] = len(scene.gt)
     step_s = {}
-    for name in tuple(SCORERS) + ("vin-mirror",):
-        scorer = make_scorer("vin", mirror=True) if name == "vin-mirror" else make_scorer(name)
+    for name in tuple(SCORERS):
+        scorer = make_scorer(name)
         t = time.perf_counter()
         result = plan(scene, scorer, steps + 2, seed=0, track_metrics=True)
         reset_s = time.perf_counter() - t - sum(sum(s.timings.values()) for s in result.steps)
@@ -141,9 +140,6 @@ def main() -> None:
             vin = r["step_s"]["vin"]["score_s"]
             ok = vin <= 1.5 and vin <= 3 * cov
             print(f"VIN step {vin:.3f} s = {vin / cov:.2f}x the coverage step (target <= 1.5 s and <= 3x: {'met' if ok else 'NOT met'})")
-            both = r["step_s"]["vin-mirror"]["score_s"]
-            ok = both <= 1.5 and both <= 3 * cov
-            print(f"VIN step with --vin-mirror {both:.3f} s = {both / cov:.2f}x the coverage step (same target: {'met' if ok else 'NOT met'})")
     out = tmp / "plan"
     t = time.perf_counter()
     subprocess.run(
