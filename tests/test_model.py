@@ -108,10 +108,11 @@ def test_bad_weights_are_refused_clearly(tmp_path):
     save_weights(VINBundle(build_model(other), other, FeatureConfig(32, 8), {}), p)
     with pytest.raises(InputError, match="feature channels"):
         load_weights(p)
-    assert load_weights(p, channels=None).config.in_channels == 7  # an experiment's own input
-    p.write_bytes(b"\x00garbage" * 10)
-    with pytest.raises(InputError, match="corrupt"):  # every other check still holds
-        load_weights(p, channels=None)
+    meta = json.loads((tmp_path / "vin.json").read_text())
+    meta["model"] = {**meta["model"], "in_channels": 11, "pose": 7}  # weights that read features nbvplan no longer makes
+    (tmp_path / "vin.json").write_text(json.dumps(meta))
+    with pytest.raises(InputError, match="pose features"):
+        load_weights(p)
 
 
 def test_an_ensemble_averages_independent_members(tmp_path):
