@@ -13,6 +13,7 @@ from typer.exceptions import TyperException
 from .. import __version__
 from ..errors import NbvplanError
 
+
 class OneLineErrors(TyperGroup):
     """The root command group: a bad option value or a misspelt option is one ``error:`` line and exit 2,
     like the library's own errors, instead of click's usage block."""
