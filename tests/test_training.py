@@ -169,6 +169,27 @@ def test_a_dataset_from_before_a_new_setting_still_resumes(quick, tmp_path):
         build_dataset(listed, ds, QUICK.data_config(), 1, scene_config=dataclasses.replace(QUICK.scene_config(), depth_noise="kinect"))
 
 
+def test_a_dataset_with_settings_removed_since_resumes_only_at_their_neutral_values(quick, tmp_path):
+    """A manifest that records a setting nbvplan no longer has (one trajectory, no steering VIN)
+    resumes as one made today; a dataset made with another value of it is refused by name."""
+    import shutil
+
+    out, _ = quick
+    ds = tmp_path / "ds"
+    shutil.copytree(out / "dataset", ds)
+    m = json.loads((ds / "manifest.json").read_text())
+    m["settings"]["data"] |= {"trajectories": 1, "p_vin": 0.0, "vin_weights": None, "vin_sha256": None}
+    (ds / "manifest.json").write_text(json.dumps(m))
+    listed = [(k, v["category"], v["split"]) for k, v in m["meshes"].items()]
+    again = build_dataset(listed, ds, QUICK.data_config(), 1, scene_config=QUICK.scene_config())
+    assert {k: v["seconds"] for k, v in again["meshes"].items()} == {k: v["seconds"] for k, v in m["meshes"].items()}
+    assert stored_configs(m)[0] == QUICK.data_config()
+    m["settings"]["data"]["trajectories"] = 2
+    (ds / "manifest.json").write_text(json.dumps(m))
+    with pytest.raises(InputError, match="made with trajectories = 2, a setting this nbvplan no longer has"):
+        build_dataset(listed, ds, QUICK.data_config(), 1, scene_config=QUICK.scene_config())
+
+
 def test_a_dataset_from_before_the_accuracy_setting_reads_as_samples(quick, tmp_path):
     """``accuracy`` was added with ``samples`` and its default is now ``surface``: a manifest without
     it was made with the samples, so it resumes only under ``samples``."""

@@ -12,11 +12,14 @@ from __future__ import annotations
 
 import re
 from dataclasses import dataclass
-from typing import Literal
+from typing import Literal, get_args
 
 import numpy as np
 
 from .errors import InputError
+
+Select = Literal["gain", "gain-per-second"]
+"""The greedy choice: the best score, or the best score per second of leg and capture time."""
 
 MPH = 0.44704
 """Metres per second in one mile per hour (exact: 1609.344 m / 3600 s)."""
@@ -55,7 +58,7 @@ class Budget:
     """Time each capture after the first costs, seconds (counts against the time budget)."""
     clearance_m: float | None = None
     """Least distance every leg keeps from the reconstruction, metres."""
-    select: Literal["gain", "gain-per-second"] = "gain"
+    select: Select = "gain"
     """Greedy choice: the best score, or the best score per second of leg and capture time."""
 
     def __post_init__(self) -> None:
@@ -68,8 +71,8 @@ class Budget:
             raise InputError(f"speed {self.speed_mps} m/s is not positive; give e.g. --speed 4mph")
         if not np.isfinite(self.capture_s) or self.capture_s < 0:
             raise InputError(f"--capture-time {self.capture_s} is negative; give 0 or more seconds")
-        if self.select not in ("gain", "gain-per-second"):
-            raise InputError(f"unknown --select '{self.select}'; choose one of: gain, gain-per-second")
+        if self.select not in get_args(Select):
+            raise InputError(f"unknown --select '{self.select}'; choose one of: {', '.join(get_args(Select))}")
 
     @property
     def active(self) -> bool:

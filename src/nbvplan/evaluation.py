@@ -167,10 +167,6 @@ def _load_stored(store: Path | None, path: str, fingerprint: str) -> dict | None
     return doc.get("result") if doc.get("fingerprint") == fingerprint else None
 
 
-EVALUATE_OUTPUTS = ("evaluate.json", "evaluate.md")
-"""What an evaluation writes into its output folder (before the HTML report)."""
-
-
 def evaluate(
     paths: list[str | Path],
     config: EvaluateConfig,

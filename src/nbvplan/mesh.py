@@ -10,6 +10,9 @@ import numpy as np
 
 from .errors import MeshError
 
+UpAxis = Literal["z", "y"]
+"""The up axis of a mesh file: ``z`` as nbvplan's world, or ``y`` (rotated +Y onto +Z on read)."""
+
 MESH_SUFFIXES = (".obj", ".ply", ".stl", ".off", ".glb", ".gltf")
 """File endings ``nbvplan`` treats as meshes when it searches a folder."""
 
@@ -18,7 +21,7 @@ MESH_SUFFIXES = (".obj", ".ply", ".stl", ".off", ".glb", ".gltf")
 class MeshOptions:
     """How a mesh file is read."""
 
-    up: Literal["z", "y"] = "z"
+    up: UpAxis = "z"
     """The file's up axis."""
     scale_to: float | None = None
     """Rescale so the longest side has this length, metres."""
@@ -82,7 +85,7 @@ def from_arrays(vertices: np.ndarray, faces: np.ndarray, name: str = "mesh") -> 
 
 def load_mesh(
     path: str | Path,
-    up: Literal["z", "y"] = "z",
+    up: UpAxis = "z",
     scale_to: float | None = None,
 ) -> Mesh:
     """Read any mesh trimesh reads (OBJ, PLY, STL, OFF, GLB/GLTF); scene parts are merged.

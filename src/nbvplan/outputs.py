@@ -5,7 +5,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .evaluation import EVALUATE_OUTPUTS
 from .export import EXPORT_OUTPUTS, write_exports
 from .html_report import evaluation_html, plan_html
 from .io import output_dir, write_json_atomic, write_text_atomic
@@ -16,6 +15,9 @@ from .results import poses_document
 
 PLAN_OUTPUTS = ("poses.json", "cloud.ply", "report.json", "report.md", "report.html")
 """What a plan writes into its ``--out`` folder (before any ``--export``)."""
+
+EVALUATE_OUTPUTS = ("evaluate.json", "evaluate.md")
+"""What an evaluation writes into its output folder (before the HTML report)."""
 
 
 def plan_outputs(exports: tuple[str, ...] = ()) -> tuple[str, ...]:

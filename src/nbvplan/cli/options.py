@@ -12,26 +12,33 @@ import math
 from collections.abc import Callable
 from enum import Enum
 from pathlib import Path
-from typing import Annotated, Any, Optional
+from typing import Annotated, Any, Optional, get_args
 
 import typer
 
-from ..budget import Budget, parse_speed
+from ..budget import Budget, Select, parse_speed
 from ..candidates import ShellConfig
 from ..capture.depth_files import DEPTH_FORMATS
 from ..capture.noise import NOISE_MODELS
 from ..errors import InputError
-from ..mesh import MeshOptions
+from ..groundtruth import Accuracy, GTMode
+from ..mesh import MeshOptions, UpAxis
 from ..scene import SceneConfig
 from ..scoring import SCORERS
 
-Up = Enum("Up", {"z": "z", "y": "y"}, type=str)
-GTChoice = Enum("GTChoice", {"visible": "visible", "surface": "surface"}, type=str)
-AccuracyChoice = Enum("AccuracyChoice", {"surface": "surface", "samples": "samples"}, type=str)
-NoiseChoice = Enum("NoiseChoice", {n: n for n in NOISE_MODELS}, type=str)
-SelectChoice = Enum("SelectChoice", {"gain": "gain", "gain-per-second": "gain-per-second"}, type=str)
-DepthFormat = Enum("DepthFormat", {n: n for n in DEPTH_FORMATS}, type=str)
-Policy = Enum("Policy", {n: n for n in SCORERS}, type=str)
+
+def choices(name: str, values) -> type[Enum]:
+    """A str Enum of ``values`` (a tuple or a ``Literal``), so that ``--help`` lists them."""
+    return Enum(name, {v: v for v in (get_args(values) or values)}, type=str)
+
+
+Up = choices("Up", UpAxis)
+GTChoice = choices("GTChoice", GTMode)
+AccuracyChoice = choices("AccuracyChoice", Accuracy)
+NoiseChoice = choices("NoiseChoice", NOISE_MODELS)
+SelectChoice = choices("SelectChoice", Select)
+DepthFormat = choices("DepthFormat", DEPTH_FORMATS)
+Policy = choices("Policy", tuple(SCORERS))
 
 
 def parse_numbers(text: str, what: str, kind: type = float) -> tuple:
@@ -101,7 +108,11 @@ _SHELL_HELP = {
     "radii": "Shell radii as multiples of the bounding-sphere radius.",
     "elevation": "Elevation range of the candidates in degrees, MIN,MAX.",
 }
-_SHELL_DEFAULTS = {"candidates": 120, "shells": 3, "radii": "1.5,2.0,2.5", "elevation": "10,80"}
+_SHELLS, _SCENE = ShellConfig(), SceneConfig()
+_SHELL_DEFAULTS = {
+    "candidates": _SHELLS.count, "shells": _SHELLS.shells, "radii": ",".join(f"{r:g}" for r in _SHELLS.radii),
+    "elevation": f"{_SHELLS.min_elevation_deg:g},{_SHELLS.max_elevation_deg:g}",
+}
 
 
 def _shell_param(key: str, kind: type, default: bool) -> tuple[Any, Any]:
@@ -116,7 +127,7 @@ SHELL_TYPES = {"candidates": int, "shells": int, "radii": str, "elevation": str}
 
 def shell_config(candidates: int | None, shells: int | None, radii: str | None, elevation: str | None) -> ShellConfig:
     """The candidate shells from the option values (None: the default)."""
-    d = ShellConfig()
+    d = _SHELLS
     elev = parse_numbers(elevation, "--elevation") if elevation is not None else (d.min_elevation_deg, d.max_elevation_deg)
     if len(elev) != 2:
         raise InputError(f"--elevation '{elevation}' needs two numbers MIN,MAX in degrees, e.g. 10,80")
@@ -128,9 +139,9 @@ def shell_config(candidates: int | None, shells: int | None, radii: str | None, 
 
 SHELL_OPTIONS = {k: _shell_param(k, t, True) for k, t in SHELL_TYPES.items()}
 SENSOR_OPTIONS = {
-    "width": (Annotated[int, typer.Option("--width", help="Image width, pixels.")], 512),
-    "height": (Annotated[int, typer.Option("--height", help="Image height, pixels.")], 512),
-    "fov": (Annotated[float, typer.Option("--fov", help="Horizontal field of view, degrees.")], 60.0),
+    "width": (Annotated[int, typer.Option("--width", help="Image width, pixels.")], _SCENE.width),
+    "height": (Annotated[int, typer.Option("--height", help="Image height, pixels.")], _SCENE.height),
+    "fov": (Annotated[float, typer.Option("--fov", help="Horizontal field of view, degrees.")], _SCENE.fov_deg),
 }
 GRID_OPTIONS = {
     "voxel": (Annotated[Optional[float], typer.Option("--voxel", help="Reconstruction voxel edge in metres (default: bbox diagonal / 500).")], None),
@@ -138,12 +149,12 @@ GRID_OPTIONS = {
 }
 METRIC_OPTIONS = {
     "tau": (Annotated[Optional[float], typer.Option("--tau", help="Metric threshold in metres (default: bbox diagonal / 100).")], None),
-    "gt": (Annotated[GTChoice, typer.Option("--gt", help="Ground truth: surface visible from above the ground, or all of it.")], GTChoice.visible),
-    "accuracy": (Annotated[AccuracyChoice, typer.Option("--accuracy", help="Accuracy of a reconstruction point: distance to the mesh surface (exact), or to the nearest ground-truth sample (the paper's point-cloud Chamfer).")], AccuracyChoice.surface),
+    "gt": (Annotated[GTChoice, typer.Option("--gt", help="Ground truth: surface visible from above the ground, or all of it.")], GTChoice(_SCENE.gt)),
+    "accuracy": (Annotated[AccuracyChoice, typer.Option("--accuracy", help="Accuracy of a reconstruction point: distance to the mesh surface (exact), or to the nearest ground-truth sample (the paper's point-cloud Chamfer).")], AccuracyChoice(_SCENE.accuracy)),
 }
 NOISE_OPTIONS = {
-    "depth_noise": (Annotated[NoiseChoice, typer.Option("--depth-noise", help="Simulated depth noise.")], NoiseChoice.none),
-    "noise_seed": (Annotated[int, typer.Option("--noise-seed", help="Seeds the depth noise (fixed per view and pose).")], 0),
+    "depth_noise": (Annotated[NoiseChoice, typer.Option("--depth-noise", help="Simulated depth noise.")], NoiseChoice(_SCENE.depth_noise)),
+    "noise_seed": (Annotated[int, typer.Option("--noise-seed", help="Seeds the depth noise (fixed per view and pose).")], _SCENE.noise_seed),
 }
 
 
