@@ -16,7 +16,7 @@ Per candidate, rays through a ``rays x rays`` grid of pixel centres are sampled 
 depths across the scene's ball, each ray only up to the first reconstructed surface it meets (what
 lies behind it the candidate would not see). The samples are tested against every captured view's
 depth image, the planning cloud z-buffered into that view at ``depth_raster`` pixels
-(:func:`nbvplan.scoring.raster.nearest_point_index`), with a margin of 1.5 voxels so that the
+(:func:`nbvplan.raster.nearest_point_index`), with a margin of 1.5 voxels so that the
 surface itself does not count as free. Frames: Z up, metres, camera-to-world 4x4, OpenCV axes.
 :func:`free_space_features` sums that up in 4 numbers per candidate (F_free), and
 :func:`free_space_maps` gives 2 numbers per ray: with ``rays`` equal to the feature grid (32),
@@ -31,7 +31,7 @@ cloud of their own step rather than the current one (``benchmarks/bench_features
 --free-space`` prints how far apart they are, and both costs).
 
 The script replays each mesh's stored trajectory of DATASET
-(:func:`nbvplan.training.replay_trajectory`) and writes two datasets of the decisions at
+(:func:`lab.replay_trajectory`) and writes two datasets of the decisions at
 ``--stages`` (views captured): ``DIR/without``, those rows of the source as they are, and
 ``DIR/with``, the same rows with the 2 maps appended to the feature grid as channels 12 and 13
 (float16, as the grid is stored). A rerun resumes. With ``--epochs`` it then fits a VIN of each
@@ -87,7 +87,7 @@ class FreeSpaceConfig:
     surface: str = "raster"
     """Where each ray stops: ``"raster"``, at the planning cloud z-buffered into the candidate at
     ``rays x rays`` pixels (a second z-buffer of every candidate); ``"features"``, at the nearest
-    surface in the ray's cell of VIN's own z-buffer (:attr:`nbvplan.features.ViewFeatures.cell_depth`,
+    surface in the ray's cell of VIN's own z-buffer (:func:`lab.cell_depth`,
     passed as ``hit=``), which the image features have computed already."""
 
     def to_dict(self) -> dict:
@@ -98,7 +98,7 @@ def _depth_images(points, voxel_size, poses, intrinsics: Intrinsics, device):
     """(V, H, W) float32 tensor: camera-z depth of the nearest point per pixel, +inf where none."""
     import torch
 
-    from nbvplan.scoring.raster import nearest_point_index
+    from nbvplan.raster import nearest_point_index
 
     idx = nearest_point_index(points, voxel_size, poses, intrinsics, device)
     pts = torch.as_tensor(np.asarray(points, dtype=np.float32), device=device)
@@ -141,7 +141,7 @@ class CarvedSpace:
     def __init__(self, center: np.ndarray, radius: float, cells: int = 128, device=None) -> None:
         import torch
 
-        from nbvplan.scoring.raster import default_device
+        from nbvplan.raster import default_device
 
         self.device = device or default_device()
         self.cells = int(cells)
@@ -239,7 +239,7 @@ def free_space_rays(
         cloud). Ignored for ``"exact"``.
     hit : (C, R, R) float, optional
         Camera-z depth (metres) of the first surface along each ray, +inf for none; needed with
-        ``config.surface == "features"`` (:attr:`nbvplan.features.ViewFeatures.cell_depth`).
+        ``config.surface == "features"`` (:func:`lab.cell_depth`).
 
     Returns
     -------
@@ -251,7 +251,7 @@ def free_space_rays(
     import torch
 
     from nbvplan.features import raster_intrinsics
-    from nbvplan.scoring.raster import default_device
+    from nbvplan.raster import default_device
 
     device = device or default_device()
     c = len(poses)
@@ -338,7 +338,7 @@ def replay(args) -> tuple[dict, dict, float]:
     import torch
 
     torch.set_num_threads(1)
-    from nbvplan.training import replay_trajectory
+    from lab import replay_trajectory
 
     t = time.perf_counter()
     stored = dict(np.load(shard))
@@ -468,18 +468,21 @@ class MapsVINScorer:
 
     def score(self, state) -> np.ndarray:
         """``(C,) float64``: the networks' mean expected rank of each candidate."""
-        from nbvplan.model import score_features
+        from lab import cell_depth
+
         from nbvplan.features import candidate_features
+        from nbvplan.model import score_features
 
         at_cells = self.maps and self.config.surface == "features"
-        feats = candidate_features(state, self.bundles[0].features, cell_depth=at_cells)
+        feats = candidate_features(state, self.bundles[0].features)
+        hit = cell_depth(state, self.bundles[0].features) if at_cells else None
         grid = feats.grid
         if self.maps:
             scene = state.scene
             cs = scene.candidates
             extra = free_space_maps(
                 state.score_recon.points, scene.score_voxel_size, cs.poses[state.order], cs.poses, cs.intrinsics,
-                scene.center, scene.radius, self.config, carved=self.carved, hit=feats.cell_depth,
+                scene.center, scene.radius, self.config, carved=self.carved, hit=hit,
             )
             full = np.concatenate([grid, extra], axis=1)
         ranks = [
@@ -502,15 +505,16 @@ def plan_mesh(args) -> list[dict]:
     torch.set_num_threads(1)
     from nbvplan.evaluation import run_record
     from nbvplan.mesh import load_mesh
-    from nbvplan.model import load_weights
+    from lab import load_any_weights
+
+    from nbvplan.io import json_safe
     from nbvplan.policy import plan
-    from nbvplan.report import json_safe
     from nbvplan.scene import Scene, SceneConfig
 
     path, category, seeds, settings, weights, carve, samples, surface, cells = args
     mesh = load_mesh(path, settings["mesh"]["up"], settings["mesh"]["scale_to"])
     scene = Scene(mesh, SceneConfig.from_dict(settings["scene"]))
-    bundles = [load_weights(Path(w), channels=None) for w in weights]  # any channel count, every other check
+    bundles = [load_any_weights(Path(w)) for w in weights]  # any channel count, every other check
     scorer = MapsVINScorer(bundles, carve, samples, surface, cells)
     runs = []
     for seed in seeds:
@@ -530,9 +534,10 @@ def plan_like(run: Path, weights, out: Path, workers: int, max_views: int | None
     a carved grid of ``cells`` per side; returns the number of plans."""
     import json
 
+    from lab import load_any_weights
+
     from nbvplan.errors import InputError
     from nbvplan.io import write_json_atomic
-    from nbvplan.model import load_weights
     from nbvplan.parallel import run_tasks
 
     try:
@@ -540,7 +545,7 @@ def plan_like(run: Path, weights, out: Path, workers: int, max_views: int | None
     except (OSError, ValueError) as exc:
         raise InputError(f"'{run}' is not an 'nbvplan evaluate' folder ({exc}); give the --out of an evaluate run") from None
     weights = [Path(w) for w in (weights if isinstance(weights, (list, tuple)) else [weights])]
-    MapsVINScorer([load_weights(w, channels=None) for w in weights])  # refused here with its own message, before any plan starts
+    MapsVINScorer([load_any_weights(w) for w in weights])  # refused here with its own message, before any plan starts
     if (out / "evaluate.json").exists():
         raise InputError(f"'{out}' already holds a run; give a new --out")
     views = doc["settings"]["max_views"]

@@ -94,10 +94,12 @@ def best_share(score, groups: list[dict]) -> dict[int, float]:
 def main(argv: list[str] | None = None) -> int:
     import torch
 
-    from nbvplan.cli import _stage_weights
+    from lab import dataset_groups
+
+    from nbvplan.cli.train import parse_stage_weights
+    from nbvplan.dataset import LabelBinning
     from nbvplan.errors import NbvplanError
     from nbvplan.model import expected_rank, load_weights, networks, score_features
-    from nbvplan.training import LabelBinning, load_groups, open_datasets
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("dataset", type=Path)
@@ -107,10 +109,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--stage-weight", default="3=3,4=3,5=3", help="STAGE=W,... as train fit's")
     args = ap.parse_args(argv)
     try:
-        weights = dict(_stage_weights(args.stage_weight))
+        weights = dict(parse_stage_weights(args.stage_weight))
         bundle = load_weights(args.weights)
-        opened = open_datasets(args.dataset)
-        split = {s: load_groups(opened, s) for s in ("train", "val")}
+        split = {s: dataset_groups([args.dataset], s) for s in ("train", "val")}
     except NbvplanError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

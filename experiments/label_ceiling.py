@@ -1,6 +1,6 @@
 """How much of each decision's best gain the ordinal labels themselves can tell apart.
 
-Usage: python experiments/label_ceiling.py DATASET [--classes 15,30,60] [--labels stage|view]
+Usage: python experiments/label_ceiling.py DATASET [--classes 15,30,60]
 
 VIN is fitted to classes, not to RRIs: with K equal-frequency classes a decision's best
 candidate shares its class with every other candidate that falls in the same bin, and a VIN
@@ -50,7 +50,6 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("dataset", type=Path)
     ap.add_argument("--classes", default="15,30,60", help="Comma-separated numbers of classes.")
-    ap.add_argument("--labels", default="stage", choices=("stage", "view"))
     args = ap.parse_args(argv)
     try:
         ks = [int(k) for k in args.classes.split(",")]
@@ -70,10 +69,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: dataset '{args.dataset}' needs meshes in both splits; give a dataset made with --val-every", file=sys.stderr)
         return 2
     decisions = [(g["rri"].astype(np.float64), int(g["base"][0])) for g in val]
-    print(f"# label ceiling: {args.dataset}, labels by {args.labels}, {len(train)} training and {len(val)} validation groups")
+    print(f"# label ceiling: {args.dataset}, labels by stage, {len(train)} training and {len(val)} validation groups")
     print("# share of the best RRI of a uniform pick in the top class (its mean size), per stage")
     for k in ks:
-        binning = LabelBinning.from_groups(train, k, args.labels)
+        binning = LabelBinning.from_groups(train, k)
         table = top_class_share(decisions, binning)
         cells = "  ".join(f"{s}: {v:.3f} ({n:.1f})" for s, (v, n) in table.items())
         mean = np.mean([v for v, _ in table.values()])

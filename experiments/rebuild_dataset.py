@@ -6,8 +6,8 @@ Usage: python experiments/rebuild_dataset.py DATASET --out FRESH [--workers 2] [
 Uses the settings stored in ``DATASET/manifest.json`` (so the shards must match) and the meshes
 given (keys as listed in the manifest; default: all of them). Prints the wall time, the sum of
 the per-mesh times, the same sum from the stored manifest, and how many shards are identical
-(in every array the stored shard has: a shard made before the data step stored F_pose is
-compared without it; the count of such shards is printed).
+(in every array the rebuilt shard has: a stored shard that still holds F_pose, which the data
+step no longer stores, is compared without it; the count of such shards is printed).
 For example, to time the first 30 houses and 18 real meshes of ``nbvplan train all``'s dataset again:
 
     python experiments/rebuild_dataset.py runs/train/dataset --out runs/retime runs/train/houses/house_00[0-2]?.obj $(python scripts/sample_meshes.py ../shared/meshes --count 18)
@@ -46,11 +46,11 @@ def main() -> None:
     same = older = 0
     for k in keys:
         x, y = np.load(a.dataset / stored[k]["shard"]), np.load(a.out / fresh["meshes"][k]["shard"])
-        older += "pose" in y.files and "pose" not in x.files
-        same += set(x.files) <= set(y.files) and set(y.files) - set(x.files) <= {"pose"} and all(np.array_equal(x[n], y[n]) for n in x.files)
+        older += "pose" in x.files and "pose" not in y.files
+        same += set(y.files) <= set(x.files) and set(x.files) - set(y.files) <= {"pose"} and all(np.array_equal(x[n], y[n]) for n in y.files)
     print(f"{len(keys)} meshes, {a.workers} workers: wall {wall:.0f} s; sum of per-mesh times {sum(fresh['meshes'][k]['seconds'] for k in keys):.0f} s "
           f"(stored manifest {sum(stored[k]['seconds'] for k in keys):.0f} s); identical shards {same}/{len(keys)}"
-          + (f" ({older} stored without F_pose, compared without it)" if older else ""))
+          + (f" ({older} stored with F_pose, compared without it)" if older else ""))
 
 
 if __name__ == "__main__":

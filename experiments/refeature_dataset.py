@@ -29,29 +29,28 @@ import numpy as np
 
 def replay(args):
     """``(mesh path, shard path, dataset settings, raster, grid)`` -> ``(shard arrays, seconds)``:
-    the stored shard with ``grid`` (N, 11, grid, grid) float16, ``empty`` (N, 2) float32 and
-    ``pose`` (N, 7) float32 recomputed at the given sizes along the stored trajectory (one per mesh)."""
+    the stored shard with ``grid`` (N, 11, grid, grid) float16 and ``empty`` (N, 2) float32
+    recomputed at the given sizes along the stored trajectory (one per mesh)."""
     path, shard, settings, raster, grid = args
     import torch
 
     torch.set_num_threads(1)
-    from nbvplan.features import FeatureConfig
-    from nbvplan.features import candidate_features
-    from replay import replay_trajectory
+    from lab import replay_trajectory
+
+    from nbvplan.features import FeatureConfig, candidate_features
 
     t = time.perf_counter()
     stored = dict(np.load(shard))
     config = FeatureConfig(raster=raster, grid=grid)
-    out = {"grid": [], "empty": [], "pose": []}
+    out = {"grid": [], "empty": []}
     for state, _, keep in replay_trajectory(path, stored, settings):
         feats = candidate_features(state, config)
         out["grid"].append(feats.grid[keep].astype(np.float16))
         out["empty"].append(feats.empty[keep])
-        out["pose"].append(feats.pose[keep])
     new = dict(stored)
     new["grid"] = np.concatenate(out["grid"])
     new["empty"] = np.concatenate(out["empty"])
-    new["pose"] = np.concatenate(out["pose"])
+    new.pop("pose", None)  # F_pose of shards made before it was dropped: not recomputed
     return new, time.perf_counter() - t
 
 
@@ -67,13 +66,16 @@ def main() -> None:
     from nbvplan.io import write_json_atomic, write_npz_atomic
     from nbvplan.parallel import run_tasks
     from nbvplan.dataset import read_manifest, stored_configs
+    from nbvplan.errors import InputError
 
     if a.raster % a.grid:
         sys.exit(f"--grid {a.grid} must divide --raster {a.raster}")
     manifest = read_manifest(a.dataset)
     settings = manifest["settings"]
-    if stored_configs(manifest)[0].trajectories != 1:
-        sys.exit("refeature_dataset.py replays one trajectory per mesh; this dataset has more")
+    try:
+        stored_configs(manifest)  # one trajectory per mesh, as the replay follows; else refused by name
+    except InputError as exc:
+        sys.exit(f"error: {exc}")
     keys = sorted(manifest["meshes"])
     if a.check:
         f = settings["data"]["features"]

@@ -28,23 +28,19 @@ def shares(datasets: list[Path], weights: Path, stages: set[int]) -> dict[tuple[
     """``(split, category, stage)`` -> the shares of the best RRI of VIN's top choice, one per decision."""
     import torch
 
-    from nbvplan.errors import InputError
+    from lab import dataset_categories, dataset_groups
+
     from nbvplan.model import load_weights, score_features
-    from nbvplan.training import dataset_meshes, load_groups, open_datasets
 
     bundle = load_weights(weights, device=torch.device("cpu"))
-    opened = open_datasets(datasets)
-    category = {k: e["category"] for k, e in dataset_meshes(opened).items()}
+    category = dataset_categories(datasets)
     out: dict[tuple[str, str, int], list[float]] = {}
     for split in ("train", "val"):
-        for g in load_groups(opened, split):
+        for g in dataset_groups(datasets, split):
             stage = int(g["base"][0])
             if stage not in stages or g["rri"].max() <= 0:
                 continue
-            if bundle.config.pose and "pose" not in g:
-                raise InputError(f"weights '{weights}' read F_pose, which the datasets do not hold; give a dataset made with it")
-            pose = g["pose"] if bundle.config.pose else None
-            score = score_features(bundle, g["grid"].astype(np.float32), g["empty"], float(stage), pose=pose)
+            score = score_features(bundle, g["grid"].astype(np.float32), g["empty"], float(stage))
             out.setdefault((split, category[g["mesh"]], stage), []).append(float(g["rri"][int(np.argmax(score))] / g["rri"].max()))
     return out
 

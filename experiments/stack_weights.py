@@ -25,10 +25,12 @@ def stack(sources: list[Path], out: Path) -> int:
     Raises :class:`nbvplan.errors.InputError` for a source that does not load or does not match the first."""
     import torch
 
-    from nbvplan.errors import InputError
-    from nbvplan.model import VINBundle, build_model, load_weights, networks, save_weights, weights_sha256
+    from lab import load_any_weights
 
-    bundles = [load_weights(p, torch.device("cpu"), channels=None) for p in sources]
+    from nbvplan.errors import InputError
+    from nbvplan.model import VINBundle, build_model, networks, save_weights, weights_sha256
+
+    bundles = [load_any_weights(p, torch.device("cpu")) for p in sources]
     first = bundles[0]
     shape = dataclasses.replace(first.config, members=1)
     for p, b in zip(sources, bundles):

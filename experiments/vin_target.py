@@ -322,7 +322,7 @@ def mesh_means(doc: dict, views: tuple[int, ...] = NEAR, policies: tuple[str, ..
     mean over its seeds: ``(meshes, categories, {policy: (M, V) float64})``, meshes in sorted
     order. Every mesh has the run's seeds, so the mean of the rows of a group is that group's mean
     over its (mesh, seed) plans, the figure the target is set on."""
-    from nbvplan.evaluation import _series
+    from nbvplan.evaluation import metric_series as _series
 
     top = max(views)
     rows: dict[str, dict[str, list[np.ndarray]]] = {}

@@ -5,7 +5,12 @@ Run from the repository root: ``python -m pytest experiments/tests`` (not part o
 
 from __future__ import annotations
 
+import sys
+from pathlib import Path
+
 import pytest
+
+sys.path.append(str(Path(__file__).resolve().parents[1]))  # the scripts import their helpers as ``lab``
 
 from tests.conftest import *  # noqa: F401,F403  (SMALL, box_mesh, rock and the scene fixtures)
 from tests.conftest import script_module

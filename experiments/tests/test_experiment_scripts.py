@@ -17,7 +17,7 @@ QUICK = TrainAllConfig(quick=True, workers=1)
 
 def test_refeatured_dataset_replays_the_stored_states_and_fits_at_the_new_sizes(quick, tmp_path, monkeypatch):
     """experiments/refeature_dataset.py: the replay at the stored sizes gives the stored features bit
-    for bit (F_pose too, also for a shard without it); at other sizes the labels are copied, the features are new, and a fit records them."""
+    for bit; at other sizes the labels are copied, the features are new, and a fit records them."""
     import sys
 
     from nbvplan.training import FitConfig
@@ -32,10 +32,6 @@ def test_refeatured_dataset_replays_the_stored_states_and_fits_at_the_new_sizes(
     same, _ = mod.replay((key, shard, manifest["settings"], 128, 32))
     stored = dict(np.load(shard))
     assert all(np.array_equal(same[k], stored[k]) for k in stored)
-    # A shard from before the data step stored F_pose gets the data step's F_pose bit for bit.
-    old = tmp_path / "old.npz"
-    np.savez_compressed(old, **{k: v for k, v in stored.items() if k != "pose"})
-    assert np.array_equal(mod.replay((key, old, manifest["settings"], 128, 32))[0]["pose"], stored["pose"])
     monkeypatch.setattr(sys, "argv", ["refeature_dataset.py", str(out / "dataset"), "--out", str(tmp_path / "r"), "--raster", "64", "--grid", "16", "--workers", "1"])
     mod.main()
     copy = read_manifest(tmp_path / "r")
@@ -67,9 +63,10 @@ def _sub_dataset(src, dst, keep=lambda key, entry: True, edit=lambda manifest: N
     return dst
 
 
-def test_rebuild_compares_a_shard_from_before_f_pose_without_it(quick, tmp_path, monkeypatch, capsys):
-    """experiments/rebuild_dataset.py: a shard stored without F_pose counts as identical when every
-    array it has is, and is reported as such; a changed array is still caught."""
+def test_rebuild_compares_a_shard_with_f_pose_without_it(quick, tmp_path, monkeypatch, capsys):
+    """experiments/rebuild_dataset.py: a shard stored with F_pose (which the data step no longer
+    stores) counts as identical when every array the rebuild has is, and is reported as such; a
+    changed array is still caught."""
     import shutil
     import sys
 
@@ -83,11 +80,11 @@ def test_rebuild_compares_a_shard_from_before_f_pose_without_it(quick, tmp_path,
     key = sorted(manifest["meshes"])[0]
     shard = old / manifest["meshes"][key]["shard"]
     data = dict(np.load(shard))
-    del data["pose"]
+    data["pose"] = np.zeros((len(data["rri"]), 7), np.float32)
     np.savez_compressed(shard, **data)
     monkeypatch.setattr(sys, "argv", ["rebuild_dataset.py", str(old), "--out", str(tmp_path / "a"), "--workers", "1", key])
     mod.main()
-    assert "identical shards 1/1 (1 stored without F_pose, compared without it)" in capsys.readouterr().out
+    assert "identical shards 1/1 (1 stored with F_pose, compared without it)" in capsys.readouterr().out
     data["rri"] = data["rri"] + 1.0
     np.savez_compressed(shard, **data)
     monkeypatch.setattr(sys, "argv", ["rebuild_dataset.py", str(old), "--out", str(tmp_path / "b"), "--workers", "1", key])
@@ -177,7 +174,7 @@ def test_a_stage_cut_keeps_exactly_the_decisions_of_those_stages(quick, tmp_path
         got = load_split(tmp_path / "cut", manifest, split)
         assert len(got) == len(want) > 0
         for a, b in zip(got, want):
-            assert all(np.array_equal(a[k], b[k]) for k in ("grid", "empty", "pose", "base", "rri"))
+            assert all(np.array_equal(a[k], b[k]) for k in ("grid", "empty", "base", "rri"))
     assert sum(e["samples"] for e in manifest["meshes"].values()) == 2 * sum(len(g["rri"]) for g in want)
     assert manifest["stages_kept"] == [keep]
     capsys.readouterr()
@@ -257,10 +254,11 @@ def test_the_carved_grid_carves_each_view_once_and_follows_the_exact_maps(block_
     assert err.mean() < 0.02 and np.corrcoef(exact[:, 0].ravel(), grid[:, 0].ravel())[0, 1] > 0.98, (err.mean(), err.max())
     # the rays stopped at the image features' own surface (no second z-buffer): the same maps but
     # for the cells where the two z-buffers' footprints differ; without that depth it is refused
-    from nbvplan.features import FeatureConfig
-    from nbvplan.features import candidate_features
+    from lab import cell_depth
 
-    hit = candidate_features(state, FeatureConfig(raster=32, grid=8), cell_depth=True).cell_depth
+    from nbvplan.features import FeatureConfig
+
+    hit = cell_depth(state, FeatureConfig(raster=32, grid=8))
     at = fs.FreeSpaceConfig(rays=8, samples=16, depth_raster=64, carve="grid", cells=96, surface="features")
     fast = fs.free_space_maps(pts, vox, captured, cs.poses, cs.intrinsics, scene.center, scene.radius, at, hit=hit)
     assert fast.shape == grid.shape and np.all((fast >= 0) & (fast <= 1)) and np.all(fast[:, 0] <= fast[:, 1] + 1e-6)
@@ -292,30 +290,32 @@ def test_free_space_ab_datasets_hold_the_same_rows_with_and_without_the_maps(qui
         extra = load_split(tmp_path / "ab" / "with", read_manifest(tmp_path / "ab" / "with"), split)
         assert len(want) == len(plain) == len(extra) > 0
         for w, p, e in zip(want, plain, extra):
-            assert all(np.array_equal(w[k], p[k]) and np.array_equal(w[k], e[k]) for k in ("empty", "pose", "base", "rri"))
+            assert all(np.array_equal(w[k], p[k]) and np.array_equal(w[k], e[k]) for k in ("empty", "base", "rri"))
             assert np.array_equal(w["grid"], p["grid"]) and np.array_equal(e["grid"][:, :11], w["grid"])
             assert e["grid"].shape[1] == 13 and np.all((e["grid"][:, 11:] >= 0) & (e["grid"][:, 11:] <= 1))
     assert fs.main(argv) == 0
     assert "0 meshes replayed" in capsys.readouterr().out
 
-    # nbvplan train fit reads the channel count from the dataset: a 13-channel VIN here, which
-    # the planner refuses; datasets of other channel counts are not fitted together
+    # the product fits and plans 11-channel VINs only: the 13-channel dataset is refused by train
+    # fit, and a 13-channel VIN (fitted here through the library) loads with the lab's loader alone
+    from lab import load_any_weights
     from typer.testing import CliRunner
 
     from nbvplan.cli import app
-    from nbvplan.model import load_weights
-    from nbvplan.training import FitConfig, dataset_channels, open_datasets
+    from nbvplan.model import VINConfig, load_weights, save_weights
+    from nbvplan.training import FitConfig
 
-    assert dataset_channels(open_datasets(tmp_path / "ab" / "with")) == 13 and dataset_channels(open_datasets(source)) == 11
+    with_manifest = read_manifest(tmp_path / "ab" / "with")
+    first = next(iter(with_manifest["meshes"].values()))["shard"]
+    assert np.load(tmp_path / "ab" / "with" / first)["grid"].shape[1] == 13
     runner = CliRunner()
     w13 = tmp_path / "w13.safetensors"
     r = runner.invoke(app, ["train", "fit", str(tmp_path / "ab" / "with"), "--epochs", "1", "--out", str(w13)])
-    assert r.exit_code == 0, r.output
-    assert load_weights(w13, channels=None).config.in_channels == 13
+    assert r.exit_code == 2 and "13 feature channels, the VIN reads 11" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    save_weights(fit(tmp_path / "ab" / "with", VINConfig(in_channels=13), FitConfig(epochs=1)), w13)
+    assert load_any_weights(w13).config.in_channels == 13
     with pytest.raises(InputError, match="expect 13 feature channels"):
         load_weights(w13)
-    r = runner.invoke(app, ["train", "fit", str(tmp_path / "ab" / "with"), str(tmp_path / "ab" / "without"), "--epochs", "1", "--out", str(tmp_path / "mix.safetensors")])
-    assert r.exit_code == 2 and "feature channels" in r.stderr and len(r.stderr.strip().splitlines()) == 1
     with pytest.raises(InputError, match="13 feature channels, the VIN reads 11"):
         fit(tmp_path / "ab" / "with", config=FitConfig(epochs=1))
     capsys.readouterr()
@@ -353,11 +353,11 @@ def test_free_space_ab_datasets_hold_the_same_rows_with_and_without_the_maps(qui
     assert short["settings"]["max_views"] == 3
     assert [[st["candidate"] for st in r["steps"]] for r in sorted(short["runs"], key=key)] == [[st["candidate"] for st in r["steps"]][:3] for r in ref]
     weights13 = tmp_path / "ab" / "weights" / "with-seed0.safetensors"
-    assert load_weights(weights13, channels=None).config.in_channels == 13
+    assert load_any_weights(weights13).config.in_channels == 13
     # 13-channel VINs stack among themselves (experiments/stack_weights.py), not with 11-channel ones
     stack = benchmark_module("stack_weights")
     assert stack.stack([weights13, w13], tmp_path / "s13.safetensors") == 2
-    assert load_weights(tmp_path / "s13.safetensors", channels=None).config.in_channels == 13
+    assert load_any_weights(tmp_path / "s13.safetensors").config.in_channels == 13
     with pytest.raises(InputError, match="other network sizes"):
         stack.stack([weights13, out / "vin.safetensors"], tmp_path / "mixed.safetensors")
     assert fs.main(["plan", str(tmp_path / "run"), str(weights13), "--out", str(tmp_path / "maps"), "--workers", "1"]) == 0
@@ -374,7 +374,7 @@ def test_free_space_ab_datasets_hold_the_same_rows_with_and_without_the_maps(qui
     from nbvplan.state import PlanState
     from nbvplan.scene import Scene
 
-    scorer = fs.MapsVINScorer([load_weights(out / "vin.safetensors"), load_weights(weights13, channels=None)])
+    scorer = fs.MapsVINScorer([load_weights(out / "vin.safetensors"), load_any_weights(weights13)])
     assert scorer.reads_maps == [False, True] and scorer.maps
     state = PlanState.start(Scene(rock(1), SMALL), views=(0, 5))
     scorer.reset(state.scene, 0)
@@ -443,13 +443,13 @@ def test_label_ceiling_is_the_mean_gain_of_the_top_class_over_the_best():
     from nbvplan.dataset import LabelBinning
 
     ceiling = benchmark_module("label_ceiling")
-    # Labels by view: each decision is cut into K equal-frequency classes of its own candidates.
+    # One decision at one stage: its candidates cut into K equal-frequency classes.
     rri = np.array([1.0, 0.5, 0.2, 0.1, 0.0, -0.1])
-    two = LabelBinning.fit(rri, np.full(6, 3), 3, "view")  # top class: the 2 best of 6
+    two = LabelBinning.fit(rri, np.full(6, 3), 3)  # top class: the 2 best of 6
     table = ceiling.top_class_share([(rri, 3)], two)
     assert table == {3: (0.75, 2.0)}  # (1.0 + 0.5) / 2 over 1.0
-    six = LabelBinning.fit(rri, np.full(6, 3), 6, "view")  # every candidate its own class
-    assert ceiling.top_class_share([(rri, 3), (rri * 2, 4)], six) == {3: (1.0, 1.0), 4: (1.0, 1.0)}
+    six = LabelBinning.fit(rri, np.full(6, 3), 6)  # every candidate its own class
+    assert ceiling.top_class_share([(rri, 3)], six) == {3: (1.0, 1.0)}
     # A decision without a positive gain has no share to take and is left out.
     assert ceiling.top_class_share([(rri - 2.0, 5)], six) == {}
 

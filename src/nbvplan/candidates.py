@@ -100,6 +100,16 @@ def hemisphere_shells(
         The object's centre (the look-at point and the shells' centre), metres.
     radius : float
         The object's bounding-sphere radius, metres; shell radii are multiples of it.
+    intrinsics : Intrinsics
+        The sensor every candidate shares.
+    config : ShellConfig
+        Number of candidates and shells, the radii and the elevation band.
+
+    Returns
+    -------
+    CandidateSet
+        ``config.count`` candidates: poses ``(C, 4, 4) float64`` camera-to-world (OpenCV axes),
+        positions and look-at targets ``(C, 3) float64``, metres.
     """
     if config.shells < 1 or config.count < config.shells:
         raise InputError(

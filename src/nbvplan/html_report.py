@@ -58,7 +58,11 @@ def _page(title: str, body: str, plotly_js: bool = False) -> str:
 
 
 def frustum_lines(poses: np.ndarray, intrinsics, size: float) -> np.ndarray:
-    """``(N*16, 3)`` line vertices (NaN-separated) drawing a pyramid per camera, ``size`` m deep."""
+    """``(N*16, 3) float64`` line vertices (NaN rows separate the strokes) drawing a pyramid per camera.
+
+    poses (N, 4, 4) float camera-to-world matrices (OpenCV axes); ``intrinsics`` an
+    :class:`nbvplan.camera.Intrinsics` whose image corners span each pyramid's base; ``size`` the
+    pyramid's depth along the camera z, metres."""
     w, h = intrinsics.width, intrinsics.height
     corners_px = [(0, 0), (w - 1, 0), (w - 1, h - 1), (0, h - 1)]
     segs = []
@@ -72,7 +76,12 @@ def frustum_lines(poses: np.ndarray, intrinsics, size: float) -> np.ndarray:
 
 
 def view3d_figure(points: np.ndarray, colors: np.ndarray | None, poses: np.ndarray, intrinsics, radius: float, max_points: int = 40_000):
-    """A plotly figure of the cloud, the camera path (numbered) and the frusta."""
+    """A plotly figure of the cloud, the camera path (numbered) and the frusta.
+
+    points (M, 3) float world coordinates (metres, Z up), colors (M, 3) float in 0..1 or None (then
+    coloured by height), poses (V, 4, 4) float camera-to-world in capture order, ``radius`` the
+    scene's bounding radius (frusta are a quarter of it deep); at most ``max_points`` points are
+    drawn, an evenly strided subset."""
     import plotly.graph_objects as go
 
     pts = np.asarray(points)
@@ -101,7 +110,12 @@ def view3d_figure(points: np.ndarray, colors: np.ndarray | None, poses: np.ndarr
 
 
 def plan_html(report: dict, points: np.ndarray, colors, poses: np.ndarray, intrinsics, radius: float) -> str:
-    """The ``report.html`` of one plan."""
+    """The ``report.html`` of one plan: a self-contained page (plotly inlined).
+
+    ``report`` the plan's ``report.json`` document; points (M, 3) float and colors (M, 3) float in
+    0..1 or None, the reconstruction; poses (V, 4, 4) float camera-to-world of the captured views in
+    order; ``intrinsics`` their :class:`nbvplan.camera.Intrinsics`; ``radius`` the scene's bounding
+    radius, metres."""
     fig = view3d_figure(points, colors, poses, intrinsics, radius)
     div = fig.to_html(full_html=False, include_plotlyjs=False, div_id="view3d", config={"responsive": True})
     t = report["totals"]
@@ -122,7 +136,10 @@ def plan_html(report: dict, points: np.ndarray, colors, poses: np.ndarray, intri
 
 
 def evaluation_html(doc: dict, plots: dict[str, bytes]) -> str:
-    """The ``report.html`` of an evaluation: settings, tables and plots, per policy and category."""
+    """The ``report.html`` of an evaluation: settings, tables and plots, per policy and category.
+
+    ``doc`` the ``evaluate.json`` document; ``plots`` name -> PNG bytes, as
+    :func:`nbvplan.plots.evaluation_plots` makes them."""
     s = doc["settings"]
     meta = (
         f"<p class='meta'>{doc['meshes']} meshes, policies {html.escape(', '.join(s['policies']))}, seeds {s['seeds']}, "

@@ -68,7 +68,10 @@ class SimulatedSensor:
         return self.scene.compute_distance(pts).numpy().astype(np.float64)
 
     def render(self, pose: np.ndarray, intrinsics: Intrinsics) -> Frame:
-        """Capture one frame from ``pose`` (camera-to-world, OpenCV axes), with the sensor's noise."""
+        """Capture one frame from ``pose`` ``(4, 4) float`` (camera-to-world, OpenCV axes), with the sensor's noise.
+
+        The frame's depth is ``(H, W) float32`` metres (0: no hit) and its normals ``(H, W, 3)
+        float32`` world-frame unit vectors, with ``H, W`` the ``intrinsics``' height and width."""
         frame = self.render_clean(pose, intrinsics)
         if self.noise is None:
             return frame

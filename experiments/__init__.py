@@ -1,0 +1,1 @@
+"""Research scripts (not installed); a package only so that their tests import as experiments.tests."""
