@@ -106,3 +106,14 @@ def cell_depth(state, config, device=None) -> np.ndarray:
     zc = torch.einsum("cnk,ck->cn", pts[flat] - poses[:, None, :3, 3], poses[:, :3, 2])
     z_img = torch.where((idx >= 0).view(c, -1), zc, torch.full_like(zc, float("inf"))).view(c, 1, r, r)
     return (-torch.nn.functional.max_pool2d(-z_img, r // g)).view(c, g, g).cpu().numpy().astype(np.float32)
+
+
+def weights_sha256(path: str | Path) -> str:
+    """Hex SHA-256 over the SHA-256 digests of a weights file and the JSON beside it: what scores
+    with them (the tensors, and the model and feature config). OSError if either cannot be read."""
+    import hashlib
+
+    from nbvplan.io import file_digest
+
+    path = Path(path)
+    return hashlib.sha256(file_digest(path) + file_digest(path.with_suffix(".json"))).hexdigest()

@@ -7,7 +7,7 @@ free-space maps of ``experiments/free_space.py``, stack among themselves) and fe
 member keeps its own input normalisation, so members fitted on different datasets stack too). The ensemble's score is the mean
 expected rank over all its members: a source of two members weighs twice one of one. The JSON beside
 the output is the first source's with ``model.members`` set to the total, plus ``stacked_from``
-(each source's path, :func:`nbvplan.model.weights_sha256` and member count); its validation figures are the first source's, not
+(each source's path, :func:`lab.weights_sha256` and member count); its validation figures are the first source's, not
 the ensemble's. Exit 2 with one line for a missing or mismatched source or an existing output.
 """
 
@@ -25,10 +25,10 @@ def stack(sources: list[Path], out: Path) -> int:
     Raises :class:`nbvplan.errors.InputError` for a source that does not load or does not match the first."""
     import torch
 
-    from lab import load_any_weights
+    from lab import load_any_weights, weights_sha256
 
     from nbvplan.errors import InputError
-    from nbvplan.model import VINBundle, build_model, networks, save_weights, weights_sha256
+    from nbvplan.model import VINBundle, build_model, networks, save_weights
 
     bundles = [load_any_weights(p, torch.device("cpu")) for p in sources]
     first = bundles[0]

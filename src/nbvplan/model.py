@@ -12,7 +12,6 @@ the feature settings, the label bins and the training summary; loading checks al
 
 from __future__ import annotations
 
-import hashlib
 import json
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -21,7 +20,7 @@ import numpy as np
 
 from .errors import InputError
 from .features import CHANNELS, FeatureConfig
-from .io import file_digest, write_json_atomic
+from .io import write_json_atomic
 
 # torch and safetensors are imported inside the functions that use them: importing this module
 # (as the CLI does for every command) stays fast.
@@ -174,13 +173,6 @@ def save_weights(bundle: VINBundle, path: str | Path) -> None:
 
 def _meta_path(path: Path) -> Path:
     return path.with_suffix(".json")
-
-
-def weights_sha256(path: str | Path) -> str:
-    """Hex SHA-256 over the SHA-256 digests of a weights file and the JSON beside it: what scores
-    with them (the tensors, and the model and feature config). OSError if either cannot be read."""
-    path = Path(path)
-    return hashlib.sha256(file_digest(path) + file_digest(_meta_path(path))).hexdigest()
 
 
 def load_weights(path: str | Path, device=None) -> VINBundle:

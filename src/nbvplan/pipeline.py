@@ -13,7 +13,7 @@ from .camera import Intrinsics
 from .candidates import load_candidates
 from .capture.transforms import append_frames, write_frames
 from .io import output_dir
-from .mesh import Mesh, MeshOptions, load_mesh
+from .mesh import Mesh, MeshOptions
 from .policy import PlanResult, Step, check_max_views, plan
 from .results import report_document
 from .scene import Scene, SceneConfig
@@ -109,8 +109,3 @@ def capture_frames(scene: Scene, poses: list, folder: str | Path, depth_format: 
     k = scene.candidates.intrinsics
     frames = [scene.sensor.render(p, k) for p in poses]
     return append_frames(Path(folder), frames, frames_meta(scene), depth_format, depth_scale)
-
-
-def plan_file(path: str | Path, config: PlanConfig, on_step=None) -> PlanOutcome:
-    """Load the mesh at ``path`` (with ``config.mesh``) and plan over it."""
-    return run_plan(load_mesh(path, config.mesh.up, config.mesh.scale_to), config, on_step)
