@@ -22,11 +22,21 @@ def mesh_file(tmp_path_factory):
     return p
 
 
-def test_help_lists_the_commands():
-    r = runner.invoke(app, ["--help"])
-    assert r.exit_code == 0
-    for cmd in ("plan", "evaluate", "generate"):
-        assert cmd in r.output
+def test_help_lists_every_command_without_importing_torch_or_open3d():
+    """``nbvplan --help`` lists the six commands in the order of the README, and answers at once:
+    the CLI defers torch and Open3D to the commands that use them."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys\nfrom nbvplan.cli import main\nsys.argv = ['nbvplan', '--help']\n"
+        "try:\n    main()\nexcept SystemExit:\n    pass\n"
+        "print('heavy:', sorted(m for m in ('torch', 'open3d', 'matplotlib', 'plotly') if m in sys.modules))"
+    )
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert r.stdout.strip().endswith("heavy: []"), r.stdout
+    listed = [ln.split()[0] for ln in r.stdout.split("Commands:")[1].splitlines() if ln.startswith("  ")]
+    assert listed == ["plan", "evaluate", "next", "capture", "generate", "train"]
 
 
 def test_plan_writes_results_and_a_json_line(mesh_file, tmp_path):

@@ -27,10 +27,21 @@ def test_quick_recipe_trains_and_the_loss_falls(quick):
     meta = json.loads((out / "vin.json").read_text())
     assert meta["command"] == "test" and meta["data"]["train_meshes"] == 1 and meta["data"]["val_meshes"] == 1
     assert len(meta["labels"]["edges"]) == 14 and meta["labels"]["by"] == "stage"
-    assert -1.0 <= meta["validation"]["spearman"] <= 1.0
-    assert 0.0 <= meta["validation"]["top1_rri_share"] <= 1.0
-    by_stage = meta["validation"]["top1_rri_share_by_stage"]
-    assert by_stage and set(by_stage) <= set(meta["validation"]["spearman_by_stage"]) and all(v <= 1.0 for v in by_stage.values())
+    # The validation figures are those of the written weights on the validation split, recomputed here.
+    from scipy.stats import spearmanr
+
+    from nbvplan.model import load_weights, score_features
+
+    back = load_weights(out / "vin.safetensors")
+    rhos, shares = [], []
+    for g in load_split(out / "dataset", read_manifest(out / "dataset"), "val"):
+        score = score_features(back, g["grid"].astype(np.float32), g["empty"], float(g["base"][0]))
+        rhos.append(spearmanr(score, g["rri"]).statistic)
+        if g["rri"].max() > 0:
+            shares.append(g["rri"][int(np.argmax(score))] / g["rri"].max())
+    assert meta["validation"]["spearman"] == pytest.approx(np.nanmean(rhos), abs=1e-6)
+    assert meta["validation"]["top1_rri_share"] == pytest.approx(np.mean(shares), abs=1e-6)
+    assert set(meta["validation"]["top1_rri_share_by_stage"]) <= set(meta["validation"]["spearman_by_stage"])
 
 
 def test_an_ensemble_is_independent_single_fits_of_successive_seeds(quick, tmp_path):
