@@ -18,6 +18,8 @@ import numpy as np
 
 from .errors import InputError
 
+# SciPy is imported inside the functions that use it: importing this module (as the CLI does) stays fast.
+
 Select = Literal["gain", "gain-per-second"]
 """The greedy choice: the best score, or the best score per second of leg and capture time."""
 

@@ -33,6 +33,8 @@ from .scene import Scene, SceneConfig
 from .scoring import make_scorer
 from .state import PlanState
 
+# torch is imported inside the functions that use it: importing this module (as the CLI does) stays fast.
+
 DATASET_FORMAT = "nbvplan-dataset-1"
 
 

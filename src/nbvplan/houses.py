@@ -16,6 +16,8 @@ import numpy as np
 
 from .mesh import Mesh, from_arrays
 
+# trimesh is imported inside the functions that use it: importing this module (as the CLI does) stays fast.
+
 FOOTPRINTS = ("rectangle", "L", "T", "U")
 ROOFS = ("gable", "hip", "flat", "shed", "mansard")
 

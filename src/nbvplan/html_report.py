@@ -16,6 +16,8 @@ import numpy as np
 from .plots import plan_plots
 from .report import TABLE_METRICS, fmt_number
 
+# plotly is imported inside the functions that use it: importing this module (as the CLI does) stays fast.
+
 _STYLE = """
 body{font-family:system-ui,sans-serif;margin:2em auto;max-width:1100px;color:#222;padding:0 1em}
 table{border-collapse:collapse;margin:1em 0;font-size:13px}th,td{border:1px solid #ccc;padding:3px 8px;text-align:right}

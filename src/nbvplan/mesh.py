@@ -10,6 +10,8 @@ import numpy as np
 
 from .errors import MeshError
 
+# trimesh is imported inside the functions that use it: importing this module (as the CLI does) stays fast.
+
 UpAxis = Literal["z", "y"]
 """The up axis of a mesh file: ``z`` as nbvplan's world, or ``y`` (rotated +Y onto +Z on read)."""
 

@@ -23,6 +23,8 @@ from contextlib import contextmanager
 
 from .errors import InputError
 
+# torch, Ray and the process machinery are imported inside the functions that use it: importing this module (as the CLI does) stays fast.
+
 ONE_THREAD_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 """Environment of worker processes: the native thread pools of NumPy's BLAS, Open3D and torch at one thread."""
 

@@ -13,6 +13,8 @@ import numpy as np
 
 from .evaluation import metric_series
 
+# matplotlib is imported inside the functions that use it: importing this module (as the CLI does) stays fast.
+
 CURVE_METRICS = (("chamfer_cm", "Chamfer distance (cm)"), ("coverage", "coverage (%)"), ("f1", "F1"))
 _COLORS = {"vin": "#d62728", "coverage": "#1f77b4", "random": "#7f7f7f", "uniform": "#2ca02c", "oracle": "#ff7f0e"}
 

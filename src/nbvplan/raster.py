@@ -15,6 +15,8 @@ import numpy as np
 
 from .camera import Intrinsics
 
+# torch is imported inside the functions that use it: importing this module (as the CLI does) stays fast.
+
 
 def default_device():
     import torch

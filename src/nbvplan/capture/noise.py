@@ -44,6 +44,8 @@ import numpy as np
 from ..camera import Intrinsics, pixel_directions
 from ..errors import InputError
 
+# SciPy is imported inside the functions that use it: importing this module (as the CLI does) stays fast.
+
 NOISE_MODELS = ("none", "kinect", "realsense")
 """Names accepted by ``--depth-noise``."""
 
