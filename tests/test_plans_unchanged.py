@@ -1,8 +1,8 @@
 """Plans stay the same bit for bit: poses.json of every policy on the example and a generated house.
 
-``tests/data/poses_sha256.json`` holds the SHA-256 of each ``poses.json`` as the planner wrote it
-before the code was reorganised; a change to the code that moves one view, one score or one leg
-changes a digest. Regenerate it only when a plan is meant to change, and say so in the commit.
+``tests/data/poses_sha256.json`` holds the SHA-256 of each ``poses.json``; a change to the code
+that moves one view, one score or one leg changes a digest. Regenerate it only when a plan is
+meant to change, and say so in the commit.
 """
 
 from __future__ import annotations
