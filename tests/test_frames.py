@@ -131,8 +131,8 @@ def test_bad_frame_folders_name_the_file_and_field(tmp_path):
     d["frames"][0]["depth_file_path"] = "depth/missing.npy"
     _bad(tmp_path, d, "does not exist")
     d = json.loads(json.dumps(doc))
-    d["frames"][0]["depth_file_path"] = "depth/frame_00001.tiff"
-    (tmp_path / "depth" / "frame_00001.tiff").write_bytes(b"x")
+    d["frames"][0]["depth_file_path"] = "depth/frame_00001.bmp"
+    (tmp_path / "depth" / "frame_00001.bmp").write_bytes(b"x")
     _bad(tmp_path, d, "unknown depth format")
     d = json.loads(json.dumps(doc))
     np.save(tmp_path / "depth" / "small.npy", np.ones((5, 5), dtype=np.float32))
@@ -156,5 +156,5 @@ def test_missing_folder_and_broken_json(tmp_path):
     with pytest.raises(InputError, match="not valid JSON"):
         read_frames(tmp_path)
     (tmp_path / "transforms.json").unlink()
-    with pytest.raises(InputError, match="neither a transforms.json nor a trajectory.log"):
+    with pytest.raises(InputError, match="holds no frames nbvplan reads"):
         read_frames(tmp_path)

@@ -106,7 +106,7 @@ def test_next_without_scene_metadata_uses_the_clouds_box(house_file, tmp_path):
     assert d["candidates"] == 120 and d["points"] > 0
     r = runner.invoke(app, ["next", str(frames), "--policy", "coverage", "--json", "--center", "0,0,2", "--radius", "9"])
     d = json.loads(r.stdout.strip())
-    assert d["center"] == [0, 0, 2] and d["radius_m"] == 9
+    assert d["center"] == pytest.approx([0, 0, 2], abs=1e-9) and d["radius_m"] == 9
     assert np.isclose(np.linalg.norm(np.array(d["next"]["position"]) - [0, 0, 2]), 9 * np.array([1.5, 2.0, 2.5])).any()
 
 

@@ -218,12 +218,15 @@ class Reconstruction:
         mean[self.color_count == 0] = 0.5
         return mean
 
-    def write_ply(self, path: str | Path) -> None:
-        """Write the points with their normals (and colours, if any) as binary PLY (Open3D writes it)."""
+    def write_ply(self, path: str | Path, rotation: np.ndarray | None = None) -> None:
+        """Write the points with their normals (and colours, if any) as binary PLY (Open3D writes it).
+
+        ``rotation``: ``(3, 3)`` applied to points and normals first (e.g. back into a capture's own frame)."""
         o3d = import_open3d()
+        rot = np.eye(3) if rotation is None else np.asarray(rotation, dtype=np.float64)
         pcd = o3d.geometry.PointCloud()
-        pcd.points = o3d.utility.Vector3dVector(self.points)
-        pcd.normals = o3d.utility.Vector3dVector(self.normals)
+        pcd.points = o3d.utility.Vector3dVector(self.points @ rot.T)
+        pcd.normals = o3d.utility.Vector3dVector(self.normals @ rot.T)
         if self.colors is not None:
             pcd.colors = o3d.utility.Vector3dVector(self.colors)
         if not o3d.io.write_point_cloud(str(path), pcd, write_ascii=False):

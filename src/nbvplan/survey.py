@@ -5,10 +5,14 @@ candidates around it, scores them with any scorer that needs no ground truth, ap
 distance and clearance budgets from the last frame's position, and returns the best view.
 
 Where the frames came from nbvplan's simulator (``plan --save-frames``, ``capture``), their
-``nbvplan`` block gives the scene's grid and shells, so the choice equals the plan's. Otherwise the
-grid and shells come from the reconstruction: the centre and bounding radius of the box of its
-points (or ``--center``/``--radius``), and voxels of 1/500 (reconstruction) and 1/200 (planning
-cloud) of that box's diagonal, as :class:`~nbvplan.scene.SceneConfig`.
+``nbvplan`` block gives the scene's grid and shells, so the choice equals the plan's. Otherwise:
+
+1. the frames are turned into a level frame (:mod:`nbvplan.world_frame`: ``--up``, by default
+   estimated), in which all planning happens;
+2. the shells go around the object of interest (:mod:`nbvplan.interest`, or ``--roi``,
+   ``--center``/``--radius``), with voxels of 1/500 (reconstruction) and 1/200 (planning cloud) of
+   its box diagonal, as :class:`~nbvplan.scene.SceneConfig`; candidates below the ground are left out;
+3. every pose, point and centre in the output is mapped back into the input's own world frame.
 """
 
 from __future__ import annotations
@@ -22,12 +26,14 @@ from .camera import CONVENTIONS, backproject
 from .candidates import CandidateSet, ShellConfig, hemisphere_shells
 from .capture.frame import FrameSet
 from .errors import InputError, PlanningError
+from .interest import Interest, object_of_interest
 from .io import json_safe
 from .policy import eligible as eligible_candidates
 from .reconstruction import Reconstruction, VoxelGrid, grid_pair, observe_grids
 from .scene import SceneConfig
 from .scoring import make_scorer
 from .state import PlanState
+from .world_frame import WorldFrame, surface_samples, world_frame
 
 DEFAULT_VOXEL_REL = SceneConfig.voxel_rel
 DEFAULT_SCORE_VOXEL_REL = SceneConfig.score_voxel_rel
@@ -57,7 +63,11 @@ class NextConfig:
     score_voxel: float | None = None
     """Planning-cloud voxel edge, metres (default: the frames' scene, else 1/200 of the box diagonal)."""
     candidates: CandidateSet | None = None
-    """Candidate poses replacing the shells (``--candidates-file``)."""
+    """Candidate poses replacing the shells (``--candidates-file``), in the input frame."""
+    up: str | None = None
+    """``--up``: an axis of the input frame or ``auto`` (None: ``z`` for frames nbvplan wrote, else ``auto``)."""
+    roi: tuple[float, float, float, float, float, float] | None = None
+    """Box ``xmin, ymin, zmin, xmax, ymax, zmax`` of the object of interest, input frame, metres."""
 
 
 @dataclass
@@ -86,6 +96,12 @@ class NextView:
     stop_reason: str
     spent_s: float
     spent_m: float
+    frame: WorldFrame | None = None
+    """The input's world frame and the rotation into the level frame planning used."""
+    interest: Interest | None = None
+    """The object the shells were placed around (level frame; None: the frames' own scene)."""
+    below_ground: int = 0
+    """Candidates left out because they lie below the ground plane."""
     choice: int | None = None
     scores: np.ndarray | None = None
     """(C,) float64 scorer value of every candidate (nan where not eligible)."""
@@ -93,37 +109,59 @@ class NextView:
     leg: dict = field(default_factory=dict)
 
 
-def _geometry(fs: FrameSet, config: NextConfig) -> tuple[np.ndarray, float, VoxelGrid, VoxelGrid, ShellConfig]:
-    """Centre, radius, reconstruction grid, planning grid and shells of the survey."""
-    meta = fs.meta.get("scene", {}) if isinstance(fs.meta.get("scene"), dict) else {}
-    use_meta = bool(meta) and config.center is None and config.radius is None and config.voxel is None and config.score_voxel is None
-    shells = config.shells
-    if use_meta:
-        try:
-            center = np.asarray(meta["center"], dtype=np.float64).reshape(3)
-            radius, voxel = float(meta["radius"]), float(meta["voxel_size"])
-            grid = VoxelGrid(origin=np.asarray(meta["grid_origin"], dtype=np.float64).reshape(3), size=voxel)
-            score_grid = grid
-            if "score_voxel_size" in meta:  # frames of versions before the planning grid have one grid
-                score = float(meta["score_voxel_size"])
-                if score != voxel:
-                    score_grid = VoxelGrid(origin=np.asarray(meta["score_grid_origin"], dtype=np.float64).reshape(3), size=score)
-            if shells is None:
-                sh = dict(meta["shells"])
-                sh["radii"] = tuple(sh["radii"])
-                shells = ShellConfig(**sh)
-        except (KeyError, TypeError, ValueError):
-            raise InputError(f"'{fs.source}': the nbvplan block is damaged; remove it or give --center and --radius") from None
-        return center, radius, grid, score_grid, shells
-    lo, hi = _cloud_box(fs)
-    center = np.asarray(config.center, dtype=np.float64) if config.center is not None else 0.5 * (lo + hi)
-    radius = float(config.radius) if config.radius is not None else 0.5 * float(np.linalg.norm(hi - lo))
+def _meta_geometry(fs: FrameSet, meta: dict, shells: ShellConfig | None) -> tuple[np.ndarray, float, VoxelGrid, VoxelGrid, ShellConfig]:
+    """Centre, radius, grids and shells of the scene the frames' ``nbvplan`` block records."""
+    try:
+        center = np.asarray(meta["center"], dtype=np.float64).reshape(3)
+        radius, voxel = float(meta["radius"]), float(meta["voxel_size"])
+        grid = VoxelGrid(origin=np.asarray(meta["grid_origin"], dtype=np.float64).reshape(3), size=voxel)
+        score_grid = grid
+        if "score_voxel_size" in meta:  # frames of versions before the planning grid have one grid
+            score = float(meta["score_voxel_size"])
+            if score != voxel:
+                score_grid = VoxelGrid(origin=np.asarray(meta["score_grid_origin"], dtype=np.float64).reshape(3), size=score)
+        if shells is None:
+            sh = dict(meta["shells"])
+            sh["radii"] = tuple(sh["radii"])
+            shells = ShellConfig(**sh)
+    except (KeyError, TypeError, ValueError):
+        raise InputError(f"'{fs.source}': the nbvplan block is damaged; remove it or give --center and --radius") from None
+    return center, radius, grid, score_grid, shells
+
+
+def _interest(level: FrameSet, wf: WorldFrame, config: NextConfig) -> Interest:
+    """The object the shells go around, in the level frame (``--roi``, ``--center``/``--radius``, else found)."""
+    points, _ = surface_samples(level, stride=2)
+    if len(points) == 0:
+        raise PlanningError(f"the frames of '{level.source}' hold no valid depth; check the depth files and --depth-scale")
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    if config.roi is not None:
+        box_lo, box_hi = np.asarray(config.roi[:3], dtype=np.float64), np.asarray(config.roi[3:], dtype=np.float64)
+        return Interest(wf.to_level(0.5 * (box_lo + box_hi)), 0.5 * float(np.linalg.norm(box_hi - box_lo)), "roi")
+    if config.center is not None or config.radius is not None:
+        center = wf.to_level(np.asarray(config.center, dtype=np.float64)) if config.center is not None else 0.5 * (lo + hi)
+        radius = float(config.radius) if config.radius is not None else 0.5 * float(np.linalg.norm(hi - lo))
+        return Interest(center, radius, "center/radius")
+    heights = None
+    if wf.ground is not None:
+        heights = points[:, 2] - wf.to_level(wf.ground.normal * wf.ground.offset)[2]
+    return object_of_interest(level, points, heights)
+
+
+def _geometry(level: FrameSet, wf: WorldFrame, config: NextConfig) -> tuple[np.ndarray, float, VoxelGrid, VoxelGrid, ShellConfig, Interest | None]:
+    """Centre, radius, reconstruction grid, planning grid and shells of the survey (level frame)."""
+    meta = level.meta.get("scene", {}) if isinstance(level.meta.get("scene"), dict) else {}
+    settings = (config.center, config.radius, config.voxel, config.score_voxel, config.roi)
+    if meta and wf.identity and all(v is None for v in settings):
+        return (*_meta_geometry(level, meta, config.shells), None)
+    interest = _interest(level, wf, config)
+    center, radius = interest.center, interest.radius
     if not np.isfinite(radius) or radius <= 0:
         raise InputError(f"radius {radius} is not a positive length; give --radius in metres")
     voxel = config.voxel if config.voxel is not None else 2.0 * radius * DEFAULT_VOXEL_REL
     score = config.score_voxel if config.score_voxel is not None else 2.0 * radius * DEFAULT_SCORE_VOXEL_REL
     grid, score_grid = grid_pair(center - radius, voxel, score)
-    return center, radius, grid, score_grid, shells or ShellConfig()
+    return center, radius, grid, score_grid, config.shells or ShellConfig(), interest
 
 
 def _cloud_box(fs: FrameSet) -> tuple[np.ndarray, np.ndarray]:
@@ -162,9 +200,16 @@ def next_view(fs: FrameSet, config: NextConfig = NextConfig(), scorer=None) -> N
         raise InputError(f"policy '{scorer.name}' needs the true mesh, which next does not have; use vin, coverage, random or uniform")
     if config.top < 1:
         raise InputError(f"--top {config.top} is not positive; give at least 1")
-    center, radius, grid, score_grid, shells = _geometry(fs, config)
+    up = config.up or ("z" if fs.meta.get("scene") else "auto")
+    wf = world_frame(fs, up)
+    fs = wf.level(fs)
+    center, radius, grid, score_grid, shells, interest = _geometry(fs, wf, config)
     k = fs.frames[-1].intrinsics
-    cands = config.candidates or hemisphere_shells(center, radius, k, shells)
+    if config.candidates is not None:
+        given = config.candidates
+        cands = CandidateSet(np.einsum("ij,njk->nik", wf.matrix, given.poses), given.intrinsics, wf.to_level(given.targets), given.shell)
+    else:
+        cands = hemisphere_shells(center, radius, k, shells)
     scene = FrameScene(cands, grid.size, grid, center, radius, cands.intrinsics, score_grid.size, score_grid)
     recon = Reconstruction(grid)
     score_recon = recon if score_grid is grid else Reconstruction(score_grid)
@@ -186,10 +231,15 @@ def next_view(fs: FrameSet, config: NextConfig = NextConfig(), scorer=None) -> N
     for length in legs:
         spent["s"] += float(budget.leg_seconds(length))
         spent["m"] += float(length)
-    out = NextView(scene, recon, len(fs), True, "", spent["s"], spent["m"])
+    out = NextView(scene, recon, len(fs), True, "", spent["s"], spent["m"], wf, interest)
     if config.max_views is not None and len(fs) >= config.max_views:
         out.stop_reason = "max views reached"
         return out
+    if wf.ground is not None:  # nobody flies under the floor
+        ground_z = wf.to_level(wf.ground.normal * wf.ground.offset)[2]
+        under = cands.positions[:, 2] <= ground_z + (budget.clearance_m or 0.0)
+        state.visited = state.visited | under
+        out.below_ground = int(under.sum())
     eligible, reason = eligible_candidates(state, budget, spent)
     if not eligible.any():
         out.stop_reason = reason
@@ -218,34 +268,52 @@ def next_view(fs: FrameSet, config: NextConfig = NextConfig(), scorer=None) -> N
 
 
 def next_document(nv: NextView, fs: FrameSet, config: NextConfig) -> dict:
-    """The JSON ``next`` prints: the view to fly to (``camera_to_world`` OpenCV axes), the ranking, what was spent."""
+    """The JSON ``next`` prints: the view to fly to (``camera_to_world``, OpenCV axes), the ranking,
+    what was spent, the world frame and the object of interest; every pose and point in the input's
+    own world frame."""
     c = nv.scene.candidates
+    wf = nv.frame
+    poses = c.poses if wf is None else wf.poses_to_input(c.poses)
+    targets = c.targets if wf is None else wf.to_input(c.targets)
 
     def view(i: int) -> dict:
         return {
             "candidate": i,
-            "camera_to_world": c.poses[i],
-            "position": c.positions[i],
-            "look_at": c.targets[i],
+            "camera_to_world": poses[i],
+            "position": poses[i, :3, 3],
+            "look_at": targets[i],
             "score": None if nv.scores is None else nv.scores[i],
         }
 
+    def to_input(p):
+        return p if wf is None else wf.to_input(p)
+
+    interest = None
+    if nv.interest is not None:
+        it = nv.interest
+        interest = {"method": it.method, "center": to_input(it.center), "radius_m": it.radius,
+                    "look_at": None if it.look_at is None else to_input(it.look_at)}
     doc = {
         "frames": nv.frames,
         "source": str(fs.source),
+        "format": fs.format or None,
         "policy": config.policy,
         "done": nv.done,
         "stop_reason": nv.stop_reason or None,
         "points": len(nv.recon),
         "voxel_size_m": nv.scene.voxel_size,
         "score_voxel_size_m": nv.scene.score_voxel_size,
-        "center": nv.scene.center,
+        "center": to_input(nv.scene.center),
         "radius_m": nv.scene.radius,
         "candidates": len(c),
+        "world_frame": None if wf is None else {**wf.describe(), "input_to_level": wf.matrix},
+        "object": interest,
+        "below_ground": nv.below_ground,
         "spent": {"seconds": nv.spent_s, "metres": nv.spent_m},
         "budget": {"time_s": config.budget.time_s, "distance_m": config.budget.distance_m, "clearance_m": config.budget.clearance_m, "select": config.budget.select},
         "next": None if nv.choice is None else {**view(nv.choice), "intrinsics": c.intrinsics.to_dict(), "leg": nv.leg},
         "ranking": [view(i) for i in nv.ranking],
-        "conventions": CONVENTIONS,
+        "notes": list(fs.notes) + ([] if wf is None else list(wf.notes)),
+        "conventions": CONVENTIONS if wf is None or wf.identity else {**CONVENTIONS, "world": "the input's own world frame (its up: world_frame.up), metres"},
     }
     return json_safe(doc)

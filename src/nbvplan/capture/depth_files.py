@@ -1,12 +1,14 @@
-"""Depth and colour image files: 16-bit PNG, float EXR and NPY depth; PNG/JPEG colour.
+"""Depth and colour image files: 16-bit PNG, PGM/PPM and TIFF, float EXR, TIFF and NPY depth; PNG/JPEG colour.
 
-Depth files: 16-bit PNG (``depth_scale`` units per metre, default 1000: millimetres), float EXR
-(metres, channel ``Z``, ``Y``, ``R`` or ``depth``) or ``.npy`` (float: metres; integer: scaled
-like PNG). Zero or non-finite depth means no return.
+Depth files: integer images (16-bit PNG, binary PGM/PPM as Kinect tools and SLAM books write
+them, 16-bit TIFF; ``depth_scale`` units per metre, default 1000: millimetres), float images (EXR
+channel ``Z``, ``Y``, ``R`` or ``depth``; 32-bit float TIFF: metres) or ``.npy`` (float: metres;
+integer: scaled like PNG). Zero or non-finite depth means no return.
 """
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import numpy as np
@@ -18,25 +20,46 @@ from ..errors import InputError
 DEPTH_FORMATS = ("npy", "png", "exr")
 """The depth file formats nbvplan writes (``--depth-format``)."""
 
+DEPTH_SUFFIXES = (".png", ".pgm", ".ppm", ".tif", ".tiff", ".exr", ".npy")
+"""The depth file suffixes nbvplan reads."""
+
+_PIL_SUFFIXES = (".png", ".pgm", ".ppm", ".tif", ".tiff")
+
+
+def natural_key(name: str) -> list:
+    """Sort key putting ``2.png`` before ``10.png``: digit runs compare as numbers."""
+    return [(0, int(t), t) if t.isdigit() else (1, 0, t.lower()) for t in re.split(r"(\d+)", name) if t]
+
+
+def list_images(folder: Path, suffixes=DEPTH_SUFFIXES) -> list[Path]:
+    """The files of ``folder`` with one of ``suffixes``, in natural order of their names."""
+    if not folder.is_dir():
+        return []
+    return sorted((p for p in folder.iterdir() if p.is_file() and p.suffix.lower() in suffixes), key=lambda p: natural_key(p.name))
+
 
 def read_depth(path: Path, depth_scale: float, where: str, float_scale: float = 1.0) -> np.ndarray:
-    """``(H, W) float32`` depth in metres (0: no return) from a PNG, EXR or NPY file.
+    """``(H, W) float32`` depth in metres (0: no return) from a depth image file (module docstring).
 
-    Integer values (PNG, integer NPY) are divided by ``depth_scale``; float NPY values are
-    multiplied by ``float_scale`` (1: metres); EXR holds metres.
+    Integer values (PNG, PGM, TIFF, integer NPY) are divided by ``depth_scale``; float values (NPY,
+    TIFF) are multiplied by ``float_scale`` (1: metres); EXR holds metres.
     """
     if not path.is_file():
-        raise InputError(f"{where}: depth file '{path}' does not exist; check the path (relative to the transforms.json)")
+        raise InputError(f"{where}: depth file '{path}' does not exist; check the path")
     suffix = path.suffix.lower()
     try:
-        if suffix == ".png":
+        if suffix in _PIL_SUFFIXES:
             from PIL import Image
 
             with Image.open(path) as im:
                 arr = np.array(im)
-            if arr.dtype == np.uint8 or arr.ndim != 2:
-                raise InputError(f"{where}: depth PNG '{path}' is not a 16-bit single-channel image; write depth as 16-bit PNG")
-            depth = arr.astype(np.float64) / depth_scale
+            kind = suffix.lstrip(".").upper()
+            if arr.dtype == np.uint8 or arr.dtype == bool or arr.ndim != 2:
+                raise InputError(f"{where}: depth {kind} '{path}' is not a 16-bit single-channel image (it is {arr.dtype}, shape {arr.shape}); give 16-bit depth")
+            if np.issubdtype(arr.dtype, np.floating):
+                depth = arr.astype(np.float64) * float_scale
+            else:
+                depth = arr.astype(np.float64) / depth_scale
         elif suffix == ".npy":
             arr = np.load(path, allow_pickle=False)
             if arr.ndim != 2 or not (np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer)):
@@ -53,11 +76,11 @@ def read_depth(path: Path, depth_scale: float, where: str, float_scale: float = 
                 arr = np.array(channels[name].pixels)
             depth = (arr if arr.ndim == 2 else arr[..., 0]).astype(np.float64)
         else:
-            raise InputError(f"{where}: unknown depth format '{path.suffix}' of '{path}'; give 16-bit .png, .exr or .npy")
+            raise InputError(f"{where}: unknown depth format '{path.suffix}' of '{path}'; give one of {', '.join(DEPTH_SUFFIXES)}")
     except InputError:
         raise
     except Exception as exc:  # a truncated or foreign file: PIL, NumPy and OpenEXR raise their own types
-        raise InputError(f"{where}: depth file '{path}' cannot be read ({exc}); give a 16-bit PNG, float EXR or .npy") from None
+        raise InputError(f"{where}: depth file '{path}' cannot be read ({exc}); give a 16-bit PNG/PGM/TIFF, float EXR/TIFF or .npy") from None
     depth[~np.isfinite(depth) | (depth < 0)] = 0.0
     return depth.astype(np.float32)
 

@@ -4,10 +4,34 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 
 from ..camera import Intrinsics, pixel_directions
+
+CameraAxes = Literal["opencv", "opengl"]
+"""The camera axes of recorded poses: OpenCV (x right, y down, z forward) or OpenGL (x right, y up, z back)."""
+
+
+@dataclass(frozen=True)
+class ReadOptions:
+    """How to read a recorded capture (the ``next`` options ``--format`` ... ``--camera-axes``)."""
+
+    format: str | None = None
+    """A name of :data:`nbvplan.capture.formats.FORMATS`, or None to tell it from the path."""
+    depth_scale: float | None = None
+    """Integer depth units per metre (None: the format's own, else 1000)."""
+    poses: Path | None = None
+    """Pose file (any layout of :mod:`.poses`); for a Redwood folder, which ``.log``."""
+    intrinsics: str | None = None
+    """``fx,fy,cx,cy``, a calibration name or an intrinsics file (:mod:`.intrinsics`)."""
+    poses_invert: bool = False
+    """The pose file holds world-to-camera matrices."""
+    camera_axes: CameraAxes = "opencv"
+    """The camera axes of the pose file."""
+    max_dt: float = 0.02
+    """Largest time difference, seconds, at which a pose is associated with a frame by timestamp."""
 
 
 @dataclass
@@ -50,6 +74,10 @@ class FrameSet:
     """The depth file of each frame (for messages)."""
     meta: dict = field(default_factory=dict)
     """The ``nbvplan`` block of a transforms.json written by nbvplan (empty otherwise)."""
+    format: str = ""
+    """The name of the format they were read as."""
+    notes: list[str] = field(default_factory=list)
+    """Warnings for the user (e.g. frames left out for want of a pose), one line each."""
 
     def __len__(self) -> int:
         return len(self.frames)

@@ -1,7 +1,8 @@
 """nerfstudio ``transforms.json`` frame folders: read what users have, write what nerfstudio reads.
 
-Intrinsics ``fl_x, fl_y, cx, cy, w, h`` (top level, or per frame; ``camera_angle_x`` for the
-focal length), and per frame ``file_path`` (colour, optional), ``depth_file_path`` and
+Intrinsics ``fl_x, fl_y, cx, cy, w, h`` (top level, or per frame; ``camera_angle_x`` or
+``camera_angle_y`` for the focal length, as the original NeRF files give it, with the image size then
+read from the first frame's image), and per frame ``file_path`` (colour, optional), ``depth_file_path`` and
 ``transform_matrix``, a camera-to-world matrix in the OpenGL/Blender camera convention (x right,
 y up, z backwards). It is turned into nbvplan's OpenCV axes on read (``T_cv = T_gl @ diag(1, -1,
 -1, 1)``). nerfstudio puts pixel centres at half-integers (``cx = W / 2`` for a centred principal
@@ -24,42 +25,79 @@ from ..camera import Intrinsics, check_pose, opengl_to_opencv
 from ..errors import InputError
 from ..io import read_json, write_json_atomic
 from .depth_files import DEPTH_FORMATS, read_color, read_depth, write_depth
-from .frame import Frame, FrameSet
+from .frame import Frame, FrameSet, ReadOptions
+from .intrinsics import check_intrinsics
 from .noise import normals_from_depth
+from .poses import check_distinct
 
 TRANSFORMS = "transforms.json"
 _DISTORTION = ("k1", "k2", "k3", "k4", "p1", "p2")
 
 
-def _intrinsics(d: dict, where: str, fallback: Intrinsics | None) -> Intrinsics:
+def _intrinsics(d: dict, where: str, fallback: Intrinsics | None, size: tuple[int, int] | None = None) -> Intrinsics:
+    """The intrinsics of a transforms.json's top level or one frame (``fallback``: the top level's;
+    ``size``: ``(w, h)`` of the images, for files that give only ``camera_angle_x``)."""
     keys = ("fl_x", "fl_y", "cx", "cy", "w", "h")
-    if not any(k in d for k in keys + ("camera_angle_x",)):
+    if not any(k in d for k in keys + ("camera_angle_x", "camera_angle_y")):
         if fallback is None:
-            raise InputError(f"{where}: no intrinsics; give fl_x, fl_y, cx, cy, w, h")
+            raise InputError(f"{where}: no intrinsics; give fl_x, fl_y, cx, cy, w, h (or camera_angle_x)")
         return fallback
     try:
-        w, h = int(d.get("w", fallback.width if fallback else None)), int(d.get("h", fallback.height if fallback else None))
+        base = (fallback.width, fallback.height) if fallback else size
+        w = int(d["w"]) if "w" in d else (base[0] if base else None)
+        h = int(d["h"]) if "h" in d else (base[1] if base else None)
+        if w is None or h is None:
+            raise InputError(f"{where}: no image size; give w and h")
         if "fl_x" in d:
             fx = float(d["fl_x"])
         elif "camera_angle_x" in d:
             fx = 0.5 * w / math.tan(0.5 * float(d["camera_angle_x"]))
+        elif "camera_angle_y" in d:
+            fx = 0.5 * h / math.tan(0.5 * float(d["camera_angle_y"]))
         else:
             fx = fallback.fx
-        fy = float(d.get("fl_y", fx))
+        if "fl_y" in d:
+            fy = float(d["fl_y"])
+        elif "camera_angle_y" in d and "fl_x" not in d:
+            fy = 0.5 * h / math.tan(0.5 * float(d["camera_angle_y"]))
+        else:
+            fy = fx if ("fl_x" in d or "camera_angle_x" in d or fallback is None) else fallback.fy
         same = fallback is not None and (w, h) == (fallback.width, fallback.height)
         cx = float(d["cx"]) - 0.5 if "cx" in d else (fallback.cx if same else (w - 1) / 2.0)
         cy = float(d["cy"]) - 0.5 if "cy" in d else (fallback.cy if same else (h - 1) / 2.0)
     except (TypeError, ValueError, AttributeError):
         raise InputError(f"{where}: intrinsics are incomplete or not numbers; give fl_x, fl_y, cx, cy, w, h") from None
-    if not (w > 0 and h > 0 and fx > 0 and fy > 0 and all(map(math.isfinite, (fx, fy, cx, cy)))):
-        raise InputError(f"{where}: intrinsics w={w} h={h} fl_x={fx} fl_y={fy} are not positive; check the file")
+    if not (w > 0 and h > 0):
+        raise InputError(f"{where}: image size w={w} h={h} is not positive; check the file")
     model = d.get("camera_model", "OPENCV")
     if model not in ("OPENCV", "PINHOLE", "SIMPLE_PINHOLE"):
         raise InputError(f"{where}: camera_model '{model}' is not a pinhole model; undistort the frames to PINHOLE first")
     bad = [k for k in _DISTORTION if float(d.get(k, 0.0) or 0.0) != 0.0]
     if bad:
         raise InputError(f"{where}: distortion {', '.join(bad)} is not zero; undistort the frames first (ns-process-data does)")
-    return Intrinsics(fx, fy, cx, cy, w, h)
+    return check_intrinsics(Intrinsics(fx, fy, cx, cy, w, h), where)
+
+
+def _image_size(doc: dict, root: Path, where: str) -> tuple[int, int] | None:
+    """``(w, h)`` of the first frame's depth (else colour) image, for files without ``w``/``h``."""
+    entries = doc.get("frames") or [{}]
+    first = entries[0] if isinstance(entries[0], dict) else {}
+    for key in ("depth_file_path", "file_path"):
+        if first.get(key):
+            p = root / str(first[key])
+            if p.suffix.lower() in (".npy", ".exr"):
+                if key == "depth_file_path":
+                    d = read_depth(p, 1000.0, where)
+                    return d.shape[1], d.shape[0]
+                continue
+            try:
+                from PIL import Image
+
+                with Image.open(p) as im:
+                    return im.size
+            except Exception:
+                continue
+    return None
 
 
 def nerfstudio_intrinsics(k: Intrinsics) -> dict:
@@ -67,12 +105,20 @@ def nerfstudio_intrinsics(k: Intrinsics) -> dict:
     return {"camera_model": "OPENCV", "fl_x": k.fx, "fl_y": k.fy, "cx": k.cx + 0.5, "cy": k.cy + 0.5, "w": k.width, "h": k.height}
 
 
-def read_transforms(path: Path, depth_scale: float | None = None) -> FrameSet:
+def find_transforms(path: Path) -> Path | None:
+    """The transforms.json ``path`` is or holds, or None."""
+    if path.is_file() and path.suffix.lower() == ".json":
+        return path
+    return path / TRANSFORMS if (path / TRANSFORMS).is_file() else None
+
+
+def read_transforms(path: Path, options: ReadOptions | None = None) -> FrameSet:
     """Frames of a nerfstudio ``transforms.json`` (see the module docstring).
 
-    ``depth_scale`` (units per metre) overrides the file's ``depth_unit_scale_factor``, which
-    nerfstudio multiplies every depth value by; with neither, integer depth is millimetres.
+    ``options.depth_scale`` (units per metre) overrides the file's ``depth_unit_scale_factor``,
+    which nerfstudio multiplies every depth value by; with neither, integer depth is millimetres.
     """
+    depth_scale = None if options is None else options.depth_scale
     doc = read_json(path, "frames file", "a nerfstudio transforms.json")
     if not isinstance(doc, dict):
         raise InputError(f"'{path}' is not a JSON object; give a nerfstudio transforms.json")
@@ -90,13 +136,15 @@ def read_transforms(path: Path, depth_scale: float | None = None) -> FrameSet:
         if factor is not None and not (math.isfinite(factor) and factor > 0):
             raise InputError(f"'{path}': depth_unit_scale_factor {doc.get('depth_unit_scale_factor')!r} is not a positive number; fix it or pass --depth-scale")
         depth_scale, float_scale = (1000.0, 1.0) if factor is None else (1.0 / factor, factor)
-    top = _intrinsics(doc, f"'{path}'", None) if any(k in doc for k in ("fl_x", "w", "camera_angle_x")) else None
+    top = None
+    if any(k in doc for k in ("fl_x", "w", "camera_angle_x", "camera_angle_y")):
+        top = _intrinsics(doc, f"'{path}'", None, _image_size(doc, root, f"'{path}'") if "w" not in doc else None)
     frames, names = [], []
     for i, e in enumerate(entries):
         where = f"'{path}' frames[{i}]"
         if not isinstance(e, dict):
             raise InputError(f"{where} is not an object; give file_path, depth_file_path and transform_matrix")
-        k = _intrinsics(e, where, top)
+        k = _intrinsics(e, where, top, None if top is not None or "w" in e else _image_size({"frames": [e]}, root, where))
         if "depth_file_path" not in e:
             raise InputError(f"{where} has no 'depth_file_path'; nbvplan needs a depth image for every frame")
         if "transform_matrix" not in e:
@@ -129,6 +177,7 @@ def read_transforms(path: Path, depth_scale: float | None = None) -> FrameSet:
         color = read_color(root / str(e["file_path"]), depth.shape) if e.get("file_path") else None
         frames.append(Frame(depth, normals, pose, k, color))
         names.append(str(dpath))
+    check_distinct(np.stack([f.pose for f in frames]), names, f"'{path}'")
     meta = doc.get("nbvplan") if isinstance(doc.get("nbvplan"), dict) else {}
     return FrameSet(frames, path, names, meta)
 

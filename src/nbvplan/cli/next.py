@@ -11,6 +11,7 @@ from rich.table import Table
 from ..budget import Budget
 from ..candidates import ShellConfig, load_candidates
 from ..capture.formats import read_frames
+from ..capture.frame import ReadOptions
 from ..errors import InputError, OutputExistsError
 from ..io import write_atomic
 from ..scoring import make_scorer, policy_names
@@ -19,12 +20,14 @@ from .app import app, console, handle_errors
 from .options import (
     GRID_OPTIONS,
     Policy,
+    UpChoice,
     WeightsOpt,
     budget_options,
     check_grid,
     next_shell_options,
     parse_numbers,
     positive_length,
+    read_options,
 )
 
 VoxelOpt, ScoreVoxelOpt = GRID_OPTIONS["voxel"][0], GRID_OPTIONS["score_voxel"][0]
@@ -32,10 +35,11 @@ VoxelOpt, ScoreVoxelOpt = GRID_OPTIONS["voxel"][0], GRID_OPTIONS["score_voxel"][
 
 @app.command("next")
 @handle_errors
+@read_options
 @next_shell_options
 @budget_options
 def next_cmd(
-    frames: Annotated[Path, typer.Argument(help="A transforms.json (or its folder), or an Open3D/Redwood folder (depth/, trajectory.log).")],
+    frames: Annotated[Path, typer.Argument(help="A transforms.json (or its folder), a TUM RGB-D sequence, an Open3D/Redwood folder, or a folder of depth images with --poses and --intrinsics.")],
     policy: Annotated[Policy, typer.Option("--policy", help=f"The policy ({', '.join(policy_names(ground_truth=False))}; the oracle needs the mesh).")] = Policy.vin,
     top: Annotated[int, typer.Option("--top", help="How many ranked candidates to list.")] = 5,
     max_views: Annotated[Optional[int], typer.Option("--max-views", help="No next view once this many frames are in.")] = None,
@@ -43,14 +47,16 @@ def next_cmd(
     json_out: Annotated[bool, typer.Option("--json", help="Print the result as one line of JSON to stdout.")] = False,
     cloud: Annotated[Optional[Path], typer.Option("--cloud", help="Also write the fused reconstruction (with colours, if the frames have them) as PLY.")] = None,
     force: Annotated[bool, typer.Option("--force", help="Overwrite an existing --cloud file.")] = False,
-    center: Annotated[Optional[str], typer.Option("--center", help="Centre of the candidate shells x,y,z in metres (default: the frames' scene, else the cloud's box).")] = None,
+    center: Annotated[Optional[str], typer.Option("--center", help="Centre of the candidate shells x,y,z in metres, in the frames' world (default: the frames' scene, else the object of interest).")] = None,
     radius: Annotated[Optional[float], typer.Option("--radius", help="Bounding radius the shell radii multiply, metres.")] = None,
     voxel: VoxelOpt = None,
     score_voxel: ScoreVoxelOpt = None,
     candidates_file: Annotated[Optional[Path], typer.Option("--candidates-file", help="JSON list of candidate poses replacing the shells.")] = None,
-    depth_scale: Annotated[Optional[float], typer.Option("--depth-scale", help="Integer depth units per metre (default: the file's own, else 1000).")] = None,
+    up: Annotated[Optional[UpChoice], typer.Option("--up", help="Up axis of the frames' world, or auto: estimated from the cameras and the floor [default: z for frames nbvplan wrote, else auto].")] = None,
+    roi: Annotated[Optional[str], typer.Option("--roi", help="Box around the object of interest, xmin,ymin,zmin,xmax,ymax,zmax in metres, in the frames' world (default: the part of the scan above the ground nearest where the cameras looked).")] = None,
     weights: WeightsOpt = None,
     *,
+    read_options: ReadOptions,
     shell_config: Optional[ShellConfig],
     budget: Budget,
 ) -> None:
@@ -69,7 +75,12 @@ def next_cmd(
     if max_views is not None and max_views < 1:
         raise InputError(f"--max-views {max_views} is not positive")
     check_grid(voxel, score_voxel)
-    fs = read_frames(frames, depth_scale)
+    box = None
+    if roi is not None:
+        box = parse_numbers(roi, "--roi")
+        if len(box) != 6 or not all(lo < hi for lo, hi in zip(box[:3], box[3:])):
+            raise InputError(f"--roi '{roi}' needs six numbers xmin,ymin,zmin,xmax,ymax,zmax with each min below its max")
+    fs = read_frames(frames, read_options)
     cands = None
     if candidates_file is not None:
         centre = c if c is not None else cloud_center(fs)  # the default look-at of entries without one
@@ -77,14 +88,24 @@ def next_cmd(
     cfg = NextConfig(
         policy=name, weights=str(scorer.weights) if name == "vin" else None, top=top, seed=seed, max_views=max_views,
         budget=budget, center=c, radius=radius, shells=shell_config, voxel=voxel, score_voxel=score_voxel, candidates=cands,
+        up=None if up is None else up.value, roi=box,
     )
     if cloud is not None and cloud.exists() and not force:
         raise OutputExistsError(f"'{cloud}' exists; pass --force to overwrite it or give another --cloud")
     nv = next_view(fs, cfg, scorer)
     doc = next_document(nv, fs, cfg)
     if cloud is not None:
-        write_atomic(cloud, nv.recon.write_ply)
+        rotation = None if nv.frame is None else nv.frame.rotation.T
+        write_atomic(cloud, lambda p: nv.recon.write_ply(p, rotation))
     con = console()
+    for note in doc["notes"]:
+        con.print(f"warning: {note}" if not note.startswith("up from") else note)
+    wf, obj = doc["world_frame"], doc["object"]
+    if wf is not None and nv.frame is not None and not nv.frame.identity:
+        ground = "" if wf["ground"] is None else f", ground {-wf['ground']['offset_m']:.2f} m along -up from the origin"
+        con.print(f"up ({', '.join(f'{x:.3f}' for x in wf['up'])}) from {wf['method']}{ground}")
+    if obj is not None:
+        con.print(f"object of interest ({obj['method']}): centre ({', '.join(f'{x:.2f}' for x in obj['center'])}), radius {obj['radius_m']:.2f} m")
     if nv.done:
         con.print(f"{nv.frames} frames, {len(nv.recon)} points: no next view ({nv.stop_reason})")
     else:

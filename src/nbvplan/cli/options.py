@@ -19,12 +19,15 @@ import typer
 from ..budget import Budget, Select, parse_speed
 from ..candidates import ShellConfig
 from ..capture.depth_files import DEPTH_FORMATS
+from ..capture.formats import FORMATS
+from ..capture.frame import CameraAxes, ReadOptions
 from ..capture.noise import NOISE_MODELS
 from ..errors import InputError
 from ..groundtruth import Accuracy, GTMode
 from ..mesh import MeshOptions, UpAxis
 from ..scene import SceneConfig
 from ..scoring import SCORERS
+from ..world_frame import UP_CHOICES
 
 
 def choices(name: str, values) -> type[Enum]:
@@ -39,6 +42,9 @@ NoiseChoice = choices("NoiseChoice", NOISE_MODELS)
 SelectChoice = choices("SelectChoice", Select)
 DepthFormat = choices("DepthFormat", DEPTH_FORMATS)
 Policy = choices("Policy", tuple(SCORERS))
+FrameFormat = choices("FrameFormat", tuple(FORMATS))
+UpChoice = choices("UpChoice", UP_CHOICES)
+CameraAxesChoice = choices("CameraAxesChoice", CameraAxes)
 
 
 def parse_numbers(text: str, what: str, kind: type = float) -> tuple:
@@ -218,6 +224,28 @@ def _budget(time_budget: float | None, distance_budget: float | None, speed: str
 
 budget_options = option_group(BUDGET_OPTIONS, _budget, "budget")
 """Adds the time, distance, speed, clearance and selection options; the command receives ``budget: Budget``."""
+
+# ------------------------------------------------------------------------- recorded frames
+
+READ_OPTIONS = {
+    "frame_format": (Annotated[Optional[FrameFormat], typer.Option("--format", help="Format of FRAMES (default: told from what the path holds).")], None),
+    "poses": (Annotated[Optional[Path], typer.Option("--poses", help="Pose file: [t] tx ty tz qx qy qz qw (TUM), KITTI 3x4 rows, 4x4 matrices or an Open3D .log; relative to the working directory or to FRAMES.")], None),
+    "intrinsics": (Annotated[Optional[str], typer.Option("--intrinsics", help="fx,fy,cx,cy in pixels, freiburg1|freiburg2|freiburg3, or a file (Open3D JSON, COLMAP cameras.txt, 3x3 K).")], None),
+    "poses_invert": (Annotated[bool, typer.Option("--poses-invert", help="The pose file holds world-to-camera matrices.")], False),
+    "camera_axes": (Annotated[CameraAxesChoice, typer.Option("--camera-axes", help="Camera axes of the pose file: opencv (y down, z forward) or opengl (y up, z back).")], CameraAxesChoice("opencv")),
+    "depth_scale": (Annotated[Optional[float], typer.Option("--depth-scale", help="Integer depth units per metre (default: the format's own: 5000 for TUM, else 1000).")], None),
+}
+
+
+def _read_options(frame_format, poses, intrinsics, poses_invert, camera_axes, depth_scale) -> ReadOptions:
+    return ReadOptions(
+        format=None if frame_format is None else frame_format.value, depth_scale=depth_scale, poses=poses,
+        intrinsics=intrinsics, poses_invert=poses_invert, camera_axes=camera_axes.value,
+    )
+
+
+read_options = option_group(READ_OPTIONS, _read_options, "read_options")
+"""Adds --format, --poses, --intrinsics, --poses-invert, --camera-axes and --depth-scale; the command receives ``read_options: ReadOptions``."""
 
 # -------------------------------------------------------------------------- single options
 

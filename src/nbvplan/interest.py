@@ -1,0 +1,98 @@
+"""The object of interest in a recorded capture: where the candidate shells go.
+
+A real capture holds the ground and whatever stood around the object. The object is taken to be
+the connected part of the scan above the ground that lies nearest the point the cameras looked at:
+
+1. **Look-at point.** The point nearest to all the cameras' optical axes (least squares); where the
+   axes are close to parallel (a camera moving forwards), the mean of the surface points at the
+   image centres instead.
+2. **Above the ground.** Surface samples higher than :data:`GROUND_MARGIN` voxels above the ground
+   plane (when one was found), so the floor does not join everything into one part.
+3. **Parts.** The samples are binned into voxels of 1/100 of the scan's box diagonal and split into
+   26-connected components (SciPy); the component holding at least :data:`MIN_PART_SHARE` of the
+   samples with the sample nearest the look-at point is the object. Its bounding box gives the
+   shells' centre and radius.
+
+``--roi`` (a box) or ``--center``/``--radius`` replace the choice. Everything here works in the
+level frame (:mod:`nbvplan.world_frame`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .capture.frame import FrameSet
+
+GROUND_MARGIN = 3.0
+"""Samples within this many component voxels above the ground plane count as ground."""
+MIN_PART_SHARE = 0.01
+"""A component must hold this share of the above-ground samples to be the object."""
+PART_VOXELS = 100
+"""Component voxel: the scan's box diagonal over this."""
+
+
+@dataclass(frozen=True)
+class Interest:
+    """The object the shells are placed around (level frame)."""
+
+    center: np.ndarray
+    """(3,) float64 centre of its bounding box, metres."""
+    radius: float
+    """Half its box diagonal, metres."""
+    method: str
+    """How it was chosen: ``look-at part``, ``roi``, ``center/radius``, ``scan box``."""
+    look_at: np.ndarray | None = None
+    """(3,) float64 the cameras' look-at point, when it was used."""
+
+
+def look_at_point(fs: FrameSet) -> np.ndarray:
+    """``(3,) float64`` point the cameras looked at (module docstring, step 1)."""
+    centres = fs.positions
+    axes = np.stack([f.pose[:3, 2] for f in fs.frames])
+    proj = np.eye(3)[None] - axes[:, :, None] * axes[:, None, :]
+    a = proj.sum(axis=0)
+    if len(fs) >= 2 and np.linalg.eigvalsh(a / len(fs))[0] > 0.05:  # axes spread by more than ~13 degrees
+        return np.linalg.solve(a, np.einsum("nij,nj->i", proj, centres))
+    hits = []
+    for f, c, d in zip(fs.frames, centres, axes):
+        h, w = f.depth.shape
+        win = f.depth[int(0.4 * h) : int(0.6 * h) + 1, int(0.4 * w) : int(0.6 * w) + 1]
+        valid = win[win > 0]
+        if len(valid):
+            hits.append(c + float(np.median(valid)) * d)
+    return np.mean(hits, axis=0) if hits else centres.mean(axis=0)
+
+
+def _components(points: np.ndarray, voxel: float) -> np.ndarray:
+    """``(N,) int64`` 26-connected component label of each point's voxel."""
+    from scipy import ndimage  # deferred: SciPy's import is slow
+
+    lo = points.min(axis=0)
+    ijk = np.floor((points - lo) / voxel).astype(np.int64)
+    grid = np.zeros(tuple(ijk.max(axis=0) + 1), dtype=bool)
+    grid[tuple(ijk.T)] = True
+    labels, _ = ndimage.label(grid, structure=np.ones((3, 3, 3), dtype=bool))
+    return labels[tuple(ijk.T)].astype(np.int64)
+
+
+def object_of_interest(fs: FrameSet, points: np.ndarray, ground_height: np.ndarray | None) -> Interest:
+    """The part of the scan ``points`` ``(N, 3)`` (level frame) nearest the cameras' look-at point.
+
+    ``ground_height``: ``(N,)`` height of each point above the ground plane, metres, or None.
+    """
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    voxel = max(float(np.linalg.norm(hi - lo)) / PART_VOXELS, 1e-6)
+    target = look_at_point(fs)
+    keep = points if ground_height is None else points[ground_height > GROUND_MARGIN * voxel]
+    if len(keep) < 10:
+        return Interest(0.5 * (lo + hi), 0.5 * float(np.linalg.norm(hi - lo)), "scan box", target)
+    labels = _components(keep, voxel)
+    sizes = np.bincount(labels)
+    big = sizes[labels] >= MIN_PART_SHARE * len(keep)
+    d = np.linalg.norm(keep - target, axis=1)
+    d[~big] = np.inf
+    part = keep[labels == labels[int(np.argmin(d))]]
+    plo, phi = part.min(axis=0), part.max(axis=0)
+    return Interest(0.5 * (plo + phi), max(0.5 * float(np.linalg.norm(phi - plo)), voxel), "look-at part", target)
