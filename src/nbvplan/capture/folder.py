@@ -140,4 +140,4 @@ def _read(folder: Path, pose_path: Path, intrinsics: str, opts: ReadOptions) -> 
             raise InputError(f"'{dp}' is {depth.shape[1]}x{depth.shape[0]} but the first depth image and the intrinsics are {k.width}x{k.height}; give depth at one image size")
         color = read_color(cp, depth.shape) if cp is not None else None
         frames.append(Frame(depth, normals_from_depth(depth, pose, k), pose, k, color))
-    return FrameSet(frames, folder, [str(p) for p in files], {}, notes=notes)
+    return FrameSet(frames, folder, [str(p) for p in files], {}, notes=notes, depth_scale=depth_scale)

@@ -78,6 +78,8 @@ class FrameSet:
     """The name of the format they were read as."""
     notes: list[str] = field(default_factory=list)
     """Warnings for the user (e.g. frames left out for want of a pose), one line each."""
+    depth_scale: float | None = None
+    """Integer depth units per metre the depth files were read with (None: not known)."""
 
     def __len__(self) -> int:
         return len(self.frames)

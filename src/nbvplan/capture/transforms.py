@@ -179,7 +179,7 @@ def read_transforms(path: Path, options: ReadOptions | None = None) -> FrameSet:
         names.append(str(dpath))
     check_distinct(np.stack([f.pose for f in frames]), names, f"'{path}'")
     meta = doc.get("nbvplan") if isinstance(doc.get("nbvplan"), dict) else {}
-    return FrameSet(frames, path, names, meta)
+    return FrameSet(frames, path, names, meta, depth_scale=depth_scale)
 
 
 def _frame_entry(folder: Path, index: int, frame: Frame, depth_format: str, depth_scale: float) -> dict:

@@ -90,4 +90,4 @@ def read_tum(folder: Path, opts: ReadOptions) -> FrameSet:
             raise InputError(f"'{dp}' is {depth.shape[1]}x{depth.shape[0]}, not {k.width}x{k.height} like the first depth image")
         color = read_color(colors[j], depth.shape) if colors[j] is not None else None
         frames.append(Frame(depth, normals_from_depth(depth, poses[j], k), poses[j], k, color))
-    return FrameSet(frames, folder, [str(folder / n) for n in names], {}, notes=notes)
+    return FrameSet(frames, folder, [str(folder / n) for n in names], {}, notes=notes, depth_scale=depth_scale)
