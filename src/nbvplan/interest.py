@@ -4,8 +4,8 @@ A real capture holds the ground and whatever stood around the object. The object
 the connected part of the scan above the ground that lies nearest the point the cameras looked at:
 
 1. **Look-at point.** The point nearest to all the cameras' optical axes (least squares); where the
-   axes are close to parallel (a camera moving forwards), the mean of the surface points at the
-   image centres instead.
+   axes are close to parallel (a camera moving forwards), the mean over the cameras of the point on
+   each axis at the median depth of the scan seen in the middle of its image instead.
 2. **Above the ground.** Surface samples higher than :data:`GROUND_MARGIN` voxels above the ground
    plane (when one was found), so the floor does not join everything into one part.
 3. **Parts.** The samples are binned into voxels of 1/100 of the scan's box diagonal and split into
@@ -23,6 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .camera import project
 from .capture.frame import FrameSet
 
 GROUND_MARGIN = 3.0
@@ -47,8 +48,8 @@ class Interest:
     """(3,) float64 the cameras' look-at point, when it was used."""
 
 
-def look_at_point(fs: FrameSet) -> np.ndarray:
-    """``(3,) float64`` point the cameras looked at (module docstring, step 1)."""
+def look_at_point(fs: FrameSet, points: np.ndarray) -> np.ndarray:
+    """``(3,) float64`` point the cameras looked at (module docstring, step 1); ``points`` ``(N, 3)``: the scan's surface samples."""
     centres = fs.positions
     axes = np.stack([f.pose[:3, 2] for f in fs.frames])
     proj = np.eye(3)[None] - axes[:, :, None] * axes[:, None, :]
@@ -57,11 +58,11 @@ def look_at_point(fs: FrameSet) -> np.ndarray:
         return np.linalg.solve(a, np.einsum("nij,nj->i", proj, centres))
     hits = []
     for f, c, d in zip(fs.frames, centres, axes):
-        h, w = f.depth.shape
-        win = f.depth[int(0.4 * h) : int(0.6 * h) + 1, int(0.4 * w) : int(0.6 * w) + 1]
-        valid = win[win > 0]
-        if len(valid):
-            hits.append(c + float(np.median(valid)) * d)
+        uv, z = project(points, f.pose, f.intrinsics)
+        k = f.intrinsics
+        central = (z > 0) & (np.abs(uv[:, 0] - k.cx) <= 0.1 * k.width) & (np.abs(uv[:, 1] - k.cy) <= 0.1 * k.height)
+        if central.any():
+            hits.append(c + float(np.median(z[central])) * d)
     return np.mean(hits, axis=0) if hits else centres.mean(axis=0)
 
 
@@ -84,7 +85,7 @@ def object_of_interest(fs: FrameSet, points: np.ndarray, ground_height: np.ndarr
     """
     lo, hi = points.min(axis=0), points.max(axis=0)
     voxel = max(float(np.linalg.norm(hi - lo)) / PART_VOXELS, 1e-6)
-    target = look_at_point(fs)
+    target = look_at_point(fs, points)
     keep = points if ground_height is None else points[ground_height > GROUND_MARGIN * voxel]
     if len(keep) < 10:
         return Interest(0.5 * (lo + hi), 0.5 * float(np.linalg.norm(hi - lo)), "scan box", target)

@@ -14,8 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .camera import backproject
-from .capture.frame import Frame
+from .camera import Intrinsics, backproject, project
+from .capture.frame import Frame, ScanCloud
 from .open3d_loader import import_open3d
 
 _BITS = 21
@@ -191,6 +191,57 @@ class Reconstruction:
         recon.keys, recon.count, recon.normal_sum, recon.depth_sum = uniq, count, normal_sum, depth_sum
         recon.visibility = np.bincount(pairs // len(frames), minlength=len(uniq)).astype(np.int64)
         recon.views = len(frames)
+        return recon
+
+    @classmethod
+    def from_cloud(cls, cloud: ScanCloud, poses: np.ndarray, intrinsics: Intrinsics, grid: VoxelGrid, zbuffer_px: int = 4) -> "Reconstruction":
+        """The reconstruction of a partial scan given as points, seen from ``poses`` ``(F, 4, 4)``.
+
+        The cloud is voxelised into ``grid``; a camera sees a voxel when one of its points projects
+        into the image in front of the camera and is no more than two voxels behind the nearest
+        point in its z-buffer cell (``zbuffer_px`` pixels square: coarser than a pixel, so that a
+        sparse cloud still hides what lies behind it). Visibility counts those cameras, depth is the
+        mean camera depth over them; a voxel no camera passes keeps visibility 1 (some camera saw
+        it, or it would not be in the scan) and its nearest camera's distance.
+        """
+        recon = cls(grid)
+        pts = np.asarray(cloud.points, dtype=np.float64)
+        keys = grid.keys(pts)
+        uniq, inv, count = np.unique(keys, return_inverse=True, return_counts=True)
+        n = len(uniq)
+        normal_sum = np.stack([np.bincount(inv, weights=cloud.normals[:, a], minlength=n) for a in range(3)], axis=1)
+        seen = np.zeros(n, dtype=np.int64)
+        samples = np.zeros(n, dtype=np.int64)
+        depth_sum = np.zeros(n, dtype=np.float64)
+        cw, ch = -(-intrinsics.width // zbuffer_px), -(-intrinsics.height // zbuffer_px)
+        tol = 2.0 * grid.size
+        for pose in np.asarray(poses, dtype=np.float64):
+            uv, z = project(pts, pose, intrinsics)
+            ok = (z > 1e-6) & (uv[:, 0] >= -0.5) & (uv[:, 0] < intrinsics.width - 0.5) & (uv[:, 1] >= -0.5) & (uv[:, 1] < intrinsics.height - 0.5)
+            idx = np.flatnonzero(ok)
+            cell = (np.floor((uv[idx, 1] + 0.5) / zbuffer_px).astype(np.int64) * cw
+                    + np.floor((uv[idx, 0] + 0.5) / zbuffer_px).astype(np.int64))
+            zmin = np.full(cw * ch, np.inf)
+            np.minimum.at(zmin, cell, z[idx])
+            vis = idx[z[idx] <= zmin[cell] + tol]
+            np.add.at(samples, inv[vis], 1)
+            np.add.at(depth_sum, inv[vis], z[vis])
+            seen[np.unique(inv[vis])] += 1
+        lone = samples == 0
+        if lone.any():
+            from scipy.spatial import cKDTree  # deferred: SciPy's import is slow
+
+            centers = grid.centers(uniq[lone])
+            depth_sum[lone] = cKDTree(np.asarray(poses)[:, :3, 3]).query(centers)[0]
+        recon.keys, recon.normal_sum, recon.depth_sum = uniq, normal_sum, depth_sum
+        recon.count = np.maximum(samples, 1)
+        recon.visibility = np.maximum(seen, 1)
+        if cloud.colors is not None:
+            recon.color_sum = _color_sums(inv, cloud.colors.astype(np.float64), n) * (recon.count / count)[:, None]
+            recon.color_count = recon.count.copy()
+        else:
+            recon.color_sum, recon.color_count = np.zeros((n, 3)), np.zeros(n, dtype=np.int64)
+        recon.views = len(poses)
         return recon
 
     @property

@@ -165,8 +165,8 @@ def _geometry(level: FrameSet, wf: WorldFrame, config: NextConfig) -> tuple[np.n
 
 
 def _cloud_box(fs: FrameSet) -> tuple[np.ndarray, np.ndarray]:
-    """``(3,), (3,) float64`` corners of the bounding box of all the frames' back-projected points."""
-    pts = np.concatenate([_points(f) for f in fs.frames])
+    """``(3,), (3,) float64`` corners of the bounding box of all the frames' back-projected points (or of the scan's cloud)."""
+    pts = fs.cloud.points if fs.cloud is not None else np.concatenate([_points(f) for f in fs.frames])
     if len(pts) == 0:
         raise PlanningError(f"the frames of '{fs.source}' hold no valid depth; check the depth files and --depth-scale")
     return pts.min(axis=0), pts.max(axis=0)
@@ -211,13 +211,18 @@ def next_view(fs: FrameSet, config: NextConfig = NextConfig(), scorer=None) -> N
     else:
         cands = hemisphere_shells(center, radius, k, shells)
     scene = FrameScene(cands, grid.size, grid, center, radius, cands.intrinsics, score_grid.size, score_grid)
-    recon = Reconstruction(grid)
-    score_recon = recon if score_grid is grid else Reconstruction(score_grid)
-    for f in fs.frames:
-        fine, coarse = observe_grids(f, [grid, score_grid])
-        recon.fuse(fine)
-        if score_recon is not recon:
-            score_recon.fuse(coarse)
+    if fs.cloud is not None:  # a partial scan: the cloud is the reconstruction
+        poses = np.stack([f.pose for f in fs.frames])
+        recon = Reconstruction.from_cloud(fs.cloud, poses, k, grid)
+        score_recon = recon if score_grid is grid else Reconstruction.from_cloud(fs.cloud, poses, k, score_grid)
+    else:
+        recon = Reconstruction(grid)
+        score_recon = recon if score_grid is grid else Reconstruction(score_grid)
+        for f in fs.frames:
+            fine, coarse = observe_grids(f, [grid, score_grid])
+            recon.fuse(fine)
+            if score_recon is not recon:
+                score_recon.fuse(coarse)
     if len(recon) == 0:
         raise PlanningError(f"the frames of '{fs.source}' hold no valid depth; check the depth files and --depth-scale")
     pos = fs.positions

@@ -22,12 +22,12 @@ the same scene in another world frame gives the same views.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from .camera import backproject
-from .capture.frame import Frame, FrameSet
+from .capture.frame import Frame, FrameSet, ScanCloud
 from .errors import InputError
 
 UP_CHOICES = ("auto", "z", "-z", "y", "-y", "x", "-x")
@@ -110,9 +110,14 @@ class WorldFrame:
         """``fs`` with poses and normals turned into the level frame (depth and colour as they are)."""
         if self.identity:
             return fs
-        m = self.matrix
-        frames = [Frame(f.depth, (f.normals.astype(np.float64) @ self.rotation.T).astype(np.float32), m @ f.pose, f.intrinsics, f.color) for f in fs.frames]
-        return FrameSet(frames, fs.source, fs.names, fs.meta, fs.format, fs.notes)
+        m, rot = self.matrix, self.rotation
+        if fs.cloud is not None:  # the frames hold no depth: only the cameras turn
+            frames = [Frame(f.depth, f.normals, m @ f.pose, f.intrinsics, f.color) for f in fs.frames]
+            cloud = ScanCloud(fs.cloud.points @ rot.T, fs.cloud.normals @ rot.T, fs.cloud.colors)
+        else:
+            frames = [Frame(f.depth, (f.normals.astype(np.float64) @ rot.T).astype(np.float32), m @ f.pose, f.intrinsics, f.color) for f in fs.frames]
+            cloud = None
+        return replace(fs, frames=frames, cloud=cloud)
 
     def describe(self) -> dict:
         """What the JSON and the report state about the frame."""
@@ -173,7 +178,10 @@ def _planes(points: np.ndarray, threshold: float, count: int = 3, seed: int = 0,
 
 
 def surface_samples(fs: FrameSet, stride: int = 4) -> tuple[np.ndarray, np.ndarray]:
-    """``(N, 3), (N, 3) float64`` points and normals of every ``stride``-th pixel row and column of each frame."""
+    """``(N, 3), (N, 3) float64`` points and normals of every ``stride``-th pixel row and column of
+    each frame (of a partial scan's cloud: every ``stride**2``-th point)."""
+    if fs.cloud is not None:
+        return fs.cloud.points[:: stride * stride], fs.cloud.normals[:: stride * stride]
     pts, nrm = [], []
     for f in fs.frames:
         sub = np.zeros_like(f.depth)

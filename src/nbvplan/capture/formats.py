@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
+from .cloud import find_cloud, read_cloud
 from .folder import find_plain, find_redwood, read_plain, read_redwood
 from .frame import FrameSet, ReadOptions
 from .transforms import find_transforms, read_transforms
@@ -46,6 +47,7 @@ FORMATS: dict[str, tuple[str, Callable[[Path], Path | None], Callable[[Path, Rea
     "tum": ("TUM RGB-D sequence", find_tum, read_tum),
     "redwood": ("Open3D/Redwood folder", find_redwood, read_redwood),
     "folder": ("folder of depth images with --poses and --intrinsics", find_plain, read_plain),
+    "cloud": ("point cloud or mesh of a partial scan with --poses and --intrinsics", find_cloud, read_cloud),
 }
 """``name: (description, find, read)`` per format, tried in this order when ``--format`` is not given."""
 

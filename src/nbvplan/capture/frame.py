@@ -39,7 +39,8 @@ class Frame:
     """One depth capture."""
 
     depth: np.ndarray
-    """(H, W) float32 depth (camera z) in metres; 0 where the ray hit nothing."""
+    """(H, W) float32 depth (camera z) in metres; 0 where the ray hit nothing (everywhere, read-only,
+    for the cameras of a partial scan given as a point cloud)."""
     normals: np.ndarray
     """(H, W, 3) float32 unit surface normals in the world frame, turned towards the camera;
     0 where the ray hit nothing."""
@@ -63,6 +64,18 @@ class Frame:
 
 
 @dataclass
+class ScanCloud:
+    """A partial scan given as points (a cloud or mesh file) instead of depth images."""
+
+    points: np.ndarray
+    """(N, 3) float64 points in the world frame, metres."""
+    normals: np.ndarray
+    """(N, 3) float64 unit normals turned towards the cameras (read, or estimated)."""
+    colors: np.ndarray | None = None
+    """(N, 3) uint8 colours, when the file has them."""
+
+
+@dataclass
 class FrameSet:
     """Frames read from a folder, in capture order."""
 
@@ -80,6 +93,8 @@ class FrameSet:
     """Warnings for the user (e.g. frames left out for want of a pose), one line each."""
     depth_scale: float | None = None
     """Integer depth units per metre the depth files were read with (None: not known)."""
+    cloud: ScanCloud | None = None
+    """A partial scan's points; then the frames hold only the cameras (their depth is all zero)."""
 
     def __len__(self) -> int:
         return len(self.frames)

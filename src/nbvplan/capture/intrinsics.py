@@ -3,7 +3,8 @@
 ``--intrinsics`` takes
 
 - ``fx,fy,cx,cy`` in pixels (OpenCV: pixel centres at integers), the image size read from the
-  first depth image;
+  first depth image (or ``fx,fy,cx,cy,w,h``; with no images and no size, the image is taken to be
+  centred on the principal point);
 - a name of TUM RGB-D's published Kinect calibrations: ``freiburg1``, ``freiburg2``,
   ``freiburg3`` (also ``fr1`` ...) or ``tum-default`` (ROS's 525, 525, 319.5, 239.5). Freiburg 1
   and 2 publish lens distortion as well, which nbvplan does not model (their depth is registered
@@ -119,9 +120,16 @@ def _read_file(path: Path, size: tuple[int, int] | None) -> Intrinsics:
 
 
 def _with_size(vals, size: tuple[int, int] | None, where: str) -> Intrinsics:
-    if size is None:
-        raise InputError(f"{where}: the image size is unknown; give an intrinsics file with width and height")
-    return Intrinsics(float(vals[0]), float(vals[1]), float(vals[2]), float(vals[3]), int(size[0]), int(size[1]))
+    """Intrinsics of ``fx, fy, cx, cy[, w, h]``; the size from ``vals``, else ``size``, else the principal point."""
+    if len(vals) == 6:
+        w, h = int(vals[4]), int(vals[5])
+        if size is not None and (w, h) != tuple(size):
+            raise InputError(f"{where} says {w}x{h} but the depth images are {size[0]}x{size[1]}; give the calibration of these images")
+    elif size is not None:
+        w, h = int(size[0]), int(size[1])
+    else:  # no images to measure: the principal point at the image centre
+        w, h = int(round(2 * float(vals[2]) + 1)), int(round(2 * float(vals[3]) + 1))
+    return Intrinsics(float(vals[0]), float(vals[1]), float(vals[2]), float(vals[3]), w, h)
 
 
 def parse_intrinsics(spec: str, size: tuple[int, int] | None, base: Path | None = None) -> Intrinsics:
@@ -137,8 +145,8 @@ def parse_intrinsics(spec: str, size: tuple[int, int] | None, base: Path | None 
     else:
         vals = _numbers(spec) if "," in spec else None
         if vals is not None:
-            if len(vals) != 4:
-                raise InputError(f"{where}: give four numbers fx,fy,cx,cy in pixels, a calibration name ({', '.join(NAMED)}) or a file")
+            if len(vals) not in (4, 6):
+                raise InputError(f"{where}: give fx,fy,cx,cy (or fx,fy,cx,cy,w,h) in pixels, a calibration name ({', '.join(NAMED)}) or a file")
             k = _with_size(vals, size, where)
         else:
             path = resolve(spec, base, "intrinsics file", "--intrinsics")

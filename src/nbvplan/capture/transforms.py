@@ -8,6 +8,10 @@ y up, z backwards). It is turned into nbvplan's OpenCV axes on read (``T_cv = T_
 -1, 1)``). nerfstudio puts pixel centres at half-integers (``cx = W / 2`` for a centred principal
 point); nbvplan at integers, so ``cx_nbvplan = cx_nerfstudio - 0.5`` (same for cy).
 
+A file whose frames have no depth but whose top level names ``ply_file_path`` (nerfstudio's
+``ns-process-data`` output: COLMAP poses and their point cloud) is read as a partial scan: the
+cloud with the frames' cameras (:mod:`.point_files`).
+
 nbvplan writes this layout with two additions nerfstudio ignores: per-frame ``normal_file_path``
 (``.npy`` world normals, so a simulated run replays exactly; real frames get normals estimated from
 depth) and a top-level ``nbvplan`` block recording the simulated scene's grid and candidate shells.
@@ -28,6 +32,7 @@ from .depth_files import DEPTH_FORMATS, read_color, read_depth, write_depth
 from .frame import Frame, FrameSet, ReadOptions
 from .intrinsics import check_intrinsics
 from .noise import normals_from_depth
+from .point_files import cloud_frames, load_cloud
 from .poses import check_distinct
 
 TRANSFORMS = "transforms.json"
@@ -139,23 +144,26 @@ def read_transforms(path: Path, options: ReadOptions | None = None) -> FrameSet:
     top = None
     if any(k in doc for k in ("fl_x", "w", "camera_angle_x", "camera_angle_y")):
         top = _intrinsics(doc, f"'{path}'", None, _image_size(doc, root, f"'{path}'") if "w" not in doc else None)
+    cloud_path = doc.get("ply_file_path")
+    scan_only = bool(cloud_path) and not any(isinstance(e, dict) and "depth_file_path" in e for e in entries)
     frames, names = [], []
     for i, e in enumerate(entries):
         where = f"'{path}' frames[{i}]"
         if not isinstance(e, dict):
             raise InputError(f"{where} is not an object; give file_path, depth_file_path and transform_matrix")
         k = _intrinsics(e, where, top, None if top is not None or "w" in e else _image_size({"frames": [e]}, root, where))
+        if scan_only:
+            if "transform_matrix" not in e:
+                raise InputError(f"{where} has no 'transform_matrix'; give its 4x4 camera-to-world matrix")
+            pose = opengl_to_opencv(check_pose(_matrix(e, where), f"{where}.transform_matrix"))
+            frames.extend(cloud_frames(pose[None], k))
+            names.append(str(e.get("file_path", f"frames[{i}]")))
+            continue
         if "depth_file_path" not in e:
             raise InputError(f"{where} has no 'depth_file_path'; nbvplan needs a depth image for every frame")
         if "transform_matrix" not in e:
             raise InputError(f"{where} has no 'transform_matrix'; give its 4x4 camera-to-world matrix")
-        try:
-            gl = np.asarray(e["transform_matrix"], dtype=np.float64)
-        except (TypeError, ValueError):
-            raise InputError(f"{where}.transform_matrix is not a 4x4 matrix of numbers") from None
-        if gl.shape == (3, 4):
-            gl = np.vstack([gl, [0.0, 0.0, 0.0, 1.0]])
-        pose = opengl_to_opencv(check_pose(gl, f"{where}.transform_matrix"))
+        pose = opengl_to_opencv(check_pose(_matrix(e, where), f"{where}.transform_matrix"))
         dpath = root / str(e["depth_file_path"])
         depth = read_depth(dpath, depth_scale, f"{where}.depth_file_path", float_scale)
         if depth.shape != (k.height, k.width):
@@ -179,7 +187,24 @@ def read_transforms(path: Path, options: ReadOptions | None = None) -> FrameSet:
         names.append(str(dpath))
     check_distinct(np.stack([f.pose for f in frames]), names, f"'{path}'")
     meta = doc.get("nbvplan") if isinstance(doc.get("nbvplan"), dict) else {}
-    return FrameSet(frames, path, names, meta, depth_scale=depth_scale)
+    cloud = None
+    if scan_only:
+        cpath = root / str(cloud_path)
+        if not cpath.is_file():
+            raise InputError(f"'{path}': ply_file_path '{cloud_path}' does not exist; the frames have no depth, so the scan's cloud is needed")
+        cloud = load_cloud(cpath, np.stack([f.pose[:3, 3] for f in frames]))
+    return FrameSet(frames, path, names, meta, depth_scale=depth_scale, cloud=cloud)
+
+
+def _matrix(e: dict, where: str) -> np.ndarray:
+    """``(4, 4) float64`` transform_matrix of frame entry ``e`` (a 3x4 gets the row 0 0 0 1)."""
+    try:
+        gl = np.asarray(e["transform_matrix"], dtype=np.float64)
+    except (TypeError, ValueError):
+        raise InputError(f"{where}.transform_matrix is not a 4x4 matrix of numbers") from None
+    if gl.shape == (3, 4):
+        gl = np.vstack([gl, [0.0, 0.0, 0.0, 1.0]])
+    return gl
 
 
 def _frame_entry(folder: Path, index: int, frame: Frame, depth_format: str, depth_scale: float) -> dict:
