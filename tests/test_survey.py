@@ -201,3 +201,40 @@ def test_next_on_bad_frames_is_one_line_and_exit_2(house_file, tmp_path):
     assert len(lines) == 1 and "frames[1]" in lines[0] and "depth_file_path" in lines[0] and "Traceback" not in r.output
     r = runner.invoke(app, ["next", str(tmp_path / "nowhere")])
     assert r.exit_code == 2 and "do not exist" in r.output
+
+
+def test_next_from_a_partial_scan_cloud_and_poses(house_file, tmp_path):
+    """A simulated plan's fused cloud plus its camera poses (no depth) gives a sensible next view,
+    read as a PLY with --poses/--intrinsics and as a transforms.json naming it in ply_file_path."""
+    frames = tmp_path / "frames"
+    r = runner.invoke(app, ["plan", str(house_file), "--quiet", "--max-views", "5", "--out", str(tmp_path / "p"), "--save-frames", str(frames), *SMALL])
+    assert r.exit_code == 0, r.output
+    fixed = ["--policy", "coverage", "--json", "--up", "z", "--center", "0,0,3", "--radius", "8", "--voxel", "0.05", "--score-voxel", "0.15"]
+    r = runner.invoke(app, ["next", str(frames), *fixed, "--cloud", str(tmp_path / "scan.ply")])
+    assert r.exit_code == 0, r.output
+    from_frames = json.loads(r.stdout.strip())
+    doc = json.loads((frames / "transforms.json").read_text())
+    poses = [np.array(f["transform_matrix"]) @ np.diag([1.0, -1, -1, 1]) for f in doc["frames"]]
+    rows = [" ".join(f"{x:.17g}" for x in p[:3].ravel()) for p in poses]  # KITTI rows, OpenCV camera-to-world
+    (tmp_path / "poses.txt").write_text("\n".join(rows) + "\n")
+    k = f"{doc['fl_x']},{doc['fl_y']},{doc['cx'] - 0.5},{doc['cy'] - 0.5},{doc['w']},{doc['h']}"
+    r = runner.invoke(app, ["next", str(tmp_path / "scan.ply"), "--poses", str(tmp_path / "poses.txt"), "--intrinsics", k, *fixed])
+    assert r.exit_code == 0, r.output
+    from_cloud = json.loads(r.stdout.strip())
+    assert from_cloud["format"] == "cloud" and from_cloud["frames"] == 5
+    assert abs(from_cloud["points"] - from_frames["points"]) <= 0.01 * from_frames["points"]
+    captured = np.array([p[:3, 3] for p in poses])
+    nxt = np.array(from_cloud["next"]["position"])
+    assert np.linalg.norm(captured - nxt, axis=1).min() > 0.5  # a new view, not one already taken
+    assert from_frames["next"]["candidate"] in [v["candidate"] for v in from_cloud["ranking"]]
+    # the same scan as nerfstudio's ns-process-data writes it: frames without depth, ply_file_path
+    for f in doc["frames"]:
+        f.pop("depth_file_path")
+        f.pop("normal_file_path", None)
+    doc.pop("nbvplan")
+    doc["ply_file_path"] = "../scan.ply"
+    (frames / "transforms.json").write_text(json.dumps(doc))
+    r = runner.invoke(app, ["next", str(frames), *fixed])
+    assert r.exit_code == 0, r.output
+    again = json.loads(r.stdout.strip())
+    assert again["next"]["candidate"] == from_cloud["next"]["candidate"] and again["points"] == from_cloud["points"]

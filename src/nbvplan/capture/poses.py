@@ -167,7 +167,7 @@ def read_pose_file(path: Path, invert: bool = False, axes: CameraAxes = "opencv"
             m = np.linalg.inv(m)
         if axes == "opengl":
             m = m @ GL_TO_CV
-        poses[i] = check_pose(m, f"'{path}' line {n} ({layout} pose; world-to-camera? give --poses-invert)")
+        poses[i] = check_pose(m, f"'{path}' line {n} ({layout} pose)")
     return PoseFile(poses, stamps, layout, path)
 
 
