@@ -232,3 +232,31 @@ def test_implausible_depth_scale_is_a_warning_naming_the_fix(frames, tmp_path):
     assert any("--depth-scale 5000" in n for n in fs.notes), fs.notes
     code, out = _cli([tmp_path, "--poses", "poses.txt", "--intrinsics", _intr(), "--up", "z"])
     assert code == 0 and "warning: median depth" in out
+
+
+def test_log_of_another_sequence_is_caught(frames, tmp_path):
+    blocks = []
+    for i, f in enumerate(frames):
+        j = i if i < 5 else i + 3  # a log whose frame indices jump: not these frames' log
+        blocks += [f"{j} {j} {j + 1}"] + [" ".join(f"{x:.17g}" for x in row) for row in f.pose]
+    _plain(tmp_path, frames, ["unused"])
+    (tmp_path / "trajectory.log").write_text("\n".join(blocks) + "\n")
+    with pytest.raises(InputError, match="frame index 9 follows 5"):
+        read_frames(tmp_path, ReadOptions(intrinsics=_intr()))
+
+
+def test_roi_and_named_up_in_the_cli(frames, tmp_path):
+    _plain(tmp_path, frames, [_tum_line(f.pose) for f in frames])
+    args = [tmp_path, "--poses", "poses.txt", "--intrinsics", _intr(), "--json", "--policy", "coverage"]
+    r = runner.invoke(app, ["next", *map(str, args), "--up", "z", "--roi", "-1,-1,0,1,1,1.5"])
+    assert r.exit_code == 0, r.output
+    d = json.loads(r.stdout.strip())
+    assert d["object"]["method"] == "roi" and d["center"] == pytest.approx([0, 0, 0.75]) and d["radius_m"] == pytest.approx(np.sqrt(10.25) / 2)
+    assert d["world_frame"]["method"] == "given" and d["world_frame"]["ground"]["offset_m"] == pytest.approx(0.0, abs=0.02)
+    r = runner.invoke(app, ["next", *map(str, args)])  # --up auto by default: the same ground, the block found by itself
+    d = json.loads(r.stdout.strip())
+    assert d["world_frame"]["method"] == "cameras + floor plane" and d["object"]["method"] == "look-at part"
+    assert np.allclose(d["world_frame"]["up"], [0, 0, 1], atol=0.01)
+    assert np.allclose(d["object"]["center"], [0, 0, 0.75], atol=0.15) and 1.0 < d["object"]["radius_m"] < 2.0
+    code, out = _cli([*args, "--roi", "1,1,1,0,0,0"])
+    assert code == 2 and "each min below its max" in out

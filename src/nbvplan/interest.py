@@ -7,7 +7,8 @@ the connected part of the scan above the ground that lies nearest the point the 
    axes are close to parallel (a camera moving forwards), the mean over the cameras of the point on
    each axis at the median depth of the scan seen in the middle of its image instead.
 2. **Above the ground.** Surface samples higher than :data:`GROUND_MARGIN` voxels above the ground
-   plane (when one was found), so the floor does not join everything into one part.
+   plane (when one was found), so the floor does not join everything into one part; the object's
+   box then reaches down to the ground it stands on.
 3. **Parts.** The samples are binned into voxels of 1/100 of the scan's box diagonal and split into
    26-connected components (SciPy); the component holding at least :data:`MIN_PART_SHARE` of the
    samples with the sample nearest the look-at point is the object. Its bounding box gives the
@@ -78,15 +79,16 @@ def _components(points: np.ndarray, voxel: float) -> np.ndarray:
     return labels[tuple(ijk.T)].astype(np.int64)
 
 
-def object_of_interest(fs: FrameSet, points: np.ndarray, ground_height: np.ndarray | None) -> Interest:
+def object_of_interest(fs: FrameSet, points: np.ndarray, ground_z: float | None) -> Interest:
     """The part of the scan ``points`` ``(N, 3)`` (level frame) nearest the cameras' look-at point.
 
-    ``ground_height``: ``(N,)`` height of each point above the ground plane, metres, or None.
+    ``ground_z``: height of the ground plane in the level frame, metres, or None. The object
+    stands on the ground: its box reaches down to it.
     """
     lo, hi = points.min(axis=0), points.max(axis=0)
     voxel = max(float(np.linalg.norm(hi - lo)) / PART_VOXELS, 1e-6)
     target = look_at_point(fs, points)
-    keep = points if ground_height is None else points[ground_height > GROUND_MARGIN * voxel]
+    keep = points if ground_z is None else points[points[:, 2] - ground_z > GROUND_MARGIN * voxel]
     if len(keep) < 10:
         return Interest(0.5 * (lo + hi), 0.5 * float(np.linalg.norm(hi - lo)), "scan box", target)
     labels = _components(keep, voxel)
@@ -96,4 +98,6 @@ def object_of_interest(fs: FrameSet, points: np.ndarray, ground_height: np.ndarr
     d[~big] = np.inf
     part = keep[labels == labels[int(np.argmin(d))]]
     plo, phi = part.min(axis=0), part.max(axis=0)
+    if ground_z is not None:
+        plo[2] = min(plo[2], ground_z)
     return Interest(0.5 * (plo + phi), max(0.5 * float(np.linalg.norm(phi - plo)), voxel), "look-at part", target)

@@ -142,10 +142,8 @@ def _interest(level: FrameSet, wf: WorldFrame, config: NextConfig) -> Interest:
         center = wf.to_level(np.asarray(config.center, dtype=np.float64)) if config.center is not None else 0.5 * (lo + hi)
         radius = float(config.radius) if config.radius is not None else 0.5 * float(np.linalg.norm(hi - lo))
         return Interest(center, radius, "center/radius")
-    heights = None
-    if wf.ground is not None:
-        heights = points[:, 2] - wf.to_level(wf.ground.normal * wf.ground.offset)[2]
-    return object_of_interest(level, points, heights)
+    ground_z = None if wf.ground is None else float(wf.to_level(wf.ground.normal * wf.ground.offset)[2])
+    return object_of_interest(level, points, ground_z)
 
 
 def _geometry(level: FrameSet, wf: WorldFrame, config: NextConfig) -> tuple[np.ndarray, float, VoxelGrid, VoxelGrid, ShellConfig, Interest | None]:
