@@ -52,7 +52,9 @@ def test_plan_writes_results_and_a_json_line(mesh_file, tmp_path):
     assert len(poses["views"]) == 4 and poses["conventions"]["camera_axes"].startswith("OpenCV")
     pose = np.array(poses["views"][2]["camera_to_world"])
     assert np.allclose(pose[:3, 3], poses["views"][2]["position"])
-    assert "| views |" in (out / "report.md").read_text()
+    md = (out / "report.md").read_text()
+    assert "| views |" in md and "no --clearance set" in md and "closer than the" not in md
+    assert json.loads((out / "report.json").read_text())["totals"]["legs_closer_than_clearance_to_mesh"] is None
     # Results already there: refused without --force, replaced with it.
     r = runner.invoke(app, ["plan", str(mesh_file), "--max-views", "4", "--out", str(out), *PLAN, *SMALL_ARGS])
     assert r.exit_code == 2 and "--force" in r.output

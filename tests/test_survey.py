@@ -120,9 +120,15 @@ def test_capture_refuses_bad_input(house_file, tmp_path):
     p.write_text(json.dumps({"position": [30, 0, 10], "look_at": [0, 0, 3]}))
     r = runner.invoke(app, ["capture", str(house_file), "--pose", str(p), "--out", str(tmp_path / "f"), *SMALL])
     assert r.exit_code == 0, r.output
-    r = runner.invoke(app, ["capture", str(house_file), "--pose", str(p), "--out", str(tmp_path / "f"), "--width", "80"])
+    r = runner.invoke(app, ["capture", str(house_file), "--pose", str(p), "--out", str(tmp_path / "f"), *SMALL])
+    assert r.exit_code == 2 and "already holds a frame at this pose" in r.output and "--append" in r.output
+    r = runner.invoke(app, ["capture", str(house_file), "--base-views", "--out", str(tmp_path / "f"), *SMALL])
+    assert r.exit_code == 2 and "--base-views would add the base views again" in r.output
+    r = runner.invoke(app, ["capture", str(house_file), "--pose", str(p), "--out", str(tmp_path / "f"), "--width", "80", "--append"])
     assert r.exit_code == 2 and "other intrinsics" in r.output
     assert len(json.loads((tmp_path / "f" / "transforms.json").read_text())["frames"]) == 1
+    r = runner.invoke(app, ["capture", str(house_file), "--pose", str(p), "--out", str(tmp_path / "f"), "--append", *SMALL])
+    assert r.exit_code == 0 and len(json.loads((tmp_path / "f" / "transforms.json").read_text())["frames"]) == 2
 
 
 def test_survey_loop_script_reproduces_the_plan(house_file, tmp_path):

@@ -102,11 +102,26 @@ def write_json_atomic(path: str | Path, obj) -> None:
     write_text_atomic(path, json.dumps(obj, indent=2, allow_nan=True) + "\n")
 
 
-def check_output_dir(path: str | Path, names: tuple[str, ...], force: bool) -> None:
-    """Refuse an output folder that already holds any of ``names``, unless ``force``."""
+def check_creatable(path: str | Path, flag: str = "--out") -> None:
+    """Refuse an output folder that cannot be made or written: inside a file, or under a folder
+    this process cannot write (tried by making and removing an empty folder there)."""
+    path = Path(path)
+    probe = path if path.is_dir() else next((p for p in path.absolute().parents if p.exists()), Path("/"))
+    if not probe.is_dir():
+        raise InputError(f"{flag} '{path}' lies inside the file '{probe}'; give a folder path")
+    try:
+        os.rmdir(tempfile.mkdtemp(prefix=".nbvplan-probe-", dir=probe))
+    except OSError as exc:
+        raise InputError(f"{flag} '{path}' cannot be written ({exc.strerror or exc} in '{probe}'); give a folder you can write") from None
+
+
+def check_output_dir(path: str | Path, names: tuple[str, ...], force: bool, flag: str = "--out") -> None:
+    """Refuse an output folder that already holds any of ``names`` (unless ``force``), is a file,
+    or cannot be made or written."""
     path = Path(path)
     if path.exists() and not path.is_dir():
-        raise OutputExistsError(f"output '{path}' is a file, not a folder; give another --out")
+        raise OutputExistsError(f"output '{path}' is a file, not a folder; give another {flag}")
+    check_creatable(path, flag)
     if not force and path.is_dir():
         existing = [n for n in names if (path / n).exists()]
         if existing:

@@ -175,11 +175,9 @@ def _meta_path(path: Path) -> Path:
     return path.with_suffix(".json")
 
 
-def load_weights(path: str | Path, device=None) -> VINBundle:
-    """Load and check a VIN; a clear :class:`InputError` for a missing, corrupt or mismatched file."""
-    from safetensors import SafetensorError
-    from safetensors.torch import load_file
-
+def check_weights(path: str | Path) -> tuple[VINConfig, FeatureConfig, dict]:
+    """The config, feature config and metadata of a VIN weights file, checked without importing
+    torch (so that bad weights are refused before any heavy work); :class:`InputError` otherwise."""
     path = Path(path)
     meta_path = _meta_path(path)
     if not path.is_file():
@@ -208,6 +206,16 @@ def load_weights(path: str | Path, device=None) -> VINBundle:
             f"VIN weights '{path}' expect {cfg.in_channels} feature channels, this nbvplan makes {CHANNELS}; "
             "retrain them with 'nbvplan train all'"
         )
+    return cfg, feats, meta
+
+
+def load_weights(path: str | Path, device=None) -> VINBundle:
+    """Load and check a VIN; a clear :class:`InputError` for a missing, corrupt or mismatched file."""
+    from safetensors import SafetensorError
+    from safetensors.torch import load_file
+
+    path = Path(path)
+    cfg, feats, meta = check_weights(path)
     try:
         state = load_file(str(path))
     except (SafetensorError, OSError, ValueError) as exc:

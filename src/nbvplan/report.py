@@ -13,6 +13,14 @@ def fmt_number(x: float | None, digits: int = 2) -> str:
     return "-" if x is None or (isinstance(x, float) and not math.isfinite(x)) else f"{x:.{digits}f}"
 
 
+def _clearance_line(totals: dict) -> str:
+    """What the legs kept from the true mesh: against the clearance when one was set."""
+    least = totals.get("least_clearance_mesh_m")
+    if totals.get("clearance_m") is None:
+        return f"least distance of a leg to the true mesh {fmt_number(least)} m (no --clearance set)"
+    return f"legs closer than the {totals['clearance_m']:g} m clearance to the true mesh: {totals['legs_closer_than_clearance_to_mesh']}"
+
+
 def report_markdown(report: dict) -> str:
     """A person's version of ``report.json``."""
     sc = report["scene"]
@@ -22,8 +30,7 @@ def report_markdown(report: dict) -> str:
         f"- policy: `{report['policy']}`, seed {report['seed']}, views: {len(report['steps'])} ({report['stop_reason']})",
         f"- candidates: {sc['candidates']}, voxel {sc['voxel_m'] * 100:.1f} cm (planning cloud {sc['score_voxel_m'] * 100:.1f} cm), tau {sc['tau_m'] * 100:.1f} cm, "
         f"ground truth: {sc['gt_mode']} ({sc['gt_points']} points), accuracy to the {sc.get('accuracy', 'samples')}",
-        f"- travel {report['totals']['travel_m']:.1f} m, flight {report['totals']['flight_s']:.1f} s; "
-        f"legs closer than the clearance to the true mesh: {report['totals']['legs_closer_than_clearance_to_mesh']}",
+        f"- travel {report['totals']['travel_m']:.1f} m, flight {report['totals']['flight_s']:.1f} s; " + _clearance_line(report['totals']),
         f"- nbvplan {report['nbvplan_version']}; total {report['timings'].get('total_s', 0):.1f} s",
         "",
         "| views | candidate | Chamfer (cm) | accuracy (cm) | completeness (cm) | coverage % | F1 | travel (m) |",

@@ -244,6 +244,18 @@ def write_frames(folder: Path, frames: list[Frame], meta: dict | None = None, de
     write_json_atomic(folder / TRANSFORMS, transforms_document(frames[0].intrinsics, entries, meta, depth_format, depth_scale))
 
 
+def frame_poses(folder: Path) -> np.ndarray:
+    """``(N, 4, 4) float64`` OpenCV camera-to-world poses of the frames in ``folder``'s transforms.json (none if it has none)."""
+    tpath = Path(folder) / TRANSFORMS
+    if not tpath.is_file():
+        return np.zeros((0, 4, 4))
+    try:
+        entries = json.loads(tpath.read_text())["frames"]
+        return np.array([opengl_to_opencv(_matrix(e, f"'{tpath}'")) for e in entries]).reshape(-1, 4, 4)
+    except (ValueError, KeyError, TypeError):
+        raise InputError(f"'{tpath}' is not a transforms.json nbvplan can append to; give another --out") from None
+
+
 def append_frames(folder: Path, frames: list[Frame], meta: dict | None = None, depth_format: str = "npy", depth_scale: float = 1000.0) -> int:
     """Add ``frames`` to the transforms.json folder ``folder`` (made if missing); returns the frame count.
 

@@ -22,7 +22,7 @@ class OneLineErrors(TyperGroup):
         try:
             code = super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
         except TyperException as exc:  # click's usage errors, as typer vendors click
-            console().print(f"[bold red]error:[/] {usage_message(exc)}", markup=True, soft_wrap=True)
+            console().print(f"[bold red]error:[/] {usage_message(exc, args if args is not None else sys.argv[1:])}", markup=True, soft_wrap=True)
             code = getattr(exc, "exit_code", 2)
         except typer.Abort:
             code = 130
@@ -31,20 +31,38 @@ class OneLineErrors(TyperGroup):
         sys.exit(code if isinstance(code, int) else 0)
 
 
-def usage_message(exc: TyperException) -> str:
-    """One line for a parser error: the choices of a bad choice, else the parser's message and where to look."""
+def _given(args: list[str], opts: list[str]) -> str | None:
+    """The value given on the command line for an option called any of ``opts``."""
+    for i, a in enumerate(args):
+        for o in opts:
+            if a == o and i + 1 < len(args):
+                return args[i + 1]
+            if a.startswith(o + "="):
+                return a[len(o) + 1 :]
+    return None
+
+
+def usage_message(exc: TyperException, args: list[str] | None = None) -> str:
+    """One line for a parser error: the choices of a bad choice, a value that is not a number, else
+    the parser's message and where to look."""
     message = exc.format_message() if hasattr(exc, "format_message") else str(exc)
     param, ctx = getattr(exc, "param", None), getattr(exc, "ctx", None)
     flag = param.opts[0] if param is not None and getattr(param, "opts", None) else None
+    command = ctx.command_path.partition(" ")[2] if ctx is not None else ""
+    see = f"(see 'nbvplan {command + ' ' if command else ''}--help')"
     found = re.search(r"'([^']*)' is not one of (.*)\.$", message)
     if found and flag:
         choices = ", ".join(re.findall(r"'([^']*)'", found.group(2)))
         return f"unknown {flag} '{found.group(1)}'; choose one of: {choices}"
+    kind = re.search(r"valid (integer|number|float)|is not a valid (integer|float)", message)
+    if kind and flag:
+        value = _given(list(args or []), list(param.opts))
+        noun = "an integer" if "integer" in kind.group(0) else "a number"
+        return f"{flag}: {value!r} is not {noun} {see}" if value is not None else f"{flag}: the value is not {noun} {see}"
     message = re.sub(r"^Value error, ", "", message)
     if flag and not message.startswith(("Invalid value", "No such option", "Missing")):
         message = f"invalid value for {flag}: {message}"
-    command = ctx.command_path.partition(" ")[2] if ctx is not None else ""
-    return f"{message} (see 'nbvplan {command + ' ' if command else ''}--help')"
+    return f"{message} {see}"
 
 
 app = typer.Typer(
@@ -68,7 +86,8 @@ def console() -> Console:
     """The one rich console; human output goes to stderr so stdout stays clean for --json."""
     global _console
     if _console is None:
-        _console = Console(stderr=True, highlight=False)
+        # In a log (stderr not a terminal) every message stays on one line, however long.
+        _console = Console(stderr=True, highlight=False, soft_wrap=not sys.stderr.isatty())
     return _console
 
 

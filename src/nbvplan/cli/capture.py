@@ -3,10 +3,13 @@
 from pathlib import Path
 from typing import Annotated, Optional
 
+import numpy as np
 import typer
 
 from ..candidates import load_pose
-from ..errors import InputError
+from ..capture.transforms import frame_poses
+from ..errors import InputError, MeshError
+from ..io import check_creatable
 from ..mesh import MeshOptions, load_mesh
 from ..pipeline import capture_frames
 from ..policy import base_views as plan_base_views
@@ -25,6 +28,7 @@ def capture(
     pose: Annotated[Optional[Path], typer.Option("--pose", help="JSON pose: {camera_to_world}, {position, look_at}, or the output of 'nbvplan next --json'.")] = None,
     base_views: Annotated[bool, typer.Option("--base-views", help="Capture the two base views a plan with --seed starts from.")] = False,
     seed: Annotated[int, typer.Option("--seed", help="Seeds the base views.")] = 0,
+    append: Annotated[bool, typer.Option("--append", help="Add the frames even if the folder already holds frames (--base-views) or the same pose (--pose).")] = False,
     depth_format: DepthFormatOpt = DepthFormat.npy,
     depth_scale: WrittenDepthScaleOpt = 1000.0,
     *,
@@ -35,6 +39,15 @@ def capture(
     if (pose is None) == (not base_views):
         raise InputError("give either --pose POSE.json or --base-views")
     poses = [load_pose(pose)] if pose is not None else None
+    check_creatable(out)
+    held = frame_poses(out)
+    if not append and len(held):
+        if base_views:
+            raise InputError(f"'{out}' already holds {len(held)} frame(s); --base-views would add the base views again: pass --append to add them anyway, or give another --out")
+        if any(np.allclose(poses[0], h, atol=1e-9) for h in held):
+            raise InputError(f"'{out}' already holds a frame at this pose; pass --append to capture it again, or give another --pose")
+    if not mesh.is_file():
+        raise MeshError(f"mesh file '{mesh}' does not exist; check the path")
     scene = Scene(load_mesh(mesh, mesh_options.up, mesh_options.scale_to), scene_config)
     if poses is None:
         poses = [scene.candidates.poses[i] for i in plan_base_views(scene, seed)]

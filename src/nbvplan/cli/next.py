@@ -13,7 +13,7 @@ from ..candidates import ShellConfig, load_candidates
 from ..capture.formats import read_frames
 from ..capture.frame import ReadOptions
 from ..errors import InputError, OutputExistsError
-from ..io import write_atomic
+from ..io import check_creatable, write_atomic
 from ..scoring import make_scorer, policy_names
 from ..survey import NextConfig, cloud_center, next_document, next_view
 from .app import app, console, handle_errors
@@ -80,6 +80,10 @@ def next_cmd(
         box = parse_numbers(roi, "--roi")
         if len(box) != 6 or not all(lo < hi for lo, hi in zip(box[:3], box[3:])):
             raise InputError(f"--roi '{roi}' needs six numbers xmin,ymin,zmin,xmax,ymax,zmax with each min below its max")
+    if cloud is not None and cloud.exists() and not force:
+        raise OutputExistsError(f"'{cloud}' exists; pass --force to overwrite it or give another --cloud")
+    if cloud is not None:
+        check_creatable(cloud.parent, "--cloud")
     fs = read_frames(frames, read_options)
     cands = None
     if candidates_file is not None:
@@ -90,8 +94,6 @@ def next_cmd(
         budget=budget, center=c, radius=radius, shells=shell_config, voxel=voxel, score_voxel=score_voxel, candidates=cands,
         up=None if up is None else up.value, roi=box,
     )
-    if cloud is not None and cloud.exists() and not force:
-        raise OutputExistsError(f"'{cloud}' exists; pass --force to overwrite it or give another --cloud")
     nv = next_view(fs, cfg, scorer)
     doc = next_document(nv, fs, cfg)
     if cloud is not None:

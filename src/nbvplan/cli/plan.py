@@ -9,6 +9,7 @@ import typer
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
 from ..budget import Budget
+from ..errors import MeshError
 from ..export import parse_exports
 from ..io import check_output_dir
 from ..mesh import MeshOptions, load_mesh
@@ -61,6 +62,14 @@ def plan(
 ) -> None:
     """Plan views over MESH and write poses.json, cloud.ply, report.json and report.md, report.html."""
     exports = parse_exports(export)
+    if not mesh.is_file():  # the cheap checks first: no heavy import before the input is known good
+        raise MeshError(f"mesh file '{mesh}' does not exist; check the path")
+    if candidates_file is None:
+        check_max_views(max_views, scene_config.shells.count)
+    out = out or Path("runs") / mesh.stem
+    check_output_dir(out, plan_outputs(exports), force)
+    if save_frames_to is not None:
+        check_output_dir(save_frames_to, FRAME_OUTPUTS, force, "--save-frames")
     name = policy.value
     scorer = make_scorer(name, weights=weights)  # an unknown policy or bad weights fail before any work
     config = PlanConfig(
@@ -68,15 +77,9 @@ def plan(
         weights=str(scorer.weights) if name == "vin" else None, budget=budget,
         candidates_file=str(candidates_file) if candidates_file else None,
     )
-    if candidates_file is None:
-        check_max_views(max_views, scene_config.shells.count)
     m = load_mesh(mesh, mesh_options.up, mesh_options.scale_to)
     scene = build_scene(m, config)  # a bad candidates file fails here, before any work
     check_max_views(max_views, len(scene.candidates))
-    out = out or Path("runs") / m.name
-    check_output_dir(out, plan_outputs(exports), force)
-    if save_frames_to is not None:
-        check_output_dir(save_frames_to, FRAME_OUTPUTS, force)
     con = console()
     if quiet:
         outcome = run_plan(m, config, scene=scene, scorer=scorer)

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from ..features import candidate_features
-from ..model import load_weights, score_features
+from ..model import check_weights, load_weights, score_features
 from ..raster import default_device
 from .base import Scorer
 
@@ -31,9 +31,24 @@ class VINScorer(Scorer):
     name = "vin"
 
     def __init__(self, weights: str | Path | None = None, device=None) -> None:
-        self.device = device or default_device()
         self.weights = Path(weights) if weights is not None else default_weights()
-        self.bundle = load_weights(self.weights, self.device)
+        check_weights(self.weights)  # a missing or mismatched file is refused here, before torch is imported
+        self._device = device
+        self._bundle = None
+
+    @property
+    def device(self):
+        """Where the network and the z-buffer run (CUDA when torch sees it, unless given)."""
+        if self._device is None:
+            self._device = default_device()
+        return self._device
+
+    @property
+    def bundle(self):
+        """The network, loaded (with torch) on first use."""
+        if self._bundle is None:
+            self._bundle = load_weights(self.weights, self.device)
+        return self._bundle
 
     def score(self, state) -> np.ndarray:
         feats = candidate_features(state, self.bundle.features, self.device)
