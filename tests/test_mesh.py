@@ -1,6 +1,8 @@
 import subprocess
 import sys
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -53,3 +55,34 @@ def test_help_does_not_import_the_heavy_libraries():
 def test_plain_import_open3d_works_in_a_fresh_interpreter():
     out = subprocess.run([sys.executable, "-c", "import open3d; print(open3d.__version__)"], capture_output=True, text=True)
     assert out.returncode == 0, out.stderr[-500:]
+
+
+def _house_file(tmp_path, name, transform):
+    import trimesh
+
+    from nbvplan.houses import generate_house
+
+    h = generate_house(2)
+    path = tmp_path / f"{name}.obj"
+    trimesh.Trimesh(transform(h.vertices), h.faces, process=False).export(str(path))
+    return path
+
+
+def test_unit_and_axis_warnings_fire_on_bad_houses_only(tmp_path):
+    from nbvplan.mesh import load_mesh, mesh_warnings
+
+    def y_up(v):
+        return np.stack([v[:, 0], v[:, 2], -v[:, 1]], axis=1)
+
+    good = load_mesh(_house_file(tmp_path, "good", lambda v: v))
+    assert mesh_warnings(good) == [] and mesh_warnings(load_mesh(Path(__file__).parents[1] / "examples" / "house.obj")) == []
+    (w_mm,) = mesh_warnings(load_mesh(_house_file(tmp_path, "mm", lambda v: v * 1000.0)))
+    (w_cm,) = mesh_warnings(load_mesh(_house_file(tmp_path, "cm", lambda v: v * 100.0)))
+    assert "millimetres" in w_mm and "--scale-to" in w_mm and "centimetres" in w_cm
+    yup = _house_file(tmp_path, "yup", y_up)
+    (w_y,) = mesh_warnings(load_mesh(yup))
+    assert "--up y" in w_y
+    auto = load_mesh(yup, up="auto")
+    assert auto.up_read == "y" and np.allclose(auto.vertices, good.vertices) and mesh_warnings(auto) == []
+    down = load_mesh(_house_file(tmp_path, "minus_y", lambda v: np.stack([v[:, 0], -v[:, 2], v[:, 1]], axis=1)), up="auto")
+    assert down.up_read == "-y" and np.allclose(down.vertices, good.vertices)

@@ -12,8 +12,18 @@ from .errors import MeshError
 
 # trimesh is imported inside the functions that use it: importing this module (as the CLI does) stays fast.
 
-UpAxis = Literal["z", "y"]
-"""The up axis of a mesh file: ``z`` as nbvplan's world, or ``y`` (rotated +Y onto +Z on read)."""
+UpAxis = Literal["z", "y", "-y", "auto"]
+"""The up axis of a mesh file: ``z`` as nbvplan's world, ``y`` or ``-y`` (turned onto +Z on read),
+or ``auto`` (``y`` or ``-y`` where the shape clearly says so, else ``z``; see :func:`guess_up`)."""
+
+MAX_DIAGONAL_M = 2000.0
+"""A bounding-box diagonal above this (metres) is probably millimetres or centimetres."""
+MIN_DIAGONAL_M = 0.01
+"""A bounding-box diagonal below this (metres) is probably kilometres."""
+NET_NORMAL_MIN = 0.2
+"""An area-weighted mean normal at least this long (1: all faces alike) says which way an open surface faces up."""
+MIN_AXIS_DIAGONAL_M = 2.0
+"""Axis warnings are for scenes: smaller objects (a radiator, a towel) rest on any side."""
 
 MESH_SUFFIXES = (".obj", ".ply", ".stl", ".off", ".glb", ".gltf")
 """File endings ``nbvplan`` treats as meshes when it searches a folder."""
@@ -39,6 +49,8 @@ class Mesh:
     """(F, 3) int64 vertex indices of each triangle."""
     name: str
     """Short name (the file stem)."""
+    up_read: str = "z"
+    """The file's up axis as it was read (``--up``, or what ``--up auto`` picked)."""
 
     @property
     def bounds(self) -> np.ndarray:
@@ -96,8 +108,9 @@ def load_mesh(
     ----------
     path : path-like
         The mesh file.
-    up : {"z", "y"}
-        The file's up axis. ``"y"`` rotates +Y onto +Z (a +90 degree turn about X).
+    up : {"z", "y", "-y", "auto"}
+        The file's up axis. ``"y"`` rotates +Y onto +Z (a +90 degree turn about X), ``"-y"`` -Y
+        onto +Z; ``"auto"`` picks one of them where the shape clearly says so (:func:`picked_up`), else ``z``.
     scale_to : float, optional
         Rescale about the origin so that the longest bounding-box side is this many metres.
 
@@ -107,8 +120,8 @@ def load_mesh(
         Missing or unreadable file, no triangles, non-finite vertices, or a flat or degenerate mesh.
     """
     path = Path(path)
-    if up not in ("z", "y"):
-        raise MeshError(f"unknown up axis '{up}'; choose one of: z, y")
+    if up not in ("z", "y", "-y", "auto"):
+        raise MeshError(f"unknown up axis '{up}'; choose one of: z, y, -y, auto")
     if not path.exists():
         raise MeshError(f"mesh file '{path}' does not exist; check the path")
     if path.is_dir():
@@ -127,14 +140,96 @@ def load_mesh(
     vertices = np.asarray(loaded.vertices, dtype=np.float64)
     faces = np.asarray(loaded.faces, dtype=np.int64)
     _check(vertices, faces, str(path))
+    if up == "auto":
+        up = picked_up(Mesh(vertices, faces, path.stem))
     if up == "y":
         vertices = np.stack([vertices[:, 0], -vertices[:, 2], vertices[:, 1]], axis=1)
+    elif up == "-y":
+        vertices = np.stack([vertices[:, 0], vertices[:, 2], -vertices[:, 1]], axis=1)
     if scale_to is not None:
         if not np.isfinite(scale_to) or scale_to <= 0:
             raise MeshError(f"--scale-to {scale_to} is not a positive length; give metres, e.g. 14")
         longest = float((vertices.max(axis=0) - vertices.min(axis=0)).max())
         vertices = vertices * (scale_to / longest)
-    return Mesh(vertices=vertices, faces=faces, name=path.stem)
+    return Mesh(vertices=vertices, faces=faces, name=path.stem, up_read=up)
+
+
+def _flat_extremes(vertices: np.ndarray, faces: np.ndarray) -> dict[str, float]:
+    """Per axis direction (``-x`` ... ``+z``), the share of the surface area that lies flat on the
+    mesh's extreme in that direction (normal within 10 degrees of it, within 2 % of the extent)."""
+    tri = vertices[faces]
+    cross = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    area = 0.5 * np.linalg.norm(cross, axis=1)
+    total = float(area.sum())
+    normal = np.divide(cross, 2.0 * area[:, None], out=np.zeros_like(cross), where=area[:, None] > 0)
+    centroid = tri.mean(axis=1)
+    lo, hi = vertices.min(axis=0), vertices.max(axis=0)
+    band = 0.02 * float((hi - lo).max())
+    out = {}
+    for a, axis in enumerate("xyz"):
+        for sign in (-1.0, 1.0):
+            edge = lo[a] if sign < 0 else hi[a]
+            flat = (sign * normal[:, a] >= np.cos(np.radians(10.0))) & (np.abs(centroid[:, a] - edge) <= band)
+            out[f"{'-' if sign < 0 else '+'}{axis}"] = float(area[flat].sum()) / total
+    return out
+
+
+def guess_up(vertices: np.ndarray, faces: np.ndarray) -> tuple[str | None, str]:
+    """The mesh's up direction (``+z``, ``-y`` ...) where its shape says so clearly, and the cue.
+
+    Two cues, the first that speaks:
+
+    1. **open surfaces**: the area-weighted mean normal. A closed surface sums to zero; a building
+       without a floor, a terrain, a scan seen from above point their excess of area upwards (at
+       least :data:`NET_NORMAL_MIN`).
+    2. **a flat base**: a flat face on one extreme with none as large on the opposite extreme
+       (walls come in pairs, a pitched roof is not flat), across the mesh's smallest extent, while
+       far less lies flat at its -Z extreme: a ground slab or a footprint read on its side.
+
+    Returns ``(None, "")`` for the many shapes that say nothing (rocks, closed boxes, furniture).
+    """
+    tri = vertices[faces]
+    cross = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    net = cross.sum(axis=0) / max(float(np.linalg.norm(cross, axis=1).sum()), 1e-300)
+    k = int(np.argmax(np.abs(net)))
+    if abs(net[k]) >= NET_NORMAL_MIN:
+        return ("-" if net[k] < 0 else "+") + "xyz"[k], "mean normal"
+    flat = _flat_extremes(vertices, faces)
+
+    def opposite(d: str) -> str:
+        return ("+" if d[0] == "-" else "-") + d[1]
+
+    excess = sorted(((flat[d] - flat[opposite(d)], d) for d in flat), reverse=True)
+    (best, d), (second, _) = excess[0], excess[1]
+    extent = vertices.max(axis=0) - vertices.min(axis=0)
+    axis = "xyz".index(d[1])
+    if best >= 0.05 and best >= 2.0 * max(second, 0.0) and extent[axis] <= extent.min() * 1.0001 and flat["-z"] < 0.25 * best:
+        return opposite(d), "flat base"
+    return None, ""
+
+
+def picked_up(mesh: "Mesh") -> str:
+    """What ``--up auto`` reads a mesh as: ``y`` or ``-y`` where :func:`mesh_warnings` would say it
+    lies on its side, else ``z``."""
+    up, _ = guess_up(mesh.vertices, mesh.faces)
+    return up.lstrip("+") if up in ("+y", "-y") and mesh.diagonal >= MIN_AXIS_DIAGONAL_M else "z"
+
+
+def mesh_warnings(mesh: "Mesh") -> list[str]:
+    """``warning:`` lines for a mesh whose size or axes look wrong for a scene, naming the fix."""
+    out = []
+    d = mesh.diagonal
+    if d > MAX_DIAGONAL_M:
+        out.append(
+            f"the mesh is {d:,.0f} m across: is it in millimetres ({d / 1000:,.1f} m) or centimetres ({d / 100:,.1f} m)? "
+            "give --scale-to METRES (its real longest side)"
+        )
+    elif d < MIN_DIAGONAL_M:
+        out.append(f"the mesh is {d * 1000:.2g} mm across: is it in kilometres? give --scale-to METRES (its real longest side)")
+    up, cue = guess_up(mesh.vertices, mesh.faces)
+    if up in ("+y", "-y") and d >= MIN_AXIS_DIAGONAL_M:
+        out.append(f"the mesh's {cue} says its up is {up}, not +Z: is it {up.lstrip('+').upper()}-up? give --up {up.lstrip('+')} (or --up auto)")
+    return out
 
 
 def _check(vertices: np.ndarray, faces: np.ndarray, what: str) -> None:

@@ -10,7 +10,7 @@ from ..candidates import load_pose
 from ..capture.transforms import frame_poses
 from ..errors import InputError, MeshError
 from ..io import check_creatable
-from ..mesh import MeshOptions, load_mesh
+from ..mesh import MeshOptions, load_mesh, mesh_warnings
 from ..pipeline import capture_frames
 from ..policy import base_views as plan_base_views
 from ..scene import Scene, SceneConfig
@@ -48,7 +48,10 @@ def capture(
             raise InputError(f"'{out}' already holds a frame at this pose; pass --append to capture it again, or give another --pose")
     if not mesh.is_file():
         raise MeshError(f"mesh file '{mesh}' does not exist; check the path")
-    scene = Scene(load_mesh(mesh, mesh_options.up, mesh_options.scale_to), scene_config)
+    m = load_mesh(mesh, mesh_options.up, mesh_options.scale_to)
+    for warning in mesh_warnings(m):
+        console().print(f"warning: {warning}")
+    scene = Scene(m, scene_config)
     if poses is None:
         poses = [scene.candidates.poses[i] for i in plan_base_views(scene, seed)]
     n = capture_frames(scene, poses, out, depth_format.value, depth_scale)

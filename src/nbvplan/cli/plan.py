@@ -12,7 +12,7 @@ from ..budget import Budget
 from ..errors import MeshError
 from ..export import parse_exports
 from ..io import check_output_dir
-from ..mesh import MeshOptions, load_mesh
+from ..mesh import MeshOptions, load_mesh, mesh_warnings
 from ..outputs import plan_outputs, write_plan
 from ..pipeline import FRAME_OUTPUTS, PlanConfig, build_scene, run_plan, save_frames
 from ..policy import check_max_views
@@ -78,9 +78,13 @@ def plan(
         candidates_file=str(candidates_file) if candidates_file else None,
     )
     m = load_mesh(mesh, mesh_options.up, mesh_options.scale_to)
+    con = console()
+    if mesh_options.up == "auto":
+        con.print(f"--up auto: read {mesh.name} as {m.up_read}-up")
+    for warning in mesh_warnings(m):
+        con.print(f"warning: {warning}")
     scene = build_scene(m, config)  # a bad candidates file fails here, before any work
     check_max_views(max_views, len(scene.candidates))
-    con = console()
     if quiet:
         outcome = run_plan(m, config, scene=scene, scorer=scorer)
     else:
