@@ -19,7 +19,7 @@ from nbvplan.scoring import SCORERS
 
 DATA = Path(__file__).parent / "data" / "poses_sha256.json"
 EXAMPLE = Path(__file__).parent.parent / "examples" / "house.obj"
-SMALL = ["--max-views", "5", "--candidates", "36", "--width", "96", "--height", "96", "--seed", "1", "--quiet", "--no-html"]
+SMALL = ["--max-views", "5", "--candidates", "36", "--width", "96", "--height", "96", "--seed", "1", "--quiet", "--no-html", "--order", "greedy"]
 
 
 @pytest.fixture(scope="module")

@@ -28,12 +28,14 @@ def plan_outputs(exports: tuple[str, ...] = ()) -> tuple[str, ...]:
 def write_plan(outcome: PlanOutcome, out: str | Path, force: bool = False, exports: tuple[str, ...] = (), html: bool = True) -> Path:
     """Write poses.json, cloud.ply, report.json, report.md, report.html (and ``exports``) into ``out``, atomically."""
     with output_dir(out, plan_outputs(exports), force) as tmp:
-        write_json_atomic(tmp / "poses.json", poses_document(outcome.result, outcome.scene))
+        write_json_atomic(tmp / "poses.json", poses_document(outcome.result, outcome.scene, outcome.tour))
         outcome.result.recon.write_ply(tmp / "cloud.ply")
         write_json_atomic(tmp / "report.json", outcome.report)
         write_text_atomic(tmp / "report.md", report_markdown(outcome.report))
         cands = outcome.scene.candidates
-        poses = cands.poses[[s.candidate for s in outcome.result.steps]]
+        steps = outcome.result.steps
+        flown = [steps[i] for i in outcome.tour.order] if outcome.tour is not None else steps  # exports follow the flying order
+        poses = cands.poses[[s.candidate for s in flown]]
         if html:
             recon = outcome.result.recon
             page = plan_html(outcome.report, recon.points, recon.colors, poses, cands.intrinsics, outcome.scene.radius)

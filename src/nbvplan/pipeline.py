@@ -8,6 +8,8 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
+
 from .budget import Budget
 from .camera import Intrinsics
 from .candidates import load_candidates
@@ -18,6 +20,7 @@ from .policy import PlanResult, Step, check_max_views, plan
 from .results import report_document
 from .scene import Scene, SceneConfig
 from .scoring import make_scorer
+from .tour import Order, Tour, plan_tour
 
 
 @dataclass(frozen=True)
@@ -38,6 +41,12 @@ class PlanConfig:
     """Time, distance and clearance limits and the selection rule."""
     candidates_file: str | None = None
     """A JSON list of candidate poses replacing the shells."""
+    order: Order = "greedy"
+    """How the chosen views are flown: in greedy order, or as the shortest tour (:mod:`nbvplan.tour`)."""
+    start: tuple[float, float, float] | None = None
+    """Take-off point of the tour, metres (None: the first base view)."""
+    ret: bool = False
+    """The tour comes back to its start."""
 
 
 @dataclass
@@ -47,6 +56,8 @@ class PlanOutcome:
     result: PlanResult
     scene: Scene
     report: dict
+    tour: Tour | None = None
+    """The flying order, when the plan is flown as a tour."""
 
 
 def settings_dict(config: PlanConfig) -> dict:
@@ -76,15 +87,37 @@ def run_plan(
     t2 = time.perf_counter()
     result = plan(scene, scorer, config.max_views, config.seed, on_step=on_step, budget=config.budget)
     t3 = time.perf_counter()
+    tour = flight_tour(result, scene, config) if config.order == "tour" else None
+    t4 = time.perf_counter()
     timings = {
         "scene_setup_s": t1 - t0,
         "ground_truth_s": t2 - t1,
         "planning_s": t3 - t2,
-        "total_s": t3 - t0,
+        "total_s": t4 - t0,
         "renders": scene.renders,
     }
-    report = report_document(result, scene, settings_dict(config), timings)
-    return PlanOutcome(result, scene, report)
+    if tour is not None:
+        timings["tour_s"] = t4 - t3
+    report = report_document(result, scene, settings_dict(config), timings, tour)
+    return PlanOutcome(result, scene, report, tour)
+
+
+def flight_tour(result: PlanResult, scene: Scene, config: PlanConfig) -> Tour:
+    """The shortest tour through a plan's views, its legs clear of the true mesh and of the final
+    reconstruction by the plan's clearance (:func:`nbvplan.tour.plan_tour`)."""
+    from scipy.spatial import cKDTree  # deferred: SciPy's import is slow
+
+    cands = scene.candidates
+    idx = [s.candidate for s in result.steps]
+    clearance = config.budget.clearance_m
+    tree = cKDTree(result.recon.points) if len(result.recon) else None
+
+    def distance(points: np.ndarray) -> np.ndarray:
+        d = scene.sensor.distance(points)
+        return d if tree is None else np.minimum(d, tree.query(points)[0])
+
+    start = None if config.start is None else np.asarray(config.start, dtype=np.float64)
+    return plan_tour(cands.positions[idx], idx, cands.positions, distance if clearance else None, clearance, start, config.ret)
 
 
 FRAME_OUTPUTS = ("transforms.json", "depth", "images", "normals")

@@ -21,6 +21,17 @@ def _clearance_line(totals: dict) -> str:
     return f"legs closer than the {totals['clearance_m']:g} m clearance to the true mesh: {totals['legs_closer_than_clearance_to_mesh']}"
 
 
+def _tour_lines(report: dict) -> list[str]:
+    tour = report.get("tour")
+    if not tour:
+        return []
+    ratio = "" if tour["ratio"] is None else f", {tour['ratio']:.2f}x"
+    return [
+        f"- flown as a tour: {tour['length_m']:.1f} m, {fmt_number(tour['flight_s'], 1)} s (greedy order {tour['greedy_length_m']:.1f} m, "
+        f"{fmt_number(tour['greedy_flight_s'], 1)} s{ratio}); order by greedy step: {', '.join(map(str, tour['order']))}"
+    ]
+
+
 def report_markdown(report: dict) -> str:
     """A person's version of ``report.json``."""
     sc = report["scene"]
@@ -31,6 +42,7 @@ def report_markdown(report: dict) -> str:
         f"- candidates: {sc['candidates']}, voxel {sc['voxel_m'] * 100:.1f} cm (planning cloud {sc['score_voxel_m'] * 100:.1f} cm), tau {sc['tau_m'] * 100:.1f} cm, "
         f"ground truth: {sc['gt_mode']} ({sc['gt_points']} points), accuracy to the {sc.get('accuracy', 'samples')}",
         f"- travel {report['totals']['travel_m']:.1f} m, flight {report['totals']['flight_s']:.1f} s; " + _clearance_line(report['totals']),
+        *_tour_lines(report),
         f"- nbvplan {report['nbvplan_version']}; total {report['timings'].get('total_s', 0):.1f} s",
         "",
         "| views | candidate | Chamfer (cm) | accuracy (cm) | completeness (cm) | coverage % | F1 | travel (m) |",

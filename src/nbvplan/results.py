@@ -2,15 +2,23 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 from . import __version__
 from .camera import CONVENTIONS
 from .io import json_safe
 from .policy import PlanResult
 from .scene import Scene
 
+if TYPE_CHECKING:
+    from .tour import Tour
 
-def poses_document(result: PlanResult, scene: Scene) -> dict:
-    """The ``poses.json`` content: chosen views in capture order (no timings: it is reproducible)."""
+
+def poses_document(result: PlanResult, scene: Scene, tour: "Tour | None" = None) -> dict:
+    """The ``poses.json`` content: chosen views in capture order, or in flying order with ``tour``
+    (no timings: it is reproducible)."""
+    if tour is not None:
+        return _tour_document(result, scene, tour)
     cands = scene.candidates
     views = []
     for s in result.steps:
@@ -40,8 +48,68 @@ def poses_document(result: PlanResult, scene: Scene) -> dict:
     )
 
 
-def report_document(result: PlanResult, scene: Scene, settings: dict, timings: dict) -> dict:
-    """The ``report.json`` content: settings, per-step metrics and timings."""
+def _tour_document(result: PlanResult, scene: Scene, tour: "Tour") -> dict:
+    """``poses.json`` of a plan flown as a tour: the views in flying order, each with the greedy step
+    that chose it and the leg flown to it (length, time, waypoints of a detour)."""
+    cands = scene.candidates
+    budget = result.budget
+    views, travel = [], 0.0
+    for n, (i, leg) in enumerate(zip(tour.order, tour.legs), start=1):
+        s = result.steps[i]
+        travel += leg["length_m"]
+        views.append(
+            {
+                "step": n,
+                "greedy_step": s.step,
+                "candidate": s.candidate,
+                "kind": s.kind,
+                "camera_to_world": cands.poses[s.candidate],
+                "position": cands.positions[s.candidate],
+                "look_at": cands.targets[s.candidate],
+                "intrinsics": cands.intrinsics.to_dict(),
+                "score": s.score,
+                "travel_m": travel,
+                "leg": {**_leg(leg, budget)} if n > 1 or leg["length_m"] > 0 else None,
+            }
+        )
+    back = None if tour.return_leg is None else _leg(tour.return_leg, budget)
+    return json_safe(
+        {
+            "nbvplan_version": __version__,
+            "conventions": CONVENTIONS,
+            "mesh": scene.mesh.name,
+            "policy": result.policy,
+            "seed": result.seed,
+            "order": "tour",
+            "tour": {"length_m": tour.length_m, "greedy_length_m": tour.greedy_length_m, "return_leg": back},
+            "views": views,
+        }
+    )
+
+
+def _leg(leg: dict, budget) -> dict:
+    seconds = float(budget.leg_seconds(leg["length_m"])) if budget is not None else None
+    return {"length_m": leg["length_m"], "travel_s": seconds, "waypoints": leg["waypoints"]}
+
+
+def report_document(result: PlanResult, scene: Scene, settings: dict, timings: dict, tour: "Tour | None" = None) -> dict:
+    """The ``report.json`` content: settings, per-step metrics and timings (and the tour's lengths)."""
+    doc = _report(result, scene, settings, timings)
+    if tour is not None:
+        budget = result.budget
+        flown = [leg for n, leg in enumerate(tour.legs) if n > 0 or leg["length_m"] > 0] + ([tour.return_leg] if tour.return_leg else [])
+        flight = sum(float(budget.leg_seconds(leg["length_m"])) for leg in flown) if budget is not None else None
+        doc["tour"] = json_safe({
+            "order": [result.steps[i].step for i in tour.order],
+            "length_m": tour.length_m, "flight_s": flight,
+            "greedy_length_m": tour.greedy_length_m, "greedy_flight_s": result.flight_seconds,
+            "ratio": tour.length_m / tour.greedy_length_m if tour.greedy_length_m > 0 else None,
+            "solver_s": tour.solver_s, "notes": tour.notes,
+        })
+    return doc
+
+
+def _report(result: PlanResult, scene: Scene, settings: dict, timings: dict) -> dict:
     return json_safe(
         {
             "nbvplan_version": __version__,

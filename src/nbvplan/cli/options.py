@@ -27,6 +27,7 @@ from ..groundtruth import Accuracy, GTMode
 from ..mesh import MeshOptions, UpAxis
 from ..scene import SceneConfig
 from ..scoring import SCORERS
+from ..tour import Order
 from ..world_frame import UP_CHOICES
 
 
@@ -44,6 +45,7 @@ DepthFormat = choices("DepthFormat", DEPTH_FORMATS)
 Policy = choices("Policy", tuple(SCORERS))
 FrameFormat = choices("FrameFormat", tuple(FORMATS))
 UpChoice = choices("UpChoice", UP_CHOICES)
+OrderChoice = choices("OrderChoice", Order)
 CameraAxesChoice = choices("CameraAxesChoice", CameraAxes)
 
 

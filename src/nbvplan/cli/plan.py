@@ -9,7 +9,7 @@ import typer
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
 from ..budget import Budget
-from ..errors import MeshError
+from ..errors import InputError, MeshError
 from ..export import parse_exports
 from ..io import check_output_dir
 from ..mesh import MeshOptions, load_mesh, mesh_warnings
@@ -24,12 +24,14 @@ from .options import (
     DepthFormatOpt,
     ForceOpt,
     JsonOpt,
+    OrderChoice,
     Policy,
     QuietOpt,
     WeightsOpt,
     WrittenDepthScaleOpt,
     budget_options,
     mesh_options,
+    parse_numbers,
     scene_options,
 )
 
@@ -55,6 +57,9 @@ def plan(
     depth_scale: WrittenDepthScaleOpt = 1000.0,
     export: Annotated[Optional[str], typer.Option("--export", help="Also write nerfstudio (camera files) and/or csv (waypoints), comma-separated.")] = None,
     html: Annotated[bool, typer.Option("--html/--no-html", help="Write report.html (3D view, plots, step table).")] = True,
+    order: Annotated[OrderChoice, typer.Option("--order", help="Fly the chosen views as the shortest tour (legs kept at --clearance from the mesh, detours written), or in the greedy order they were chosen in.")] = OrderChoice("tour"),
+    start: Annotated[Optional[str], typer.Option("--start", help="Take-off point x,y,z of the tour, metres (default: the first base view).")] = None,
+    ret: Annotated[bool, typer.Option("--return", help="The tour comes back to its start.")] = False,
     *,
     mesh_options: MeshOptions,
     scene_config: SceneConfig,
@@ -62,6 +67,13 @@ def plan(
 ) -> None:
     """Plan views over MESH and write poses.json, cloud.ply, report.json and report.md, report.html."""
     exports = parse_exports(export)
+    take_off = None
+    if start is not None:
+        take_off = parse_numbers(start, "--start")
+        if len(take_off) != 3:
+            raise InputError(f"--start '{start}' needs three numbers x,y,z in metres")
+    if order.value == "greedy" and (take_off is not None or ret):
+        raise InputError("--start and --return shape a tour; leave them out with --order greedy")
     if not mesh.is_file():  # the cheap checks first: no heavy import before the input is known good
         raise MeshError(f"mesh file '{mesh}' does not exist; check the path")
     if candidates_file is None:
@@ -76,6 +88,7 @@ def plan(
         policy=name, max_views=max_views, seed=seed, mesh=mesh_options, scene=scene_config,
         weights=str(scorer.weights) if name == "vin" else None, budget=budget,
         candidates_file=str(candidates_file) if candidates_file else None,
+        order=order.value, start=take_off, ret=ret,
     )
     m = load_mesh(mesh, mesh_options.up, mesh_options.scale_to)
     con = console()
@@ -111,7 +124,8 @@ def plan(
         summary = {
             "mesh": str(mesh), "out": str(out), "policy": name, "seed": seed, "views": len(outcome.result.steps),
             "stop_reason": outcome.result.stop_reason, "chamfer_m": final["chamfer"], "coverage": final["coverage"],
-            "f1": final["f1"], "travel_m": outcome.result.steps[-1].travel, "seconds": outcome.report["timings"]["total_s"],
+            "f1": final["f1"], "travel_m": outcome.tour.length_m if outcome.tour else outcome.result.steps[-1].travel,
+            "greedy_travel_m": outcome.result.steps[-1].travel, "seconds": outcome.report["timings"]["total_s"],
         }
         sys.stdout.write(json.dumps(summary) + "\n")
 

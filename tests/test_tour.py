@@ -1,0 +1,97 @@
+"""Flying the plan as a tour: every chosen view once, from the start, no leg closer than the clearance, never longer than the greedy order."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from nbvplan.budget import Budget
+from nbvplan.candidates import ShellConfig
+from nbvplan.capture.simulated import SimulatedSensor
+from nbvplan.cli import app
+from nbvplan.houses import generate_house
+from nbvplan.mesh import load_mesh
+from nbvplan.pipeline import PlanConfig, run_plan
+from nbvplan.scene import SceneConfig
+from nbvplan.tour import trace_clear
+
+from .conftest import box_mesh
+
+runner = CliRunner()
+SMALL = SceneConfig(width=64, height=64, shells=ShellConfig(count=48, shells=3, radii=(1.5, 2.0, 2.5)))
+
+
+def test_sphere_tracing_is_exact_to_a_millimetre():
+    sensor = SimulatedSensor(box_mesh((-1, -1, 0), (1, 1, 1)))
+    heights = np.array([1.3, 1.5, 1.5 + 2e-3, 1.7, 3.0])  # segments over the box's top face, 1 = the top
+    starts = np.stack([np.full(5, -4.0), np.zeros(5), heights], axis=1)
+    ends = starts * [-1, 1, 1]
+    clear = trace_clear(starts, ends, sensor.distance, 0.5)
+    assert clear.tolist() == [False, False, True, True, True]
+    # a leg that ends inside the clearance is blocked too
+    assert not trace_clear(np.array([[0, 0, 5.0]]), np.array([[0, 0, 1.2]]), sensor.distance, 0.5)[0]
+
+
+def _leg_points(a, b, waypoints, step=0.02):
+    pts = [np.asarray(a)] + [np.asarray(w) for w in waypoints] + [np.asarray(b)]
+    out = []
+    for p, q in zip(pts[:-1], pts[1:]):
+        n = max(2, int(np.ceil(np.linalg.norm(q - p) / step)) + 1)
+        out.append(p + np.linspace(0, 1, n)[:, None] * (q - p))
+    return np.concatenate(out)
+
+
+@pytest.mark.parametrize("seed", [3, 11])
+def test_tour_visits_every_view_once_keeps_the_clearance_and_is_no_longer(seed, tmp_path):
+    mesh = generate_house(seed)
+    start = (0.0, -2.6 * mesh.radius, 2.0)
+    cfg = PlanConfig(policy="coverage", max_views=10, scene=SMALL, budget=Budget(clearance_m=1.0), order="tour", start=start)
+    out = run_plan(mesh, cfg)
+    tour, result, scene = out.tour, out.result, out.scene
+    assert sorted(tour.order) == list(range(len(result.steps)))  # every view once
+    assert tour.length_m <= tour.greedy_length_m + 1e-9
+    pos = scene.candidates.positions
+    prev = np.array(start)
+    sensor = scene.sensor
+    for i, leg in zip(tour.order, tour.legs):  # the first leg starts at the take-off point
+        end = pos[result.steps[i].candidate]
+        pts = _leg_points(prev, end, leg["waypoints"])
+        assert sensor.distance(pts).min() >= 1.0 - 0.02
+        assert np.linalg.norm(np.diff(pts, axis=0), axis=1).sum() == pytest.approx(leg["length_m"], rel=1e-6)
+        prev = end
+    assert tour.length_m == pytest.approx(sum(leg["length_m"] for leg in tour.legs))
+
+
+def test_cli_plan_flies_a_tour_and_exports_follow_it(tmp_path):
+    mesh = tmp_path / "house.obj"
+    import trimesh
+
+    h = generate_house(5)
+    trimesh.Trimesh(h.vertices, h.faces, process=False).export(str(mesh))
+    args = ["plan", str(mesh), "--max-views", "8", "--candidates", "36", "--width", "64", "--height", "64", "--policy", "coverage",
+            "--quiet", "--no-html", "--export", "csv"]
+    r = runner.invoke(app, [*args, "--out", str(tmp_path / "t"), "--return"])
+    assert r.exit_code == 0, r.output
+    poses = json.loads((tmp_path / "t" / "poses.json").read_text())
+    report = json.loads((tmp_path / "t" / "report.json").read_text())
+    assert poses["order"] == "tour" and [v["step"] for v in poses["views"]] == list(range(1, 9))
+    assert sorted(v["greedy_step"] for v in poses["views"]) == list(range(1, 9)) and poses["views"][0]["greedy_step"] == 1
+    assert report["tour"]["length_m"] <= report["tour"]["greedy_length_m"] and poses["tour"]["return_leg"]["length_m"] > 0
+    rows = (tmp_path / "t" / "waypoints.csv").read_text().splitlines()[1:]
+    xyz = np.array([[float(x) for x in row.split(",")[1:4]] for row in rows])
+    assert np.allclose(xyz, [v["position"] for v in poses["views"]], atol=1e-3)
+    assert "flown as a tour" in (tmp_path / "t" / "report.md").read_text()
+    r = runner.invoke(app, [*args, "--out", str(tmp_path / "g"), "--order", "greedy"])
+    g = json.loads((tmp_path / "g" / "poses.json").read_text())
+    assert "order" not in g  # the greedy order's file, as before tours existed
+    assert [v["candidate"] for v in g["views"]] == [v["candidate"] for v in sorted(poses["views"], key=lambda v: v["greedy_step"])]
+    r = runner.invoke(app, [*args, "--out", str(tmp_path / "bad"), "--order", "greedy", "--return"])
+    assert r.exit_code == 2 and "--order greedy" in r.output
+
+
+def test_example_house_tour_is_much_shorter():
+    mesh = load_mesh(Path(__file__).parents[1] / "examples" / "house.obj")
+    out = run_plan(mesh, PlanConfig(policy="uniform", max_views=12, scene=SMALL, order="tour"))
+    assert out.tour.length_m < 0.8 * out.tour.greedy_length_m
