@@ -95,3 +95,58 @@ def test_example_house_tour_is_much_shorter():
     mesh = load_mesh(Path(__file__).parents[1] / "examples" / "house.obj")
     out = run_plan(mesh, PlanConfig(policy="uniform", max_views=12, scene=SMALL, order="tour"))
     assert out.tour.length_m < 0.8 * out.tour.greedy_length_m
+
+
+def test_tour_budget_insertion_is_the_cheapest_and_two_opt_never_lengthens():
+    from nbvplan.budget import TourBudget
+
+    rng = np.random.default_rng(0)
+    pts = rng.uniform(-10, 10, size=(12, 3))
+    tb = TourBudget(pts[0])
+    for i, p in enumerate(pts[1:], start=1):
+        path = np.stack(tb.path)
+        added, at = tb.insertion(p[None])
+        brute = [np.linalg.norm(path[k - 1] - p) + (np.linalg.norm(p - path[k]) - np.linalg.norm(path[k] - path[k - 1]) if k < len(path) else 0.0)
+                 for k in range(1, len(path) + 1)]
+        assert added[0] == pytest.approx(min(brute)) and at[0] == 1 + int(np.argmin(brute))
+        before = tb.length + added[0]
+        tb.insert(p, int(at[0]), i)
+        assert tb.length <= before + 1e-9 and tb.ids[0] == 0 and sorted(tb.ids) == list(range(i + 1))
+
+
+def test_tour_budgets_fit_more_views_in_the_same_time():
+    mesh = generate_house(4)
+    runs = {}
+    for mode in ("leg", "tour"):
+        cfg = PlanConfig(policy="coverage", max_views=48, scene=SMALL, order="tour",
+                         budget=Budget(time_s=60.0, clearance_m=1.0, mode=mode))
+        runs[mode] = run_plan(mesh, cfg)
+    tour = runs["tour"]
+    assert tour.result.stop_reason.startswith("time budget")
+    assert tour.result.tour_length / Budget().speed_mps <= 60.0 + 1e-6  # the plan's own tour fits
+    assert tour.tour.length_m <= tour.result.tour_length + 1e-9  # and what is flown is no longer
+    assert len(tour.result.steps) > len(runs["leg"].result.steps)
+
+
+def test_tour_budget_mode_is_refused_where_it_cannot_apply(tmp_path):
+    r = runner.invoke(app, ["plan", str(Path(__file__).parents[1] / "examples" / "house.obj"), "--order", "greedy", "--budget-mode", "tour",
+                            "--time-budget", "30", "--out", str(tmp_path / "x")])
+    assert r.exit_code == 2 and "--order tour" in r.output
+    r = runner.invoke(app, ["next", str(tmp_path), "--budget-mode", "tour"])
+    assert r.exit_code == 2 and "leg by leg" in r.output
+
+
+def test_evaluate_compares_leg_and_tour_budgets(tmp_path):
+    import trimesh
+
+    from nbvplan.evaluation import EvaluateConfig, evaluate
+    from nbvplan.report import evaluate_markdown
+
+    h = generate_house(6)
+    trimesh.Trimesh(h.vertices, h.faces, process=False).export(str(tmp_path / "h.obj"))
+    cfg = EvaluateConfig(policies=("coverage",), seeds=(0,), scene=SMALL, time_budgets=(40.0,), clearances=(1.0,), budget_modes=("leg", "tour"))
+    doc = evaluate([tmp_path / "h.obj"], cfg)
+    modes = {e["mode"]: e for e in doc["sweep"]}
+    assert set(modes) == {"leg", "tour"} and all(e["flight_s"] <= 40.0 + 1e-6 for e in modes.values())
+    assert modes["tour"]["views"] >= modes["leg"]["views"]
+    assert "tour budget" in evaluate_markdown(doc)

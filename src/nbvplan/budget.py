@@ -1,9 +1,12 @@
 """Budgets and safety: flight time at a set speed, distance, and collision clearance of each leg.
 
 The agent flies straight legs between capture positions (the paper's section 4.2). Travel starts
-at the first base view. A candidate is eligible at a step when the leg to it (plus the capture
-time) fits in what is left of the time and distance budgets, and when the straight leg keeps at
-least ``clearance`` metres from the current reconstruction along its whole length. The clearance
+at the first base view. With ``mode="leg"`` (the paper's) a candidate is eligible at a step when
+the leg to it (plus the capture time) fits in what is left of the time and distance budgets; with
+``mode="tour"`` when the shortest tour found through the views so far plus it (cheapest insertion
+into the current tour, which 2-opt keeps short; :class:`TourBudget`) fits the whole budget, since
+an offline plan is flown as a tour. Either way the new legs must keep at least ``clearance``
+metres from the current reconstruction along their whole length. The clearance
 test is exact: every reconstruction point within the ball around the leg's midpoint that holds
 the leg's clearance capsule (from a KD-tree) is tested by its point-to-segment distance.
 """
@@ -22,6 +25,9 @@ from .errors import InputError
 
 Select = Literal["gain", "gain-per-second"]
 """The greedy choice: the best score, or the best score per second of leg and capture time."""
+
+BudgetMode = Literal["leg", "tour"]
+"""How the budgets are spent: leg by leg in greedy order, or as the tour the plan will be flown as."""
 
 MPH = 0.44704
 """Metres per second in one mile per hour (exact: 1609.344 m / 3600 s)."""
@@ -62,6 +68,8 @@ class Budget:
     """Least distance every leg keeps from the reconstruction, metres."""
     select: Select = "gain"
     """Greedy choice: the best score, or the best score per second of leg and capture time."""
+    mode: BudgetMode = "leg"
+    """Spend the budgets leg by leg in greedy order, or on the tour through the chosen views."""
 
     def __post_init__(self) -> None:
         for name in ("time_s", "distance_m", "clearance_m"):
@@ -75,10 +83,16 @@ class Budget:
             raise InputError(f"--capture-time {self.capture_s} is negative; give 0 or more seconds")
         if self.select not in get_args(Select):
             raise InputError(f"unknown --select '{self.select}'; choose one of: {', '.join(get_args(Select))}")
+        if self.mode not in get_args(BudgetMode):
+            raise InputError(f"unknown --budget-mode '{self.mode}'; choose one of: {', '.join(get_args(BudgetMode))}")
 
     @property
     def active(self) -> bool:
         return self.time_s is not None or self.distance_m is not None or self.clearance_m is not None or self.select != "gain"
+
+    def tour_seconds(self, length: float, legs: int) -> float:
+        """Seconds a tour of ``length`` metres with ``legs`` legs costs, its captures included."""
+        return float(length) / self.speed_mps + self.capture_s * legs
 
     def leg_seconds(self, length: np.ndarray) -> np.ndarray:
         """Seconds a leg of ``length`` metres costs, its capture included."""
@@ -129,3 +143,57 @@ def segment_clearance(start: np.ndarray, ends: np.ndarray, points: np.ndarray, r
         m = float(dist.min())
         out[i] = m if m <= radius else np.inf
     return out
+
+
+class TourBudget:
+    """The tour through the views captured so far, kept for ``mode="tour"`` budgets.
+
+    The tour is an open path from the first view through every view once. A new view goes where it
+    lengthens the tour least (between two consecutive views, or after the last); after each
+    insertion 2-opt moves (reversing a stretch of the path) run until none shortens it.
+    Deterministic: the same views in the same order give the same tour.
+    """
+
+    def __init__(self, first: np.ndarray) -> None:
+        self.path = [np.asarray(first, dtype=np.float64)]
+        self.ids: list[int] = [0]
+        """Index of each path stop in capture order (0: the first view)."""
+        self.length = 0.0
+
+    def insertion(self, candidates: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(C,)`` added length of the cheapest insertion of each candidate ``(C, 3)`` and ``(C,)``
+        where (insert before path position ``k``; ``len(path)`` = after the last)."""
+        p = np.stack(self.path)
+        d = np.linalg.norm(np.asarray(candidates, dtype=np.float64)[:, None] - p[None], axis=2)  # (C, K)
+        seg = np.linalg.norm(np.diff(p, axis=0), axis=1)  # (K-1,)
+        between = d[:, :-1] + d[:, 1:] - seg[None] if len(p) > 1 else np.full((len(d), 0), np.inf)
+        options = np.concatenate([between, d[:, -1:]], axis=1)  # (C, K): before stop k+1, or after the last
+        k = np.argmin(options, axis=1)
+        return options[np.arange(len(d)), k], k + 1
+
+    def insert(self, position: np.ndarray, at: int, view_id: int) -> None:
+        """Put a view at path position ``at``, then improve the path with 2-opt."""
+        self.path.insert(at, np.asarray(position, dtype=np.float64))
+        self.ids.insert(at, view_id)
+        self._two_opt()
+        p = np.stack(self.path)
+        self.length = float(np.linalg.norm(np.diff(p, axis=0), axis=1).sum())
+
+    def _two_opt(self) -> None:
+        p = np.stack(self.path)
+        n = len(p)
+        improved = True
+        while improved and n > 3:
+            improved = False
+            for i in range(1, n - 1):
+                for j in range(i + 1, n):
+                    a, b = p[i - 1], p[i]
+                    c = p[j]
+                    d = p[j + 1] if j + 1 < n else None
+                    old = np.linalg.norm(b - a) + (np.linalg.norm(d - c) if d is not None else 0.0)
+                    new = np.linalg.norm(c - a) + (np.linalg.norm(d - b) if d is not None else 0.0)
+                    if new < old - 1e-9:
+                        p[i : j + 1] = p[i : j + 1][::-1].copy()
+                        self.ids[i : j + 1] = self.ids[i : j + 1][::-1]
+                        improved = True
+        self.path = list(p)

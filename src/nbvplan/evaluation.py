@@ -46,6 +46,8 @@ class EvaluateConfig:
     """Clearances compared in the sweep, metres (0: none; the paper's Fig. 6 uses 1 m)."""
     selects: tuple[str, ...] = ("gain",)
     """Selection rules compared in the sweep."""
+    budget_modes: tuple[str, ...] = ("leg",)
+    """Budget modes compared in the sweep: ``leg`` (greedy legs) and/or ``tour`` (the tour flown)."""
     speed_mps: float = 4 * 0.44704
     capture_s: float = 0.0
 
@@ -58,8 +60,12 @@ def _budget_runs(config: EvaluateConfig):
     for tb in config.time_budgets:
         for c in config.clearances:
             for sel in config.selects:
-                b = Budget(time_s=tb, speed_mps=config.speed_mps, capture_s=config.capture_s, clearance_m=c or None, select=sel)
-                out.append(({"time_s": tb, "clearance_m": c, "select": sel}, b))
+                for mode in config.budget_modes:
+                    b = Budget(time_s=tb, speed_mps=config.speed_mps, capture_s=config.capture_s, clearance_m=c or None, select=sel, mode=mode)
+                    label = {"time_s": tb, "clearance_m": c, "select": sel}
+                    if mode != "leg":  # leg-mode labels stay as before, so stored results still match
+                        label["mode"] = mode
+                    out.append((label, b))
     return out
 
 
@@ -128,7 +134,11 @@ def evaluate_mesh(task: tuple[str, str, EvaluateConfig]) -> dict:
         result = plan(scene, _scorer(policy, config.weights), views, seed, budget=budget)
         run = run_record(path, mesh, category, policy, seed, result, time.perf_counter() - t)
         if label is not None:
-            run |= {"budget": label, "flight_s": result.flight_seconds, "travel_m": result.steps[-1].travel, "unsafe_legs": result.unsafe_legs()}
+            if result.tour_length is not None:  # flown as the plan's tour
+                flight, travel = budget.tour_seconds(result.tour_length, len(result.steps) - 1), result.tour_length
+            else:
+                flight, travel = result.flight_seconds, result.steps[-1].travel
+            run |= {"budget": label, "flight_s": flight, "travel_m": travel, "unsafe_legs": result.unsafe_legs()}
         runs.append(json_safe(run))
     return {"mesh": str(path), "runs": runs, "skipped": None}
 
@@ -299,11 +309,11 @@ def summarize_sweep(runs: list[dict]) -> list[dict]:
     groups: dict[tuple, list[dict]] = {}
     for r in runs:
         b = r["budget"]
-        groups.setdefault((r["policy"], b["clearance_m"], b["select"], b["time_s"]), []).append(r)
+        groups.setdefault((r["policy"], b["clearance_m"], b["select"], b.get("mode", "leg"), b["time_s"]), []).append(r)
     out = []
-    for (policy, clearance, select, tb), rs in groups.items():
+    for (policy, clearance, select, mode, tb), rs in groups.items():
         out.append({
-            "policy": policy, "clearance_m": clearance, "select": select, "time_s": tb, "runs": len(rs),
+            "policy": policy, "clearance_m": clearance, "select": select, "mode": mode, "time_s": tb, "runs": len(rs),
             "chamfer_cm": float(np.mean([r["steps"][-1]["chamfer_cm"] for r in rs])),
             "coverage": float(np.mean([r["steps"][-1]["coverage"] for r in rs])),
             "views": float(np.mean([len(r["steps"]) for r in rs])),

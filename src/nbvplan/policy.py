@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .budget import Budget, segment_clearance
+from .budget import Budget, TourBudget, segment_clearance
 from .errors import InputError, PlanningError
 from .metrics import Metrics
 from .reconstruction import Reconstruction
@@ -53,6 +53,10 @@ class PlanResult:
     stop_reason: str
     setup_seconds: float = 0.0
     budget: Budget | None = None
+    tour_order: list[int] | None = None
+    """With ``budget.mode == "tour"``: the plan's own tour, step indices (from 0) in flying order."""
+    tour_length: float | None = None
+    """Its length, metres."""
 
     @property
     def flight_seconds(self) -> float:
@@ -121,6 +125,7 @@ def plan(
     budget = budget or Budget()
     positions = scene.candidates.positions
     spent = {"s": 0.0, "m": 0.0}
+    tour: TourBudget | None = None
 
     def leg_to(index: int) -> dict:
         start, end = state.position, positions[index]
@@ -137,13 +142,19 @@ def plan(
         }
 
     def capture(index: int, kind: str, score: float | None, score_s: float) -> None:
-        nonlocal travel
+        nonlocal travel, tour
         t = time.perf_counter()
         leg = leg_to(index) if state.order else {}
         if leg:
             travel += leg["length_m"]
             spent["s"] += leg["travel_s"]
             spent["m"] += leg["length_m"]
+        if budget.mode == "tour":
+            if tour is None:
+                tour = TourBudget(positions[index])
+            else:
+                _, at = tour.insertion(positions[index][None])
+                tour.insert(positions[index], int(at[0]), len(state.order))
         state.add_view(index)
         t_fuse = time.perf_counter() - t
         t = time.perf_counter()
@@ -163,31 +174,42 @@ def plan(
         capture(b, "base", None, 0.0)
     if len(recon) == 0:
         raise PlanningError("the base views saw nothing of the mesh; check the candidate poses")
+    def result(reason: str) -> PlanResult:
+        order = None if tour is None else list(tour.ids)
+        return PlanResult(scorer.name, seed, steps, recon, reason, setup, budget, order, None if tour is None else tour.length)
+
     while len(state.order) < max_views:
         t = time.perf_counter()
-        allowed, reason = eligible(state, budget, spent)
+        allowed, reason = eligible(state, budget, spent, tour)
         if not allowed.any():
-            return PlanResult(scorer.name, seed, steps, recon, reason, setup, budget)
+            return result(reason)
         scores = np.asarray(scorer.score(state), dtype=np.float64)
         value = scores
         if budget.select == "gain-per-second":
-            value = scores / np.maximum(budget.leg_seconds(np.linalg.norm(positions - state.position, axis=1)), 1e-9)
+            if tour is not None:
+                added = tour.insertion(positions)[0]
+                value = scores / np.maximum(added / budget.speed_mps + budget.capture_s, 1e-9)
+            else:
+                value = scores / np.maximum(budget.leg_seconds(np.linalg.norm(positions - state.position, axis=1)), 1e-9)
         masked = np.where(~allowed | ~np.isfinite(value), -np.inf, value)
         best = int(np.argmax(masked))
         if not np.isfinite(masked[best]):
-            return PlanResult(scorer.name, seed, steps, recon, "no candidate left with a finite score", setup, budget)
+            return result("no candidate left with a finite score")
         capture(best, "nbv", float(scores[best]), time.perf_counter() - t)
-    return PlanResult(scorer.name, seed, steps, recon, "max views reached", setup, budget)
+    return result("max views reached")
 
 
-def eligible(state: PlanState, budget: Budget, spent: dict) -> tuple[np.ndarray, str]:
+def eligible(state: PlanState, budget: Budget, spent: dict, tour: TourBudget | None = None) -> tuple[np.ndarray, str]:
     """Candidates the next leg may go to: ``(C,) bool``, and the stop reason if there are none.
 
-    ``spent`` holds the seconds (``"s"``) and metres (``"m"``) flown so far."""
+    ``spent`` holds the seconds (``"s"``) and metres (``"m"``) flown so far; ``tour``, with
+    ``budget.mode == "tour"``, the tour through the views so far (the budgets then bound it)."""
     positions = state.scene.candidates.positions
     free = ~state.visited
     if not free.any():
         return free, "no candidate left"
+    if tour is not None:
+        return _tour_eligible(state, budget, tour, free)
     length = np.linalg.norm(positions - state.position, axis=1)
     reach = free.copy()
     if budget.time_s is not None:
@@ -203,6 +225,36 @@ def eligible(state: PlanState, budget: Budget, spent: dict) -> tuple[np.ndarray,
         clear = segment_clearance(state.position, positions[idx], state.recon.points, budget.clearance_m)
         safe = np.zeros_like(reach)
         safe[idx] = clear >= budget.clearance_m
+        if not safe.any():
+            return safe, "clearance: no safe candidate"
+        reach = safe
+    return reach, ""
+
+
+def _tour_eligible(state: PlanState, budget: Budget, tour: TourBudget, free: np.ndarray) -> tuple[np.ndarray, str]:
+    """Tour budgets: a candidate fits when the tour with it inserted where it costs least fits the
+    budgets, and the two legs it adds keep the clearance from the reconstruction."""
+    positions = state.scene.candidates.positions
+    added, at = tour.insertion(positions)
+    total = tour.length + added
+    reach = free.copy()
+    legs = len(tour.path)  # the tour's legs once the candidate is in
+    if budget.time_s is not None:
+        reach &= total / budget.speed_mps + budget.capture_s * legs <= budget.time_s + 1e-9
+        if not reach.any():
+            return reach, "time budget: no candidate fits the tour"
+    if budget.distance_m is not None:
+        reach &= total <= budget.distance_m + 1e-9
+        if not reach.any():
+            return reach, "distance budget: no candidate fits the tour"
+    if budget.clearance_m is not None:
+        safe = np.zeros_like(reach)
+        for k in np.unique(at[reach]):
+            idx = np.flatnonzero(reach & (at == k))
+            ok = segment_clearance(tour.path[k - 1], positions[idx], state.recon.points, budget.clearance_m) >= budget.clearance_m
+            if k < len(tour.path):
+                ok &= segment_clearance(tour.path[k], positions[idx], state.recon.points, budget.clearance_m) >= budget.clearance_m
+            safe[idx[ok]] = True
         if not safe.any():
             return safe, "clearance: no safe candidate"
         reach = safe

@@ -64,10 +64,10 @@ TABLE_METRICS = (("chamfer_cm", "Chamfer distance (cm)", 2), ("chamfer_rel", "Ch
 def sweep_markdown(sweep: list[dict]) -> str:
     """Rows: time budgets; columns: policy (with clearance and selection rule); cells: mean final
     Chamfer distance in cm with the mean number of views in brackets."""
-    cols = sorted({(e["policy"], e["clearance_m"], e["select"]) for e in sweep}, key=lambda c: (c[0], c[1], c[2]))
+    cols = sorted({(e["policy"], e["clearance_m"], e["select"], e.get("mode", "leg")) for e in sweep}, key=lambda c: (c[0], c[1], c[2], c[3]))
     budgets = sorted({e["time_s"] for e in sweep})
-    cell = {(e["policy"], e["clearance_m"], e["select"], e["time_s"]): e for e in sweep}
-    name = lambda c: c[0] + (f", {c[1]:g} m clearance" if c[1] else "") + (", gain/s" if c[2] == "gain-per-second" else "")  # noqa: E731
+    cell = {(e["policy"], e["clearance_m"], e["select"], e.get("mode", "leg"), e["time_s"]): e for e in sweep}
+    name = lambda c: c[0] + (f", {c[1]:g} m clearance" if c[1] else "") + (", gain/s" if c[2] == "gain-per-second" else "") + (", tour budget" if c[3] == "tour" else "")  # noqa: E731
     lines = ["| time budget (s) | " + " | ".join(name(c) for c in cols) + " |", "|---:|" + "---:|" * len(cols)]
     for tb in budgets:
         lines.append(f"| {tb:g} | " + " | ".join(

@@ -145,6 +145,7 @@ def plan_tour(
     clearance: float | None = None,
     start: np.ndarray | None = None,
     ret: bool = False,
+    known: list[int] | None = None,
 ) -> Tour:
     """The shortest tour through ``views`` (module docstring).
 
@@ -164,6 +165,9 @@ def plan_tour(
         Take-off point (default: the first view).
     ret : bool
         Come back to the start.
+    known : list of int, optional
+        A tour found already (view indices in flying order, from the first view; e.g. the one a
+        plan with tour budgets kept): the shortest of it, the solver's and the greedy order is flown.
     """
     t0 = time.perf_counter()
     views = np.asarray(views, dtype=np.float64)
@@ -198,9 +202,10 @@ def plan_tour(
     greedy_len = length(greedy)
     seq = greedy
     if not notes and len(stops) > 2:
-        seq = _solve(pair, 0, 0 if ret else None)
-        if length(seq) > greedy_len:
-            seq = greedy
+        options = [_solve(pair, 0, 0 if ret else None), greedy]
+        if known is not None and start is None and known[0] == 0:
+            options.append(list(known))
+        seq = min(options, key=length)  # ties keep the solver's
 
     def leg(a: int, b: int) -> dict:
         na, nb = stops[a], stops[b]

@@ -55,6 +55,7 @@ def evaluate(
     time_budgets: Annotated[Optional[str], typer.Option("--time-budgets", help="A time-budget sweep in seconds, e.g. 15,30,45,60 (no view cap).")] = None,
     clearances: Annotated[str, typer.Option("--clearances", help="Clearances compared in the sweep, metres (0: none), e.g. 0,1.")] = "0",
     select: Annotated[str, typer.Option("--select", help="Selection rules compared in the sweep: gain,gain-per-second.")] = "gain",
+    budget_modes: Annotated[str, typer.Option("--budget-modes", help="Budget modes compared in the sweep: leg (greedy legs), tour (the tour the plan is flown as), e.g. leg,tour.")] = "leg",
     speed: SweepSpeedOpt = SPEED_OPTION[1],
     capture_time: CaptureTimeOpt = CAPTURE_TIME_OPTION[1],
     workers: WorkersOpt = 1,
@@ -78,17 +79,19 @@ def evaluate(
     sweep = parse_numbers(time_budgets, "--time-budgets") if time_budgets else ()
     clear = parse_numbers(clearances, "--clearances")
     selects = tuple(x.strip() for x in select.split(",") if x.strip())
+    modes = tuple(x.strip() for x in budget_modes.split(",") if x.strip())
     for tb in sweep or (None,):
         for c in clear:
             for sel in selects:
-                Budget(time_s=tb, clearance_m=c or None, select=sel)  # bad values fail before any work
+                for mode in modes:
+                    Budget(time_s=tb, clearance_m=c or None, select=sel, mode=mode)  # bad values fail before any work
     config = EvaluateConfig(
         names, seed_list, max_views, mesh_options, scene_config, str(weights) if weights else None,
-        sweep, clear, selects, parse_speed(speed), capture_time,
+        sweep, clear, selects, modes, parse_speed(speed), capture_time,
     )
     check_backend(workers, ray)
     check_output_dir(out, evaluate_outputs(html), force)
-    per_mesh = len(names) * len(seed_list) * max(1, len(sweep) * len(clear) * len(selects))
+    per_mesh = len(names) * len(seed_list) * max(1, len(sweep) * len(clear) * len(selects) * len(modes))
     total = len(find_meshes_with_categories(meshes, categories)) * per_mesh
     store = out / "meshes"
     con = console()

@@ -64,6 +64,8 @@ def next_cmd(
 
     Exits 0 with a next view, 3 when there is none (the budget or --max-views is spent), 2 on bad input.
     """
+    if budget.mode == "tour":
+        raise InputError("--budget-mode tour is for plans flown as a tour; a survey in progress flies leg by leg: leave it out")
     name = policy.value
     scorer = make_scorer(name, weights=weights)
     c = None

@@ -16,7 +16,7 @@ from typing import Annotated, Any, Optional, get_args
 
 import typer
 
-from ..budget import Budget, Select, parse_speed
+from ..budget import Budget, BudgetMode, Select, parse_speed
 from ..candidates import ShellConfig
 from ..capture.depth_files import DEPTH_FORMATS
 from ..capture.formats import FORMATS
@@ -41,6 +41,7 @@ GTChoice = choices("GTChoice", GTMode)
 AccuracyChoice = choices("AccuracyChoice", Accuracy)
 NoiseChoice = choices("NoiseChoice", NOISE_MODELS)
 SelectChoice = choices("SelectChoice", Select)
+BudgetModeChoice = choices("BudgetModeChoice", BudgetMode)
 DepthFormat = choices("DepthFormat", DEPTH_FORMATS)
 Policy = choices("Policy", tuple(SCORERS))
 FrameFormat = choices("FrameFormat", tuple(FORMATS))
@@ -217,11 +218,13 @@ BUDGET_OPTIONS = {
     "capture_time": CAPTURE_TIME_OPTION,
     "clearance": (Annotated[Optional[float], typer.Option("--clearance", help="Least distance each leg keeps from the reconstruction, metres.")], None),
     "select": (Annotated[SelectChoice, typer.Option("--select", help="gain, or gain-per-second (score over leg and capture time).")], SelectChoice.gain),
+    "budget_mode": (Annotated[BudgetModeChoice, typer.Option("--budget-mode", help="Spend the time and distance budgets leg by leg in greedy order, or on the tour the plan is flown as.")], BudgetModeChoice("leg")),
 }
 
 
-def _budget(time_budget: float | None, distance_budget: float | None, speed: str, capture_time: float, clearance: float | None, select: SelectChoice) -> Budget:
-    return Budget(time_budget, distance_budget, parse_speed(speed), capture_time, clearance, select.value)
+def _budget(time_budget: float | None, distance_budget: float | None, speed: str, capture_time: float, clearance: float | None, select: SelectChoice, budget_mode=None) -> Budget:
+    mode = "leg" if budget_mode is None else budget_mode.value
+    return Budget(time_budget, distance_budget, parse_speed(speed), capture_time, clearance, select.value, mode)
 
 
 budget_options = option_group(BUDGET_OPTIONS, _budget, "budget")

@@ -74,6 +74,8 @@ def plan(
             raise InputError(f"--start '{start}' needs three numbers x,y,z in metres")
     if order.value == "greedy" and (take_off is not None or ret):
         raise InputError("--start and --return shape a tour; leave them out with --order greedy")
+    if order.value == "greedy" and budget.mode == "tour":
+        raise InputError("--budget-mode tour budgets the tour the plan is flown as; it needs --order tour")
     if not mesh.is_file():  # the cheap checks first: no heavy import before the input is known good
         raise MeshError(f"mesh file '{mesh}' does not exist; check the path")
     if candidates_file is None:
