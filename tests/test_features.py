@@ -24,6 +24,45 @@ def test_hull_counts_tell_holes_from_unseen_space():
     assert hull_counts(line).tolist() == [[0, 32]]
 
 
+def _qhull_counts(mask):
+    """The reference: every pixel tested against the facets of Qhull's hull of the covered pixels."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    c, h, w = mask.shape
+    jj, ii = np.mgrid[0:h, 0:w]
+    pix = np.stack([ii.ravel(), jj.ravel()], axis=1).astype(np.float64)
+    out = np.zeros((c, 2), dtype=np.int64)
+    for k in range(c):
+        empty = ~mask[k].ravel()
+        jy, ix = np.nonzero(mask[k])
+        try:
+            eq = ConvexHull(np.stack([ix, jy], 1).astype(np.float64)).equations
+            inside = np.all(pix @ eq[:, :2].T + eq[:, 2] <= 1e-9, axis=1)
+        except (QhullError, ValueError):
+            inside = mask[k].ravel()
+        out[k] = (int((empty & inside).sum()), int((empty & ~inside).sum()))
+    return out
+
+
+def test_hull_counts_equal_qhull_on_random_masks():
+    rng = np.random.default_rng(0)
+    masks = []
+    yy, xx = np.mgrid[0:40, 0:37]
+    for t in range(120):
+        if t % 3 == 0:
+            m = rng.random((40, 37)) < rng.uniform(0.01, 0.5)
+        elif t % 3 == 1:
+            cy, cx, r = rng.uniform(5, 35), rng.uniform(5, 32), rng.uniform(1, 15)
+            m = ((yy - cy) ** 2 + (xx - cx) ** 2 < r * r) & (rng.random((40, 37)) < 0.9)
+        else:
+            m = np.zeros((40, 37), dtype=bool)
+            m[rng.integers(0, 40), rng.integers(0, 37)] = True
+            m[rng.integers(0, 40), rng.integers(0, 37)] = True
+        masks.append(m)
+    masks = np.stack(masks)
+    assert np.array_equal(hull_counts(masks), _qhull_counts(masks))
+
+
 def test_raster_intrinsics_keep_the_field_of_view():
     k = Intrinsics.from_fov(512, 512, 60.0)
     r = raster_intrinsics(k, 128)

@@ -8,7 +8,7 @@ count as a share of the views captured so far (1) and the depth relative to the 
 look-at point (1). The image is pooled to ``grid x grid`` cells: F_p is the mean of each feature
 over the covered pixels of a cell plus the covered share of the cell, F_v the per-cell variance of
 each feature. F_empty counts empty pixels inside and outside the convex hull of the covered
-pixels (holes against unseen space; SciPy's Qhull), as shares of the image. F_base is the number
+pixels (holes against unseen space), as shares of the image. F_base is the number
 of views captured so far. The paper rasterises at 512 and pools to 256; the sizes are settings
 with CPU defaults (128 and 32).
 """
@@ -64,8 +64,36 @@ def raster_intrinsics(intrinsics: Intrinsics, raster: int) -> Intrinsics:
     )
 
 
+def _cross(o, a, b) -> int:
+    return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+
+def _convex_hull(points: list[tuple[int, int]]) -> list[tuple[int, int]]:
+    """Convex hull vertices of integer points, counter-clockwise, collinear points dropped (monotone chain)."""
+    pts = sorted(set(points))
+    if len(pts) <= 2:
+        return pts
+    lower: list[tuple[int, int]] = []
+    upper: list[tuple[int, int]] = []
+    for p in pts:
+        while len(lower) >= 2 and _cross(lower[-2], lower[-1], p) <= 0:
+            lower.pop()
+        lower.append(p)
+    for p in reversed(pts):
+        while len(upper) >= 2 and _cross(upper[-2], upper[-1], p) <= 0:
+            upper.pop()
+        upper.append(p)
+    return lower[:-1] + upper[:-1]
+
+
 def hull_counts(mask: np.ndarray) -> np.ndarray:
     """Empty pixels inside and outside the convex hull of the covered pixels.
+
+    The hull of the covered pixels is the hull of each row's first and last covered pixel (monotone
+    chain on integer pixel coordinates); each row's stretch inside it is read off the hull's edges
+    and its empty pixels counted from a prefix sum. A hull with no area (a point or a line) holds
+    nothing. (This gives the same counts as testing every pixel against Qhull's facets, about five
+    times faster.)
 
     Parameters
     ----------
@@ -77,29 +105,34 @@ def hull_counts(mask: np.ndarray) -> np.ndarray:
     counts : (C, 2) int64
         Empty pixels inside the hull (holes) and outside it (unseen space).
     """
-    from scipy.spatial import ConvexHull, QhullError
-
     c, h, w = mask.shape
-    jj, ii = np.mgrid[0:h, 0:w]
-    pix = np.stack([ii.ravel(), jj.ravel()], axis=1).astype(np.float64)
     out = np.zeros((c, 2), dtype=np.int64)
+    empty = ~mask
+    cum = np.concatenate([np.zeros((c, h, 1), dtype=np.int64), np.cumsum(empty, axis=2)], axis=2)  # (C, H, W+1)
+    total = empty.sum(axis=(1, 2))
+    covered_rows = mask.any(axis=2)
+    first = mask.argmax(axis=2)
+    last = w - 1 - mask[:, :, ::-1].argmax(axis=2)
     for k in range(c):
-        m = mask[k]
-        rows = np.flatnonzero(m.any(axis=1))
-        empty = ~m.ravel()
-        if len(rows) == 0:
-            out[k] = (0, int(empty.sum()))
+        rows = np.flatnonzero(covered_rows[k])
+        hull = _convex_hull([(int(first[k, r]), int(r)) for r in rows] + [(int(last[k, r]), int(r)) for r in rows])
+        if len(hull) < 3:  # nothing covered, or a point or a line: no area, nothing is inside
+            out[k] = (0, int(total[k]))
             continue
-        # The hull of the covered pixels is the hull of each row's first and last covered pixel.
-        first = m[rows].argmax(axis=1)
-        last = w - 1 - m[rows, ::-1].argmax(axis=1)
-        pts = np.concatenate([np.stack([first, rows], 1), np.stack([last, rows], 1)]).astype(np.float64)
-        try:
-            eq = ConvexHull(pts).equations  # (F, 3): a x + b y + c <= 0 inside
-            inside = np.all(pix @ eq[:, :2].T + eq[:, 2] <= 1e-9, axis=1)
-        except (QhullError, ValueError):  # a line or a point: no area, nothing is inside
-            inside = m.ravel()
-        out[k] = (int((empty & inside).sum()), int((empty & ~inside).sum()))
+        lo, hi = np.full(h, np.inf), np.full(h, -np.inf)
+        for (x1, y1), (x2, y2) in zip(hull, hull[1:] + hull[:1]):
+            if y1 == y2:
+                lo[y1], hi[y1] = min(lo[y1], x1, x2), max(hi[y1], x1, x2)
+                continue
+            ya, yb = min(y1, y2), max(y1, y2)
+            x = x1 + (x2 - x1) * (np.arange(ya, yb + 1) - y1) / (y2 - y1)
+            lo[ya : yb + 1] = np.minimum(lo[ya : yb + 1], x)
+            hi[ya : yb + 1] = np.maximum(hi[ya : yb + 1], x)
+        r = np.flatnonzero(np.isfinite(lo))
+        i0 = np.clip(np.ceil(lo[r] - 1e-9), 0, w).astype(np.int64)
+        i1 = np.clip(np.floor(hi[r] + 1e-9), -1, w - 1).astype(np.int64)
+        holes = int(np.where(i1 >= i0, cum[k, r, i1 + 1] - cum[k, r, i0], 0).sum())
+        out[k] = (holes, int(total[k]) - holes)
     return out
 
 
