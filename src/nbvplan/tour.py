@@ -7,8 +7,9 @@ view, or a take-off point) through every chosen view, or a round trip back to th
 Legs. Without a clearance a leg is the straight segment. With ``clearance`` c a leg must keep c
 from the true mesh and from the reconstruction: a straight segment is tested by sphere tracing
 (from each point the segment may advance by the distance to the mesh minus c, so the test is exact
-up to a millimetre, with no sampling step to choose), and a pair of views whose straight leg is
-blocked is joined by the shortest path through the candidate positions (all of them, chosen or
+up to a millimetre, with no sampling step to choose). The legs between the views are tested first;
+only if one is blocked are all legs between the candidate positions tested, and a pair of views
+whose straight leg is blocked is joined by the shortest path through the candidate positions (all of them, chosen or
 not: they sit on shells around the object) over legs that are clear; its waypoints are written.
 
 Solver. Google OR-Tools' routing solver (Apache-2.0; LKH-3 through ``elkai`` is faster but its
@@ -178,17 +179,20 @@ def plan_tour(
         start_node = view_nodes[0]
     stops = ([start_node] if start is not None else []) + list(view_nodes)
     n = len(nodes)
-    if clearance is None or distance is None:
-        pair = np.linalg.norm(nodes[stops][:, None] - nodes[stops][None], axis=2)
-        pred = None
-    else:
-        iu, ju = np.triu_indices(n, k=1)
-        ok = trace_clear(nodes[iu], nodes[ju], distance, clearance)
-        edge_ok = np.zeros((n, n), dtype=bool)
-        edge_ok[iu[ok], ju[ok]] = True
-        edge_ok |= edge_ok.T
-        dist, pred = _shortest_paths(nodes, edge_ok)
-        pair = dist[np.ix_(stops, stops)]
+    pred = None
+    pair = np.linalg.norm(nodes[stops][:, None] - nodes[stops][None], axis=2)
+    if clearance is not None and distance is not None:
+        m = len(stops)
+        iu, ju = np.triu_indices(m, k=1)
+        ok = trace_clear(nodes[stops][iu], nodes[stops][ju], distance, clearance)
+        if not ok.all():  # some straight legs are blocked: detours through all the candidate positions
+            iu, ju = np.triu_indices(n, k=1)
+            ok = trace_clear(nodes[iu], nodes[ju], distance, clearance)
+            edge_ok = np.zeros((n, n), dtype=bool)
+            edge_ok[iu[ok], ju[ok]] = True
+            edge_ok |= edge_ok.T
+            dist, pred = _shortest_paths(nodes, edge_ok)
+            pair = dist[np.ix_(stops, stops)]
     notes = []
     if not np.all(np.isfinite(pair)):
         notes.append("some views cannot be reached from each other over legs that keep the clearance; the tour uses the greedy order")
