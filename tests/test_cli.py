@@ -212,7 +212,7 @@ def test_train_all_fits_an_ensemble_member_per_process(tmp_path):
 
 def test_a_clearance_that_leaves_no_candidate_stops_the_plan_with_its_reason(mesh_file, tmp_path):
     out = tmp_path / "o"
-    r = runner.invoke(app, ["plan", str(mesh_file), "--clearance", "100", "--out", str(out), "--json", *PLAN, *SMALL_ARGS])
+    r = runner.invoke(app, ["plan", str(mesh_file), "--clearance", "100", "--out", str(out), "--json", "--order", "greedy", *PLAN, *SMALL_ARGS])
     assert r.exit_code == 0, r.output
     summary = json.loads(r.stdout)
     assert summary["views"] == 2 and summary["stop_reason"] == "clearance: no safe candidate"
@@ -220,6 +220,10 @@ def test_a_clearance_that_leaves_no_candidate_stops_the_plan_with_its_reason(mes
     assert report["stop_reason"] == "clearance: no safe candidate"
     leg = json.loads((out / "poses.json").read_text())["views"][1]["leg"]
     assert set(leg) == {"length_m", "travel_s", "clearance_recon_m", "clearance_mesh_m"}
+    # flown as a tour, legs that cannot keep the clearance are flown straight, in greedy order, and said so
+    r = runner.invoke(app, ["plan", str(mesh_file), "--clearance", "100", "--out", str(tmp_path / "t"), *PLAN, *SMALL_ARGS])
+    assert r.exit_code == 0, r.output
+    assert "cannot be reached" in (tmp_path / "t" / "report.md").read_text()
 
 
 def test_candidates_file_replaces_the_shells(mesh_file, tmp_path):

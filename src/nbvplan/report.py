@@ -26,9 +26,10 @@ def _tour_lines(report: dict) -> list[str]:
     if not tour:
         return []
     ratio = "" if tour["ratio"] is None else f", {tour['ratio']:.2f}x"
+    notes = "".join(f"; {n}" for n in tour.get("notes") or [])
     return [
-        f"- flown as a tour: {tour['length_m']:.1f} m, {fmt_number(tour['flight_s'], 1)} s (greedy order {tour['greedy_length_m']:.1f} m, "
-        f"{fmt_number(tour['greedy_flight_s'], 1)} s{ratio}); order by greedy step: {', '.join(map(str, tour['order']))}"
+        f"- flown as a tour: {fmt_number(tour['length_m'], 1)} m, {fmt_number(tour['flight_s'], 1)} s (greedy order {fmt_number(tour['greedy_length_m'], 1)} m, "
+        f"{fmt_number(tour['greedy_flight_s'], 1)} s{ratio}); order by greedy step: {', '.join(map(str, tour['order']))}{notes}"
     ]
 
 

@@ -195,7 +195,8 @@ def plan_tour(
             pair = dist[np.ix_(stops, stops)]
     notes = []
     if not np.all(np.isfinite(pair)):
-        notes.append("some views cannot be reached from each other over legs that keep the clearance; the tour uses the greedy order")
+        notes.append("some views cannot be reached from each other over legs that keep the clearance; they are flown in greedy order, straight")
+        pair, pred = np.linalg.norm(nodes[stops][:, None] - nodes[stops][None], axis=2), None
     offset = 1 if start is not None else 0
 
     def length(seq: list[int]) -> float:
