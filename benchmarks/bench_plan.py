@@ -1,6 +1,6 @@
 """Planning speed and memory: time per step for each scorer, fast vs naive oracle, whole-plan time.
 
-Usage: python benchmarks/bench_plan.py [--steps 6] [--naive-candidates 120]
+Usage: python benchmarks/bench_plan.py [--steps 6] [--naive-candidates 120] [--baseline REV]
 
 For the shipped example (examples/house.obj) and a generated 200k-face mesh it prints, each
 measured in its own process so that peak memory is per mesh:
@@ -12,7 +12,9 @@ measured in its own process so that peak memory is per mesh:
 - peak resident memory of the process.
 
 Then it times a whole 20-view ``nbvplan plan`` of the example through the installed CLI (VIN, the
-default policy), start-up and set-up included. Targets on the 2-core CI machine: a coverage step
+default policy), start-up and set-up included. With ``--baseline REV`` (a git revision, e.g.
+``HEAD~5``) every measurement is also made with that revision's code, checked out in a temporary
+worktree and put first on ``PYTHONPATH``, in the same run, and the ratios new / baseline are printed. Targets on the 2-core CI machine: a coverage step
 <= 0.5 s, a VIN step <= 1.5 s and <= 3x a coverage step, fast/naive oracle >= 100x, the whole
 plan < 30 s.
 """
@@ -21,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import resource
 import subprocess
 import sys
@@ -105,6 +108,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=6, help="NBV steps timed per scorer")
     ap.add_argument("--naive-candidates", type=int, default=120, help="candidates the naive oracle is timed on")
+    ap.add_argument("--baseline", help="a git revision whose code is measured beside this one, in the same run")
     ap.add_argument("--one", help=argparse.SUPPRESS)
     a = ap.parse_args()
     if a.one:
@@ -112,13 +116,19 @@ def main() -> None:
         return
     tmp = Path(tempfile.mkdtemp(prefix="nbvbench"))
     meshes = [ROOT / "examples" / "house.obj", rock_200k(tmp / "rock200k.ply")]
-    rows = []
+    envs = {"this": os.environ.copy()}
+    if a.baseline:
+        tree = tmp / "baseline"
+        subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", str(tree), a.baseline], check=True, capture_output=True)
+        envs["baseline"] = {**os.environ, "PYTHONPATH": str(tree / "src")}
+    rows, base_rows = [], []
     for m in meshes:
-        r = subprocess.run(
-            [sys.executable, __file__, "--one", str(m), "--steps", str(a.steps), "--naive-candidates", str(a.naive_candidates)],
-            capture_output=True, text=True, check=True,
-        )
-        rows.append(json.loads(r.stdout.strip().splitlines()[-1]))
+        for name, env in envs.items():
+            r = subprocess.run(
+                [sys.executable, __file__, "--one", str(m), "--steps", str(a.steps), "--naive-candidates", str(a.naive_candidates)],
+                capture_output=True, text=True, check=True, env=env,
+            )
+            (rows if name == "this" else base_rows).append(json.loads(r.stdout.strip().splitlines()[-1]))
     import torch
 
     print(f"# nbvplan planning benchmark (torch {torch.__version__}, {torch.get_num_threads()} threads, 120 candidates, 512x512)")
@@ -140,14 +150,32 @@ def main() -> None:
             vin = r["step_s"]["vin"]["score_s"]
             ok = vin <= 1.5 and vin <= 3 * cov
             print(f"VIN step {vin:.3f} s = {vin / cov:.2f}x the coverage step (target <= 1.5 s and <= 3x: {'met' if ok else 'NOT met'})")
-    out = tmp / "plan"
-    t = time.perf_counter()
-    subprocess.run(
-        ["nbvplan", "plan", str(ROOT / "examples" / "house.obj"), "--max-views", "20", "--out", str(out), "--quiet"],
-        check=True,
-    )
-    whole = time.perf_counter() - t
-    print(f"\nwhole `nbvplan plan examples/house.obj --max-views 20` (vin): {whole:.1f} s (target < 30 s: {'met' if whole < 30 else 'NOT met'})")
+    for r, b in zip(rows, base_rows):
+        print(f"\n## {r['mesh']}: this code / baseline {a.baseline}, median step time")
+        print("| scorer | this (s) | baseline (s) | ratio | points this / baseline |")
+        print("|---|---:|---:|---:|---:|")
+        for name, s in r["step_s"].items():
+            if name in b["step_s"]:
+                o = b["step_s"][name]
+                print(f"| {name} | {s['score_s']:.3f} | {o['score_s']:.3f} | {s['score_s'] / o['score_s']:.2f}x | {s['points']} / {o['points']} |")
+    wholes = {}
+    for name, env in envs.items():
+        out = tmp / f"plan_{name}"
+        t = time.perf_counter()
+        subprocess.run(
+            [sys.executable, "-m", "nbvplan.cli", "plan", str(ROOT / "examples" / "house.obj"), "--max-views", "20", "--out", str(out), "--quiet"],
+            check=True, env=env,
+        )
+        wholes[name] = time.perf_counter() - t
+        t = time.perf_counter()
+        subprocess.run([sys.executable, "-m", "nbvplan.cli", "--help"], check=True, env=env, capture_output=True)
+        wholes[name + "_help"] = time.perf_counter() - t
+    whole = wholes["this"]
+    print(f"\nwhole `nbvplan plan examples/house.obj --max-views 20` (vin): {whole:.1f} s (target < 30 s: {'met' if whole < 30 else 'NOT met'}); "
+          f"`nbvplan --help` {wholes['this_help']:.2f} s")
+    if a.baseline:
+        print(f"baseline {a.baseline}: whole plan {wholes['baseline']:.1f} s ({whole / wholes['baseline']:.2f}x), `--help` {wholes['baseline_help']:.2f} s")
+        subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(tmp / "baseline")], check=False, capture_output=True)
 
 
 if __name__ == "__main__":
