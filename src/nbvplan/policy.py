@@ -57,15 +57,20 @@ class PlanResult:
     """With ``budget.mode == "tour"``: the plan's own tour, step indices (from 0) in flying order."""
     tour_length: float | None = None
     """Its length, metres."""
+    tour_clearance_mesh_m: list[float] | None = None
+    """Least distance of each of its legs to the true mesh, metres (the audit of what is flown)."""
 
     @property
     def flight_seconds(self) -> float:
         return float(sum(s.leg.get("travel_s", 0.0) for s in self.steps))
 
     def unsafe_legs(self) -> int:
-        """Legs that came closer to the true mesh than the clearance (geometry not yet seen)."""
+        """Legs that came closer to the true mesh than the clearance (geometry not yet seen): of the
+        plan's own tour with tour budgets, else of the greedy order."""
         if self.budget is None or self.budget.clearance_m is None:
             return 0
+        if self.tour_clearance_mesh_m is not None:
+            return sum(1 for c in self.tour_clearance_mesh_m if c < self.budget.clearance_m)
         return sum(1 for s in self.steps if s.leg and s.leg["clearance_mesh_m"] < self.budget.clearance_m)
 
 
@@ -127,18 +132,22 @@ def plan(
     spent = {"s": 0.0, "m": 0.0}
     tour: TourBudget | None = None
 
+    step_len = min(budget.clearance_m / 4, scene.voxel_size) if budget.clearance_m else scene.voxel_size
+
+    def mesh_clearance(start: np.ndarray, end: np.ndarray) -> float:
+        """Least distance of the straight leg to the true mesh, sampled every ``step_len``."""
+        n = max(2, int(np.ceil(float(np.linalg.norm(end - start)) / step_len)) + 1)
+        return float(scene.sensor.distance(start + np.linspace(0.0, 1.0, n)[:, None] * (end - start)).min())
+
     def leg_to(index: int) -> dict:
         start, end = state.position, positions[index]
         length = float(np.linalg.norm(end - start))
         clear = float(segment_clearance(start, end[None], recon.points, np.inf)[0])
-        step_len = min(budget.clearance_m / 4, scene.voxel_size) if budget.clearance_m else scene.voxel_size
-        n = max(2, int(np.ceil(length / step_len)) + 1)
-        samples = start + np.linspace(0.0, 1.0, n)[:, None] * (end - start)
         return {
             "length_m": length,
             "travel_s": float(budget.leg_seconds(length)),
             "clearance_recon_m": clear,
-            "clearance_mesh_m": float(scene.sensor.distance(samples).min()),
+            "clearance_mesh_m": mesh_clearance(start, end),
         }
 
     def capture(index: int, kind: str, score: float | None, score_s: float) -> None:
@@ -175,8 +184,10 @@ def plan(
     if len(recon) == 0:
         raise PlanningError("the base views saw nothing of the mesh; check the candidate poses")
     def result(reason: str) -> PlanResult:
-        order = None if tour is None else list(tour.ids)
-        return PlanResult(scorer.name, seed, steps, recon, reason, setup, budget, order, None if tour is None else tour.length)
+        if tour is None:
+            return PlanResult(scorer.name, seed, steps, recon, reason, setup, budget)
+        audit = [mesh_clearance(a, b) for a, b in zip(tour.path[:-1], tour.path[1:])]
+        return PlanResult(scorer.name, seed, steps, recon, reason, setup, budget, list(tour.ids), tour.length, audit)
 
     while len(state.order) < max_views:
         t = time.perf_counter()
