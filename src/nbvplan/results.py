@@ -14,38 +14,31 @@ if TYPE_CHECKING:
     from .tour import Tour
 
 
+def _view(s, cands) -> dict:
+    """The fields of one chosen view that both orders write, from ``candidate`` to ``score``."""
+    return {
+        "candidate": s.candidate,
+        "kind": s.kind,
+        "camera_to_world": cands.poses[s.candidate],
+        "position": cands.positions[s.candidate],
+        "look_at": cands.targets[s.candidate],
+        "intrinsics": cands.intrinsics.to_dict(),
+        "score": s.score,
+    }
+
+
+def _header(result: PlanResult, scene: Scene) -> dict:
+    return {"nbvplan_version": __version__, "conventions": CONVENTIONS, "mesh": scene.mesh.name, "policy": result.policy, "seed": result.seed}
+
+
 def poses_document(result: PlanResult, scene: Scene, tour: "Tour | None" = None) -> dict:
     """The ``poses.json`` content: chosen views in capture order, or in flying order with ``tour``
     (no timings: it is reproducible)."""
     if tour is not None:
         return _tour_document(result, scene, tour)
     cands = scene.candidates
-    views = []
-    for s in result.steps:
-        views.append(
-            {
-                "step": s.step,
-                "candidate": s.candidate,
-                "kind": s.kind,
-                "camera_to_world": cands.poses[s.candidate],
-                "position": cands.positions[s.candidate],
-                "look_at": cands.targets[s.candidate],
-                "intrinsics": cands.intrinsics.to_dict(),
-                "score": s.score,
-                "travel_m": s.travel,
-                "leg": s.leg or None,
-            }
-        )
-    return json_safe(
-        {
-            "nbvplan_version": __version__,
-            "conventions": CONVENTIONS,
-            "mesh": scene.mesh.name,
-            "policy": result.policy,
-            "seed": result.seed,
-            "views": views,
-        }
-    )
+    views = [{"step": s.step, **_view(s, cands), "travel_m": s.travel, "leg": s.leg or None} for s in result.steps]
+    return json_safe({**_header(result, scene), "views": views})
 
 
 def _tour_document(result: PlanResult, scene: Scene, tour: "Tour") -> dict:
@@ -57,34 +50,14 @@ def _tour_document(result: PlanResult, scene: Scene, tour: "Tour") -> dict:
     for n, (i, leg) in enumerate(zip(tour.order, tour.legs), start=1):
         s = result.steps[i]
         travel += leg["length_m"]
-        views.append(
-            {
-                "step": n,
-                "greedy_step": s.step,
-                "candidate": s.candidate,
-                "kind": s.kind,
-                "camera_to_world": cands.poses[s.candidate],
-                "position": cands.positions[s.candidate],
-                "look_at": cands.targets[s.candidate],
-                "intrinsics": cands.intrinsics.to_dict(),
-                "score": s.score,
-                "travel_m": travel,
-                "leg": {**_leg(leg, budget)} if n > 1 or leg["length_m"] > 0 else None,
-            }
-        )
+        flown = n > 1 or leg["length_m"] > 0  # the first view has no leg unless a take-off point precedes it
+        views.append({"step": n, "greedy_step": s.step, **_view(s, cands), "travel_m": travel, "leg": _leg(leg, budget) if flown else None})
     back = None if tour.return_leg is None else _leg(tour.return_leg, budget)
-    return json_safe(
-        {
-            "nbvplan_version": __version__,
-            "conventions": CONVENTIONS,
-            "mesh": scene.mesh.name,
-            "policy": result.policy,
-            "seed": result.seed,
-            "order": "tour",
-            "tour": {"length_m": tour.length_m, "greedy_length_m": tour.greedy_length_m, "return_leg": back},
-            "views": views,
-        }
-    )
+    return json_safe({
+        **_header(result, scene), "order": "tour",
+        "tour": {"length_m": tour.length_m, "greedy_length_m": tour.greedy_length_m, "return_leg": back},
+        "views": views,
+    })
 
 
 def _leg(leg: dict, budget) -> dict:
