@@ -238,7 +238,7 @@ def next_view(fs: FrameSet, config: NextConfig = NextConfig(), scorer=None) -> N
     if config.max_views is not None and len(fs) >= config.max_views:
         out.stop_reason = "max views reached"
         return out
-    if wf.ground is not None:  # nobody flies under the floor
+    if wf.ground is not None and interest is not None:  # nobody flies under the floor (a recorded scene; a simulated one knows its own)
         ground_z = wf.to_level(wf.ground.normal * wf.ground.offset)[2]
         under = cands.positions[:, 2] <= ground_z + (budget.clearance_m or 0.0)
         state.visited = state.visited | under
