@@ -172,3 +172,12 @@ def test_blocked_legs_detour_through_the_candidate_positions():
     straight = plan_tour(views, [0, 1, 2], nodes)  # without a clearance the legs are straight, through the box
     assert straight.length_m < tour.length_m and not any(len(leg["waypoints"]) for leg in straight.legs)
     assert detours >= 1
+
+
+def test_report_html_states_the_tour(tmp_path):
+    from nbvplan.outputs import write_plan
+
+    out = run_plan(generate_house(2), PlanConfig(policy="coverage", max_views=5, scene=SMALL, order="tour"))
+    write_plan(out, tmp_path / "p")
+    page = (tmp_path / "p" / "report.html").read_text()
+    assert f"flown as a tour: {out.tour.length_m:.1f} m" in page and f"greedy order {out.tour.greedy_length_m:.1f} m" in page

@@ -116,14 +116,20 @@ def plan_html(report: dict, points: np.ndarray, colors, poses: np.ndarray, intri
 
     ``report`` the plan's ``report.json`` document; points (M, 3) float and colors (M, 3) float in
     0..1 or None, the reconstruction; poses (V, 4, 4) float camera-to-world of the captured views in
-    order; ``intrinsics`` their :class:`nbvplan.camera.Intrinsics`; ``radius`` the scene's bounding
+    flying order; ``intrinsics`` their :class:`nbvplan.camera.Intrinsics`; ``radius`` the scene's bounding
     radius, metres."""
     fig = view3d_figure(points, colors, poses, intrinsics, radius)
     div = fig.to_html(full_html=False, include_plotlyjs=False, div_id="view3d", config={"responsive": True})
     t = report["totals"]
+    tour = report.get("tour")
+    if tour:
+        flight = (f"flown as a tour: {fmt_number(tour['length_m'], 1)} m, {fmt_number(tour['flight_s'], 1)} s "
+                  f"(greedy order {fmt_number(tour['greedy_length_m'], 1)} m, {fmt_number(tour['greedy_flight_s'], 1)} s)")
+    else:
+        flight = f"travel {t['travel_m']:.1f} m, flight {t['flight_s']:.1f} s"
     meta = (
         f"<p class='meta'>policy <b>{html.escape(report['policy'])}</b>, seed {report['seed']}, {t['views']} views "
-        f"({html.escape(report['stop_reason'])}); travel {t['travel_m']:.1f} m, flight {t['flight_s']:.1f} s; "
+        f"({html.escape(report['stop_reason'])}); {flight}; "
         f"nbvplan {html.escape(report['nbvplan_version'])}</p>"
     )
     rows = [
