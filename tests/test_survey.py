@@ -32,7 +32,7 @@ def _poses(out: Path) -> list:
 
 @pytest.mark.parametrize("policy", ["vin", "coverage"])
 def test_next_on_saved_frames_picks_the_plans_seventh_view(house_file, tmp_path, policy):
-    args = [str(house_file), "--policy", policy, "--quiet", *SMALL]
+    args = [str(house_file), "--policy", policy, "--quiet", "--order", "greedy", *SMALL]  # next flies leg by leg: the greedy order
     r = runner.invoke(app, ["plan", *args, "--max-views", "6", "--out", str(tmp_path / "p6"), "--save-frames", str(tmp_path / "frames")])
     assert r.exit_code == 0, r.output
     r = runner.invoke(app, ["plan", *args, "--max-views", "7", "--out", str(tmp_path / "p7")])
@@ -140,7 +140,7 @@ def test_survey_loop_script_reproduces_the_plan(house_file, tmp_path):
     r = subprocess.run(["bash", str(ROOT / "examples" / "survey_loop.sh"), str(house_file), str(frames)], env=env, capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr
     assert "survey done: 5 frames" in r.stderr
-    r2 = runner.invoke(app, ["plan", str(house_file), "--policy", "coverage", "--max-views", "5", "--quiet", "--out", str(tmp_path / "p"), *SMALL])
+    r2 = runner.invoke(app, ["plan", str(house_file), "--policy", "coverage", "--max-views", "5", "--quiet", "--order", "greedy", "--out", str(tmp_path / "p"), *SMALL])
     assert r2.exit_code == 0
     planned = [np.array(v["camera_to_world"]) for v in _poses(tmp_path / "p")]
     flown = [np.array(f["transform_matrix"]) @ np.diag([1.0, -1, -1, 1]) for f in json.loads((frames / "transforms.json").read_text())["frames"]]
