@@ -85,3 +85,18 @@ def test_unit_and_axis_warnings_fire_on_bad_houses_only(tmp_path):
     assert auto.up_read == "y" and np.allclose(auto.vertices, good.vertices) and mesh_warnings(auto) == []
     down = load_mesh(_house_file(tmp_path, "minus_y", lambda v: np.stack([v[:, 0], -v[:, 2], v[:, 1]], axis=1)), up="auto")
     assert down.up_read == "-y" and np.allclose(down.vertices, good.vertices)
+
+
+@pytest.mark.parametrize("axis", ["y", "-y", "x", "-x", "-z"])
+def test_every_up_axis_turns_back_onto_z(tmp_path, axis):
+    from nbvplan.mesh import _TURNS
+
+    def turn_away(v):  # the inverse of reading with --up axis
+        out = np.empty_like(v)
+        for row, (src, sign) in enumerate(_TURNS[axis]):
+            out[:, src] = sign * v[:, row]
+        return out
+
+    good = load_mesh(_house_file(tmp_path, "z", lambda v: v))
+    back = load_mesh(_house_file(tmp_path, f"up{axis}", turn_away), up=axis)
+    assert np.allclose(back.vertices, good.vertices, atol=1e-9) and back.up_read == axis

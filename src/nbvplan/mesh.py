@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Literal
+from typing import Literal, get_args
 
 import numpy as np
 
@@ -12,9 +12,18 @@ from .errors import MeshError
 
 # trimesh is imported inside the functions that use it: importing this module (as the CLI does) stays fast.
 
-UpAxis = Literal["z", "y", "-y", "auto"]
-"""The up axis of a mesh file: ``z`` as nbvplan's world, ``y`` or ``-y`` (turned onto +Z on read),
-or ``auto`` (``y`` or ``-y`` where the shape clearly says so, else ``z``; see :func:`guess_up`)."""
+UpAxis = Literal["z", "y", "-y", "x", "-x", "-z", "auto"]
+"""The up axis of a mesh file: ``z`` as nbvplan's world, another axis (turned onto +Z on read), or
+``auto`` (``y`` or ``-y`` where the shape clearly says so, else ``z``; see :func:`guess_up`)."""
+
+_TURNS = {
+    "y": ((0, 1.0), (2, -1.0), (1, 1.0)),
+    "-y": ((0, 1.0), (2, 1.0), (1, -1.0)),
+    "x": ((2, -1.0), (1, 1.0), (0, 1.0)),
+    "-x": ((2, 1.0), (1, 1.0), (0, -1.0)),
+    "-z": ((0, 1.0), (1, -1.0), (2, -1.0)),
+}
+"""Per up axis, the rotation onto +Z as (source axis, sign) of the new x, y and z: exact, no rounding."""
 
 MAX_DIAGONAL_M = 2000.0
 """A bounding-box diagonal above this (metres) is probably millimetres or centimetres."""
@@ -108,9 +117,10 @@ def load_mesh(
     ----------
     path : path-like
         The mesh file.
-    up : {"z", "y", "-y", "auto"}
-        The file's up axis. ``"y"`` rotates +Y onto +Z (a +90 degree turn about X), ``"-y"`` -Y
-        onto +Z; ``"auto"`` picks one of them where the shape clearly says so (:func:`picked_up`), else ``z``.
+    up : {"z", "y", "-y", "x", "-x", "-z", "auto"}
+        The file's up axis, turned onto +Z: ``"y"`` by a +90 degree turn about X (+Y onto +Z), the
+        others likewise (:data:`_TURNS`); ``"auto"`` picks ``y`` or ``-y`` where the shape clearly
+        says so (:func:`picked_up`), else ``z``.
     scale_to : float, optional
         Rescale about the origin so that the longest bounding-box side is this many metres.
 
@@ -120,8 +130,8 @@ def load_mesh(
         Missing or unreadable file, no triangles, non-finite vertices, or a flat or degenerate mesh.
     """
     path = Path(path)
-    if up not in ("z", "y", "-y", "auto"):
-        raise MeshError(f"unknown up axis '{up}'; choose one of: z, y, -y, auto")
+    if up not in get_args(UpAxis):
+        raise MeshError(f"unknown up axis '{up}'; choose one of: {', '.join(get_args(UpAxis))}")
     if not path.exists():
         raise MeshError(f"mesh file '{path}' does not exist; check the path")
     if path.is_dir():
@@ -142,10 +152,8 @@ def load_mesh(
     _check(vertices, faces, str(path))
     if up == "auto":
         up = picked_up(Mesh(vertices, faces, path.stem))
-    if up == "y":
-        vertices = np.stack([vertices[:, 0], -vertices[:, 2], vertices[:, 1]], axis=1)
-    elif up == "-y":
-        vertices = np.stack([vertices[:, 0], vertices[:, 2], -vertices[:, 1]], axis=1)
+    if up in _TURNS:
+        vertices = np.stack([sign * vertices[:, axis] for axis, sign in _TURNS[up]], axis=1)
     if scale_to is not None:
         if not np.isfinite(scale_to) or scale_to <= 0:
             raise MeshError(f"--scale-to {scale_to} is not a positive length; give metres, e.g. 14")
