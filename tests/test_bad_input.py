@@ -45,7 +45,7 @@ def _cases(tmp: Path) -> list[list[str]]:
         ["plan", HOUSE, "--seed", "abc", "--out", out],
         ["plan", HOUSE, "--max-views", "abc", "--out", out],
         ["plan", HOUSE, "--max-views", "1", "--out", out],
-        ["plan", HOUSE, "--up", "x", "--out", out],
+        ["plan", HOUSE, "--up", "sideways", "--out", out],
         ["plan", HOUSE, "--policy", "nope", "--out", out],
         ["plan", HOUSE, "--weights", str(tmp / "none.safetensors"), "--out", out],
         ["plan", HOUSE, "--candidates-file", str(tmp / "none.json"), "--out", out],

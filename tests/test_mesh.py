@@ -41,8 +41,8 @@ def test_formats_and_multi_part_scenes_are_merged(tmp_path, suffix):
 def test_unknown_up_axis(tmp_path):
     p = tmp_path / "b.obj"
     _box((1, 1, 1)).export(str(p))
-    with pytest.raises(MeshError, match="unknown up axis 'x'"):
-        load_mesh(p, up="x")
+    with pytest.raises(MeshError, match="unknown up axis 'w'"):
+        load_mesh(p, up="w")
 
 
 def test_help_does_not_import_the_heavy_libraries():
