@@ -96,7 +96,7 @@ def option_group(params: dict[str, tuple[Any, Any]], build: Callable[..., Any], 
 # --------------------------------------------------------------------------------- mesh file
 
 MESH_OPTIONS = {
-    "up": (Annotated[Up, typer.Option("--up", help="Up axis of the mesh file: y turns +Y onto +Z, -y turns -Y onto +Z, auto picks y or -y where the shape clearly says so.")], Up.z),
+    "up": (Annotated[Up, typer.Option("--up", help="Up axis of the mesh file, turned onto +Z (y: +Y onto +Z); auto picks y or -y where the shape clearly says so.")], Up.z),
     "scale_to": (Annotated[Optional[float], typer.Option("--scale-to", help="Rescale so the longest side is this many metres.")], None),
 }
 
