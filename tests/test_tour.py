@@ -159,7 +159,7 @@ def test_blocked_legs_detour_through_the_candidate_positions():
     views = np.array([[-5.0, 0, 1], [5.0, 0, 1], [0, -5.0, 1]])  # views 0 and 1: the straight leg crosses the box
     ring = np.array([[6 * np.cos(a), 6 * np.sin(a), 1.5] for a in np.linspace(0, 2 * np.pi, 16, endpoint=False)])
     nodes = np.vstack([views, ring])
-    tour = plan_tour(views, [0, 1, 2], nodes, sensor.distance, 1.0)
+    tour = plan_tour([0, 1, 2], nodes, sensor.distance, 1.0)
     assert tour.order[0] == 0 and sorted(tour.order) == [0, 1, 2]
     prev = views[0]
     detours = 0
@@ -169,7 +169,7 @@ def test_blocked_legs_detour_through_the_candidate_positions():
         assert np.linalg.norm(np.diff(pts, axis=0), axis=1).sum() == pytest.approx(leg["length_m"], rel=1e-6)
         detours += len(leg["waypoints"]) > 0
         prev = views[i]
-    straight = plan_tour(views, [0, 1, 2], nodes)  # without a clearance the legs are straight, through the box
+    straight = plan_tour([0, 1, 2], nodes)  # without a clearance the legs are straight, through the box
     assert straight.length_m < tour.length_m and not any(len(leg["waypoints"]) for leg in straight.legs)
     assert detours >= 1
 

@@ -117,7 +117,7 @@ def flight_tour(result: PlanResult, scene: Scene, config: PlanConfig) -> Tour:
         return d if tree is None else np.minimum(d, tree.query(points)[0])
 
     start = None if config.start is None else np.asarray(config.start, dtype=np.float64)
-    return plan_tour(cands.positions[idx], idx, cands.positions, distance if clearance else None, clearance, start, config.ret, result.tour_order)
+    return plan_tour(idx, cands.positions, distance if clearance else None, clearance, start, config.ret, result.tour_order)
 
 
 FRAME_OUTPUTS = ("transforms.json", "depth", "images", "normals")

@@ -139,7 +139,6 @@ def _solve(cost: np.ndarray, start: int, end: int | None) -> list[int]:
 
 
 def plan_tour(
-    views: np.ndarray,
     view_nodes: list[int],
     nodes: np.ndarray,
     distance: Callable[[np.ndarray], np.ndarray] | None = None,
@@ -148,14 +147,12 @@ def plan_tour(
     ret: bool = False,
     known: list[int] | None = None,
 ) -> Tour:
-    """The shortest tour through ``views`` (module docstring).
+    """The shortest tour through the views at ``nodes[view_nodes]`` (module docstring).
 
     Parameters
     ----------
-    views : (V, 3) float
-        Positions of the plan's views in greedy order, metres.
     view_nodes : list of int
-        Index of each view among ``nodes``.
+        Index of each of the plan's views among ``nodes``, in greedy order.
     nodes : (N, 3) float
         Positions detours may pass through (all candidate positions), metres.
     distance : callable
@@ -171,7 +168,7 @@ def plan_tour(
         plan with tour budgets kept): the shortest of it, the solver's and the greedy order is flown.
     """
     t0 = time.perf_counter()
-    views = np.asarray(views, dtype=np.float64)
+    nodes = np.asarray(nodes, dtype=np.float64)
     if start is not None:
         nodes = np.vstack([nodes, np.asarray(start, dtype=np.float64)[None]])
         start_node = len(nodes) - 1
