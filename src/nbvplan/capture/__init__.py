@@ -3,7 +3,7 @@
 - :mod:`.frame`: :class:`Frame` and :class:`FrameSet`, what every source gives.
 - :mod:`.simulated`: the ray-casting sensor (Open3D) and :mod:`.noise`, its depth noise.
 - :mod:`.depth_files`, :mod:`.poses`, :mod:`.intrinsics`: depth and colour images, pose files and
-  camera calibrations as recorders write them.
+  camera calibrations as recorders write them; :mod:`.depth_frames` turns them into frames.
 - :mod:`.transforms` (nerfstudio), :mod:`.tum` (TUM RGB-D), :mod:`.folder` (Open3D/Redwood and
   plain folders): one module per recorded format; :mod:`.formats` reads any.
 """

@@ -21,10 +21,10 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
-from .depth_files import list_images, natural_key, read_color, read_depth
-from .frame import Frame, FrameSet, ReadOptions
-from .intrinsics import parse_intrinsics, resolve
-from .noise import normals_from_depth
+from .depth_files import list_images, natural_key
+from .depth_frames import depth_frames
+from .frame import FrameSet, ReadOptions
+from .intrinsics import resolve
 from .poses import PoseFile, associate, check_distinct, read_pose_file
 
 COLOR_DIRS = ("color", "rgb", "image", "images")
@@ -131,13 +131,5 @@ def _read(folder: Path, pose_path: Path, intrinsics: str, opts: ReadOptions) -> 
     check_distinct(poses, [f.name for f in files], f"'{folder}'")
     depth_scale = 1000.0 if opts.depth_scale is None else opts.depth_scale
     colors = _colors(folder, files, all_files)
-    frames, k = [], None
-    for i, (dp, pose, cp) in enumerate(zip(files, poses, colors)):
-        depth = read_depth(dp, depth_scale, f"'{folder}' frame {i}")
-        if k is None:
-            k = parse_intrinsics(intrinsics, (depth.shape[1], depth.shape[0]), folder)
-        if depth.shape != (k.height, k.width):
-            raise InputError(f"'{dp}' is {depth.shape[1]}x{depth.shape[0]} but the first depth image and the intrinsics are {k.width}x{k.height}; give depth at one image size")
-        color = read_color(cp, depth.shape) if cp is not None else None
-        frames.append(Frame(depth, normals_from_depth(depth, pose, k), pose, k, color))
+    frames = depth_frames(files, poses, colors, intrinsics, depth_scale, folder, [f"'{folder}' frame {i}" for i in range(len(files))])
     return FrameSet(frames, folder, [str(p) for p in files], {}, notes=notes, depth_scale=depth_scale)

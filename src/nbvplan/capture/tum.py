@@ -17,10 +17,9 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
-from .depth_files import read_color, read_depth
-from .frame import Frame, FrameSet, ReadOptions
-from .intrinsics import parse_intrinsics, resolve
-from .noise import normals_from_depth
+from .depth_frames import depth_frames
+from .frame import FrameSet, ReadOptions
+from .intrinsics import resolve
 from .poses import associate, check_distinct, read_pose_file
 
 TUM_DEPTH_SCALE = 5000.0
@@ -80,14 +79,6 @@ def read_tum(folder: Path, opts: ReadOptions) -> FrameSet:
     poses = pf.poses[idx[keep]]
     names = [d_names[i] for i in keep]
     check_distinct(poses, names, f"'{folder}'")
-    frames, k = [], None
-    for j, i in enumerate(keep):
-        dp = folder / d_names[i]
-        depth = read_depth(dp, depth_scale, f"'{folder / 'depth.txt'}' {d_names[i]}")
-        if k is None:
-            k = parse_intrinsics(spec, (depth.shape[1], depth.shape[0]), folder)
-        if depth.shape != (k.height, k.width):
-            raise InputError(f"'{dp}' is {depth.shape[1]}x{depth.shape[0]}, not {k.width}x{k.height} like the first depth image")
-        color = read_color(colors[j], depth.shape) if colors[j] is not None else None
-        frames.append(Frame(depth, normals_from_depth(depth, poses[j], k), poses[j], k, color))
+    wheres = [f"'{folder / 'depth.txt'}' {n}" for n in names]
+    frames = depth_frames([folder / n for n in names], poses, colors, spec, depth_scale, folder, wheres)
     return FrameSet(frames, folder, [str(folder / n) for n in names], {}, notes=notes, depth_scale=depth_scale)
