@@ -38,6 +38,7 @@ def _cases(tmp: Path) -> list[list[str]]:
     return [
         ["plan", str(tmp / "missing.obj"), "--out", out],
         ["plan", str(tmp / "flat.obj"), "--out", out],
+        ["plan", str(done), "--out", out],  # a folder given as the mesh
         ["plan", HOUSE, "--out", "/proc/nbvplan_x"],
         ["plan", HOUSE, "--out", str(tmp / "afile" / "sub")],
         ["plan", HOUSE, "--out", str(tmp / "afile")],

@@ -106,6 +106,15 @@ def from_arrays(vertices: np.ndarray, faces: np.ndarray, name: str = "mesh") -> 
     return Mesh(vertices=vertices, faces=faces, name=name)
 
 
+def check_mesh_path(path: str | Path) -> None:
+    """Refuse a mesh path that does not exist or is a folder (cheap: commands call it before any heavy work)."""
+    path = Path(path)
+    if not path.exists():
+        raise MeshError(f"mesh file '{path}' does not exist; check the path")
+    if path.is_dir():
+        raise MeshError(f"'{path}' is a folder, not a mesh file; give a .obj, .ply, .stl, .off, .glb or .gltf file")
+
+
 def load_mesh(
     path: str | Path,
     up: UpAxis = "z",
@@ -132,10 +141,7 @@ def load_mesh(
     path = Path(path)
     if up not in get_args(UpAxis):
         raise MeshError(f"unknown up axis '{up}'; choose one of: {', '.join(get_args(UpAxis))}")
-    if not path.exists():
-        raise MeshError(f"mesh file '{path}' does not exist; check the path")
-    if path.is_dir():
-        raise MeshError(f"'{path}' is a folder, not a mesh file; give a .obj, .ply, .stl, .off, .glb or .gltf file")
+    check_mesh_path(path)
     import trimesh
 
     try:

@@ -8,9 +8,9 @@ import typer
 
 from ..candidates import load_pose
 from ..capture.transforms import frame_poses
-from ..errors import InputError, MeshError
+from ..errors import InputError
 from ..io import check_creatable
-from ..mesh import MeshOptions, load_mesh, mesh_warnings
+from ..mesh import MeshOptions, check_mesh_path, load_mesh, mesh_warnings
 from ..pipeline import capture_frames
 from ..policy import base_views as plan_base_views
 from ..scene import Scene, SceneConfig
@@ -46,8 +46,7 @@ def capture(
             raise InputError(f"'{out}' already holds {len(held)} frame(s); --base-views would add the base views again: pass --append to add them anyway, or give another --out")
         if any(np.allclose(poses[0], h, atol=1e-9) for h in held):
             raise InputError(f"'{out}' already holds a frame at this pose; pass --append to capture it again, or give another --pose")
-    if not mesh.is_file():
-        raise MeshError(f"mesh file '{mesh}' does not exist; check the path")
+    check_mesh_path(mesh)  # the cheap checks first: no heavy import before the input is known good
     m = load_mesh(mesh, mesh_options.up, mesh_options.scale_to)
     for warning in mesh_warnings(m):
         console().print(f"warning: {warning}")

@@ -9,10 +9,10 @@ import typer
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
 from ..budget import Budget
-from ..errors import InputError, MeshError
+from ..errors import InputError
 from ..export import parse_exports
 from ..io import check_output_dir
-from ..mesh import MeshOptions, load_mesh, mesh_warnings
+from ..mesh import MeshOptions, check_mesh_path, load_mesh, mesh_warnings
 from ..outputs import plan_outputs, write_plan
 from ..pipeline import FRAME_OUTPUTS, PlanConfig, build_scene, run_plan, save_frames
 from ..policy import check_max_views
@@ -76,8 +76,7 @@ def plan(
         raise InputError("--start and --return shape a tour; leave them out with --order greedy")
     if order.value == "greedy" and budget.mode == "tour":
         raise InputError("--budget-mode tour budgets the tour the plan is flown as; it needs --order tour")
-    if not mesh.is_file():  # the cheap checks first: no heavy import before the input is known good
-        raise MeshError(f"mesh file '{mesh}' does not exist; check the path")
+    check_mesh_path(mesh)  # the cheap checks first: no heavy import before the input is known good
     if candidates_file is None:
         check_max_views(max_views, scene_config.shells.count)
     out = out or Path("runs") / mesh.stem
