@@ -26,6 +26,11 @@ from .errors import InputError
 Select = Literal["gain", "gain-per-second"]
 """The greedy choice: the best score, or the best score per second of leg and capture time."""
 
+Fly = Literal["recon", "known-free"]
+"""Where legs may go: anywhere keeping the clearance from the points reconstructed so far (space
+not seen yet counts as free), or only through space the depth has shown free, with the clearance
+to anything occupied or unknown (an occupancy map, :mod:`nbvplan.occupancy`)."""
+
 BudgetMode = Literal["leg", "tour"]
 """How the budgets are spent: leg by leg in greedy order, or as the tour the plan will be flown as."""
 
@@ -70,6 +75,9 @@ class Budget:
     """Greedy choice: the best score, or the best score per second of leg and capture time."""
     mode: BudgetMode = "leg"
     """Spend the budgets leg by leg in greedy order, or on the tour through the chosen views."""
+    fly: Fly | None = None
+    """Where legs may go (None: ``recon`` for plans; ``nbvplan next`` on recorded frames flies
+    ``known-free``)."""
 
     def __post_init__(self) -> None:
         for name in ("time_s", "distance_m", "clearance_m"):
@@ -83,12 +91,32 @@ class Budget:
             raise InputError(f"--capture-time {self.capture_s} is negative; give 0 or more seconds")
         if self.select not in get_args(Select):
             raise InputError(f"unknown --select '{self.select}'; choose one of: {', '.join(get_args(Select))}")
+        if self.fly is not None and self.fly not in get_args(Fly):
+            raise InputError(f"unknown --fly '{self.fly}'; choose one of: {', '.join(get_args(Fly))}")
+        if self.fly == "known-free" and self.mode == "tour":
+            raise InputError("--fly known-free checks each leg when it is chosen, so it spends budgets leg by leg; leave out --budget-mode tour")
         if self.mode not in get_args(BudgetMode):
             raise InputError(f"unknown --budget-mode '{self.mode}'; choose one of: {', '.join(get_args(BudgetMode))}")
 
     @property
     def active(self) -> bool:
-        return self.time_s is not None or self.distance_m is not None or self.clearance_m is not None or self.select != "gain"
+        return (self.time_s is not None or self.distance_m is not None or self.clearance_m is not None
+                or self.select != "gain" or self.fly == "known-free")
+
+    @property
+    def margin_m(self) -> float:
+        """The clearance, metres (0 when none is set)."""
+        return self.clearance_m or 0.0
+
+    @property
+    def reach_m(self) -> float:
+        """The longest leg the time and distance budgets could allow at all, metres (inf without them)."""
+        out = np.inf
+        if self.time_s is not None:
+            out = min(out, max(self.time_s - self.capture_s, 0.0) * self.speed_mps)
+        if self.distance_m is not None:
+            out = min(out, self.distance_m)
+        return float(out)
 
     def tour_seconds(self, length: float, legs: int) -> float:
         """Seconds a tour of ``length`` metres with ``legs`` legs costs, its captures included."""

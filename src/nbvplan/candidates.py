@@ -195,3 +195,75 @@ def load_pose(path) -> np.ndarray:
     except (TypeError, ValueError):
         raise InputError(f"pose file '{path}' holds values that are not numbers; give a 4x4 matrix of numbers") from None
     raise InputError(f"pose file '{path}' has no pose; give {{\"camera_to_world\": 4x4}} or {{\"position\": ..., \"look_at\": ...}}")
+
+
+@dataclass(frozen=True)
+class FreeSpaceConfig:
+    """How candidates in free space are laid out (interiors; ``--scene interior``)."""
+
+    positions: int = 15
+    """Camera positions, spread by farthest-point sampling over the allowed space."""
+    yaws: int = 8
+    """View directions per position, evenly spaced in azimuth."""
+    pitches_deg: tuple[float, ...] = (-30.0, 10.0)
+    """Pitch of the view directions, degrees (negative: down), cycled over the yaws."""
+    standoff_m: float = 0.6
+    """Least distance of a position from any surface (and, from recorded frames, from space not
+    known to be free), metres."""
+
+
+def farthest_points(points: np.ndarray, count: int, seed: int = 0) -> np.ndarray:
+    """Indices ``(min(count, N),) int64`` of ``count`` points of ``points (N, 3)`` spread by
+    farthest-point sampling from a seeded first point (deterministic)."""
+    points = np.asarray(points, dtype=np.float64)
+    n = len(points)
+    if n == 0:
+        return np.zeros(0, dtype=np.int64)
+    first = int(np.random.default_rng(seed).integers(n))
+    chosen = [first]
+    d = np.linalg.norm(points - points[first], axis=1)
+    for _ in range(min(count, n) - 1):
+        nxt = int(np.argmax(d))
+        chosen.append(nxt)
+        d = np.minimum(d, np.linalg.norm(points - points[nxt], axis=1))
+    return np.asarray(chosen, dtype=np.int64)
+
+
+def free_space_candidates(
+    allowed: np.ndarray, intrinsics: Intrinsics, config: FreeSpaceConfig = FreeSpaceConfig(), seed: int = 0
+) -> CandidateSet:
+    """Candidates at positions spread over ``allowed`` space, each looking several ways.
+
+    Parameters
+    ----------
+    allowed : (N, 3) float
+        Points a camera may stand at (free space with the standoff), metres.
+    intrinsics : Intrinsics
+        The sensor every candidate shares.
+    config : FreeSpaceConfig
+        Positions, yaw steps and pitches.
+    seed : int
+        Picks the first position of the farthest-point sampling.
+
+    Returns
+    -------
+    CandidateSet
+        ``positions * yaws`` candidates (fewer positions if ``allowed`` has fewer points); the
+        look-at target of each is 1 m along its view direction; ``shell`` is the position's index.
+    """
+    allowed = np.asarray(allowed, dtype=np.float64).reshape(-1, 3)
+    if len(allowed) == 0:
+        raise InputError("no free space to place candidates in; give a smaller --clearance, or --scene object")
+    if config.positions < 1 or config.yaws < 1 or not config.pitches_deg:
+        raise InputError("free-space candidates need at least one position, one yaw and one pitch")
+    picks = allowed[farthest_points(allowed, config.positions, seed)]
+    poses, targets, group = [], [], []
+    for p_i, p in enumerate(picks):
+        for k in range(config.yaws):
+            yaw = 2.0 * math.pi * k / config.yaws
+            pitch = math.radians(config.pitches_deg[k % len(config.pitches_deg)])
+            d = np.array([math.cos(pitch) * math.cos(yaw), math.cos(pitch) * math.sin(yaw), math.sin(pitch)])
+            poses.append(look_at(p, p + d))
+            targets.append(p + d)
+            group.append(p_i)
+    return CandidateSet(np.stack(poses), intrinsics, np.stack(targets), np.asarray(group, dtype=np.int64))

@@ -64,6 +64,7 @@ def sample_ground_truth(
     views: int = 256,
     min_elevation_deg: float = 1.0,
     accuracy: Accuracy = "surface",
+    viewpoints: np.ndarray | None = None,
 ) -> GroundTruth:
     """Sample ``count`` area-uniform surface points and keep those visible from above the ground.
 
@@ -91,6 +92,9 @@ def sample_ground_truth(
         What accuracy measures a reconstruction point against: the nearest sample, or the mesh
         surface itself (exact point-to-triangle distance, :meth:`SimulatedSensor.distance`; not
         inflated by the spacing of the samples).
+    viewpoints : (V, 3) float, optional
+        The points visibility is tested from, replacing the hemisphere (an interior: points of its
+        free space).
     """
     mesh = sensor.mesh
     rng = np.random.default_rng(seed)
@@ -104,7 +108,8 @@ def sample_ground_truth(
     surface = sensor.distance if accuracy == "surface" else None
     if mode == "surface":
         return GroundTruth(points, "surface", count, surface)
-    viewpoints = np.asarray(view_center) + view_radius * fibonacci_band(views, min_elevation_deg, 90.0)
+    if viewpoints is None:
+        viewpoints = np.asarray(view_center) + view_radius * fibonacci_band(views, min_elevation_deg, 90.0)
     eps = 1e-5 * mesh.diagonal
     pending = np.arange(count)
     visible = np.zeros(count, dtype=bool)

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .mesh import Mesh, from_arrays
+from .primitives import convex_hull, solid_box, solid_cylinder
 
 # trimesh is imported inside the functions that use it: importing this module (as the CLI does) stays fast.
 
@@ -30,28 +31,6 @@ class Wing:
     x1: float
     y0: float
     y1: float
-
-
-def _box(lo, hi):
-    import trimesh
-
-    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
-    return trimesh.creation.box(extents=hi - lo, transform=trimesh.transformations.translation_matrix((lo + hi) / 2))
-
-
-def _hull(points):
-    import trimesh
-
-    return trimesh.convex.convex_hull(np.asarray(points, dtype=float))
-
-
-def _cylinder(x, y, z0, z1, r, sections=12):
-    import trimesh
-
-    return trimesh.creation.cylinder(
-        radius=r, height=z1 - z0, sections=sections,
-        transform=trimesh.transformations.translation_matrix([x, y, (z0 + z1) / 2]),
-    )
 
 
 def _footprint(rng: np.random.Generator, kind: str) -> list[Wing]:
@@ -78,31 +57,31 @@ def _roof(rng: np.random.Generator, wing: Wing, z0: float, kind: str) -> list:
     eave = [(x0, y0, z0), (x1, y0, z0), (x1, y1, z0), (x0, y1, z0)]
     if kind == "gable":
         ridge = [(x0, (y0 + y1) / 2, z0 + h), (x1, (y0 + y1) / 2, z0 + h)] if along_x else [((x0 + x1) / 2, y0, z0 + h), ((x0 + x1) / 2, y1, z0 + h)]
-        return [_hull(eave + ridge)]
+        return [convex_hull(eave + ridge)]
     if kind == "hip":
         ins = 0.5 * span
         ridge = (
             [(x0 + ins, (y0 + y1) / 2, z0 + h), (x1 - ins, (y0 + y1) / 2, z0 + h)] if along_x
             else [((x0 + x1) / 2, y0 + ins, z0 + h), ((x0 + x1) / 2, y1 - ins, z0 + h)]
         )
-        return [_hull(eave + ridge)]
+        return [convex_hull(eave + ridge)]
     if kind == "mansard":
         ins = 0.25 * span
         top = [(x0 + ins, y0 + ins, z0 + 0.7 * h), (x1 - ins, y0 + ins, z0 + 0.7 * h), (x1 - ins, y1 - ins, z0 + 0.7 * h), (x0 + ins, y1 - ins, z0 + 0.7 * h)]
-        return [_hull(eave + top)]
+        return [convex_hull(eave + top)]
     if kind == "shed":
         hs = 0.5 * h
-        return [_hull(eave + [(x0, y0, z0 + 0.25), (x1, y0, z0 + 0.25), (x1, y1, z0 + hs), (x0, y1, z0 + hs)])]
+        return [convex_hull(eave + [(x0, y0, z0 + 0.25), (x1, y0, z0 + 0.25), (x1, y1, z0 + hs), (x0, y1, z0 + hs)])]
     # flat with a parapet
     t = 0.2
-    parts = [_box((wing.x0, wing.y0, z0), (wing.x1, wing.y1, z0 + 0.25))]
+    parts = [solid_box((wing.x0, wing.y0, z0), (wing.x1, wing.y1, z0 + 0.25))]
     for lo, hi in (
         ((wing.x0, wing.y0, z0), (wing.x1, wing.y0 + t, z0 + 0.9)),
         ((wing.x0, wing.y1 - t, z0), (wing.x1, wing.y1, z0 + 0.9)),
         ((wing.x0, wing.y0, z0), (wing.x0 + t, wing.y1, z0 + 0.9)),
         ((wing.x1 - t, wing.y0, z0), (wing.x1, wing.y1, z0 + 0.9)),
     ):
-        parts.append(_box(lo, hi))
+        parts.append(solid_box(lo, hi))
     return parts
 
 
@@ -123,7 +102,7 @@ def _windows(rng: np.random.Generator, wing: Wing, storeys: int, storey_h: float
                     ((x + hw, y, zc - hh), (x + hw + 0.08, y + sign * 0.08, zc + hh)),
                 ):
                     lo, hi = np.minimum(lo, hi), np.maximum(lo, hi)
-                    parts.append(_box(lo, hi))
+                    parts.append(solid_box(lo, hi))
     return parts
 
 
@@ -141,35 +120,35 @@ def generate_house(seed: int) -> Mesh:
     parts = []
     for i, wing in enumerate(wings):
         wing_h = height if i == 0 else max(storey_h, height - storey_h * int(rng.integers(0, storeys)))
-        parts.append(_box((wing.x0, wing.y0, 0.0), (wing.x1, wing.y1, wing_h)))
+        parts.append(solid_box((wing.x0, wing.y0, 0.0), (wing.x1, wing.y1, wing_h)))
         parts.extend(_roof(rng, wing, wing_h, roof_kind))
         parts.extend(_windows(rng, wing, max(1, int(round(wing_h / storey_h))), storey_h))
     main = wings[0]
     # Chimney through the main roof.
     cx = rng.uniform(main.x0 + 1.0, main.x1 - 1.0)
     cy = rng.uniform(main.y0 + 1.0, main.y1 - 1.0)
-    parts.append(_box((cx - 0.35, cy - 0.35, height - 0.5), (cx + 0.35, cy + 0.35, height + rng.uniform(2.0, 3.5))))
+    parts.append(solid_box((cx - 0.35, cy - 0.35, height - 0.5), (cx + 0.35, cy + 0.35, height + rng.uniform(2.0, 3.5))))
     # Dormers on pitched roofs: small gabled boxes on the front slope.
     if roof_kind in ("gable", "hip", "mansard") and rng.random() < 0.6:
         for x in np.linspace(main.x0, main.x1, 4)[1:-1]:
             y = main.y0 + 0.3 * (main.y1 - main.y0)
-            parts.append(_box((x - 0.6, y - 0.6, height), (x + 0.6, y + 0.6, height + 1.3)))
-            parts.append(_hull([(x - 0.75, y - 0.7, height + 1.3), (x + 0.75, y - 0.7, height + 1.3), (x + 0.75, y + 0.7, height + 1.3), (x - 0.75, y + 0.7, height + 1.3), (x, y - 0.7, height + 1.9), (x, y + 0.7, height + 1.9)]))
+            parts.append(solid_box((x - 0.6, y - 0.6, height), (x + 0.6, y + 0.6, height + 1.3)))
+            parts.append(convex_hull([(x - 0.75, y - 0.7, height + 1.3), (x + 0.75, y - 0.7, height + 1.3), (x + 0.75, y + 0.7, height + 1.3), (x - 0.75, y + 0.7, height + 1.3), (x, y - 0.7, height + 1.9), (x, y + 0.7, height + 1.9)]))
     # Front door frame, steps and a porch with columns on the front (-y) side.
     dx = rng.uniform(main.x0 + 1.5, main.x1 - 1.5)
     y0 = main.y0
-    parts.append(_box((dx - 0.6, y0 - 0.1, 0.0), (dx + 0.6, y0, 2.3)))
+    parts.append(solid_box((dx - 0.6, y0 - 0.1, 0.0), (dx + 0.6, y0, 2.3)))
     porch_d = rng.uniform(1.8, 3.0)
     pw = rng.uniform(2.5, 4.5)
     px0, px1 = max(main.x0, dx - pw / 2), min(main.x1, dx + pw / 2)
     deck = 0.45
-    parts.append(_box((px0, y0 - porch_d, 0.0), (px1, y0, deck)))
+    parts.append(solid_box((px0, y0 - porch_d, 0.0), (px1, y0, deck)))
     for k in range(3):  # steps
-        parts.append(_box((dx - 0.8, y0 - porch_d - 0.35 * (k + 1), 0.0), (dx + 0.8, y0 - porch_d - 0.35 * k, deck * (3 - k) / 3)))
+        parts.append(solid_box((dx - 0.8, y0 - porch_d - 0.35 * (k + 1), 0.0), (dx + 0.8, y0 - porch_d - 0.35 * k, deck * (3 - k) / 3)))
     col_h = min(storey_h, height) - 0.2
     for x in np.linspace(px0 + 0.2, px1 - 0.2, int(rng.integers(2, 5))):
-        parts.append(_cylinder(x, y0 - porch_d + 0.2, deck, col_h, 0.12))
-    parts.append(_box((px0 - 0.2, y0 - porch_d - 0.1, col_h), (px1 + 0.2, y0, col_h + 0.2)))
+        parts.append(solid_cylinder(x, y0 - porch_d + 0.2, deck, col_h, 0.12))
+    parts.append(solid_box((px0 - 0.2, y0 - porch_d - 0.1, col_h), (px1 + 0.2, y0, col_h + 0.2)))
     # A balcony on the upper floor of the back side.
     if storeys >= 2 and rng.random() < 0.6:
         bx = rng.uniform(main.x0 + 1.5, main.x1 - 1.5)
@@ -177,14 +156,14 @@ def generate_house(seed: int) -> Mesh:
         side = main.y0 if len(wings) > 1 else main.y1
         sgn = -1.0 if side == main.y0 else 1.0
         ylo, yhi = sorted((side, side + sgn * 1.4))
-        parts.append(_box((bx - 1.3, ylo, bz - 0.15), (bx + 1.3, yhi, bz)))
+        parts.append(solid_box((bx - 1.3, ylo, bz - 0.15), (bx + 1.3, yhi, bz)))
         rail_y = (ylo, ylo + 0.06) if sgn < 0 else (yhi - 0.06, yhi)
-        parts.append(_box((bx - 1.3, rail_y[0], bz), (bx + 1.3, rail_y[1], bz + 1.0)))
+        parts.append(solid_box((bx - 1.3, rail_y[0], bz), (bx + 1.3, rail_y[1], bz + 1.0)))
     # A garage against one end.
     if rng.random() < 0.5:
         gx0 = main.x1
-        parts.append(_box((gx0, main.y0, 0.0), (gx0 + 3.5, main.y0 + 6.0, 2.6)))
-        parts.append(_hull([(gx0, main.y0 - 0.2, 2.6), (gx0 + 3.7, main.y0 - 0.2, 2.6), (gx0 + 3.7, main.y0 + 6.2, 2.6), (gx0, main.y0 + 6.2, 2.6), (gx0, main.y0 - 0.2, 3.4), (gx0, main.y0 + 6.2, 3.4)]))
+        parts.append(solid_box((gx0, main.y0, 0.0), (gx0 + 3.5, main.y0 + 6.0, 2.6)))
+        parts.append(convex_hull([(gx0, main.y0 - 0.2, 2.6), (gx0 + 3.7, main.y0 - 0.2, 2.6), (gx0 + 3.7, main.y0 + 6.2, 2.6), (gx0, main.y0 + 6.2, 2.6), (gx0, main.y0 - 0.2, 3.4), (gx0, main.y0 + 6.2, 3.4)]))
     lo = np.min([p.bounds[0] for p in parts], axis=0)
     hi = np.max([p.bounds[1] for p in parts], axis=0)
     # Occluders: a fence along the front, a garden wall or hedge on one side, trees, a shed.
@@ -193,26 +172,26 @@ def generate_house(seed: int) -> Mesh:
     fence_h = rng.uniform(1.2, 1.9)
     xs = np.arange(lo[0] - 1.0, hi[0] + 1.0, 1.8)
     for x in xs:
-        parts.append(_box((x - 0.06, fy - 0.06, 0.0), (x + 0.06, fy + 0.06, fence_h)))
+        parts.append(solid_box((x - 0.06, fy - 0.06, 0.0), (x + 0.06, fy + 0.06, fence_h)))
     for z in (0.35 * fence_h, 0.8 * fence_h):
-        parts.append(_box((xs[0], fy - 0.03, z - 0.05), (xs[-1], fy + 0.03, z + 0.05)))
+        parts.append(solid_box((xs[0], fy - 0.03, z - 0.05), (xs[-1], fy + 0.03, z + 0.05)))
     for x in np.arange(xs[0], xs[-1], 0.3):  # pickets
-        parts.append(_box((x, fy - 0.02, 0.0), (x + 0.12, fy + 0.02, 0.85 * fence_h)))
+        parts.append(solid_box((x, fy - 0.02, 0.0), (x + 0.12, fy + 0.02, 0.85 * fence_h)))
     wall_x = (hi[0] + rng.uniform(1.0, 2.5)) if rng.random() < 0.5 else (lo[0] - rng.uniform(1.0, 2.5))
-    parts.append(_box((wall_x - 0.15, lo[1] - margin, 0.0), (wall_x + 0.15, hi[1] + 1.0, rng.uniform(1.5, 2.4))))
+    parts.append(solid_box((wall_x - 0.15, lo[1] - margin, 0.0), (wall_x + 0.15, hi[1] + 1.0, rng.uniform(1.5, 2.4))))
     for _ in range(int(rng.integers(1, 4))):
         ang = rng.uniform(0, 2 * math.pi)
         rad = 0.5 * np.linalg.norm(hi[:2] - lo[:2]) + rng.uniform(0.5, 3.0)
         tx, ty = rad * math.cos(ang), rad * math.sin(ang)
         trunk_h = rng.uniform(1.5, 3.0)
-        parts.append(_cylinder(tx, ty, 0.0, trunk_h, 0.18, sections=8))
+        parts.append(solid_cylinder(tx, ty, 0.0, trunk_h, 0.18, sections=8))
         crown = trimesh.creation.icosphere(subdivisions=1, radius=rng.uniform(1.2, 2.2))
         crown.apply_translation([tx, ty, trunk_h + 0.8 * crown.extents[2] / 2])
         parts.append(crown)
     if rng.random() < 0.5:
         sx, sy = hi[0] + rng.uniform(2.0, 4.0), rng.uniform(lo[1], hi[1])
-        parts.append(_box((sx, sy, 0.0), (sx + 2.0, sy + 2.5, 2.0)))
-        parts.append(_hull([(sx - 0.2, sy - 0.2, 2.0), (sx + 2.2, sy - 0.2, 2.0), (sx + 2.2, sy + 2.7, 2.0), (sx - 0.2, sy + 2.7, 2.0), (sx + 1.0, sy - 0.2, 2.8), (sx + 1.0, sy + 2.7, 2.8)]))
+        parts.append(solid_box((sx, sy, 0.0), (sx + 2.0, sy + 2.5, 2.0)))
+        parts.append(convex_hull([(sx - 0.2, sy - 0.2, 2.0), (sx + 2.2, sy - 0.2, 2.0), (sx + 2.2, sy + 2.7, 2.0), (sx - 0.2, sy + 2.7, 2.0), (sx + 1.0, sy - 0.2, 2.8), (sx + 1.0, sy + 2.7, 2.8)]))
     merged = trimesh.util.concatenate(parts)
     v = np.asarray(merged.vertices, dtype=np.float64)
     v[:, :2] -= 0.5 * (v[:, :2].min(axis=0) + v[:, :2].max(axis=0))

@@ -11,6 +11,7 @@ import numpy as np
 from .budget import Budget, TourBudget, segment_clearance
 from .errors import InputError, PlanningError
 from .metrics import Metrics
+from .occupancy import Routes
 from .reconstruction import Reconstruction
 from .scene import Scene
 from .scoring import Scorer
@@ -39,7 +40,10 @@ class Step:
     """The leg flown to this view: ``length_m``, ``travel_s`` (flight plus capture time),
     ``clearance_recon_m`` (least distance to the reconstruction as it stood when the leg was
     chosen) and ``clearance_mesh_m`` (least distance to the true mesh, sampled every quarter of
-    the clearance or every voxel, whichever is finer; simulation only). Empty for the first view."""
+    the clearance or every voxel, whichever is finer; simulation only); with ``--fly known-free``
+    also ``clearance_known_free_m`` (least distance to space not known free when it was chosen)
+    and, for a leg routed around an obstacle, ``waypoints`` ``(P, 3)`` between its ends; the
+    distances are along the route then. Empty for the first view."""
 
 
 @dataclass
@@ -121,13 +125,15 @@ def plan(
     n = len(scene.candidates)
     check_max_views(max_views, n)
     t0 = time.perf_counter()
-    state = PlanState.start(scene, track_metrics=track_metrics or scorer.needs_ground_truth)
+    budget = budget or Budget()
+    fly = budget.fly or "recon"
+    keep_map = fly == "known-free" or scorer.needs_occupancy
+    state = PlanState.start(scene, track_metrics=track_metrics or scorer.needs_ground_truth, map_body=2.0 * budget.margin_m if keep_map else None)
     recon, tracker = state.recon, state.tracker
     scorer.reset(scene, seed)
     setup = time.perf_counter() - t0
     steps: list[Step] = []
     travel = 0.0
-    budget = budget or Budget()
     positions = scene.candidates.positions
     spent = {"s": 0.0, "m": 0.0}
     tour: TourBudget | None = None
@@ -139,21 +145,26 @@ def plan(
         n = max(2, int(np.ceil(float(np.linalg.norm(end - start)) / step_len)) + 1)
         return float(scene.sensor.distance(start + np.linspace(0.0, 1.0, n)[:, None] * (end - start)).min())
 
-    def leg_to(index: int) -> dict:
-        start, end = state.position, positions[index]
-        length = float(np.linalg.norm(end - start))
-        clear = float(segment_clearance(start, end[None], recon.points, np.inf)[0])
-        return {
+    def leg_to(index: int, route: np.ndarray | None) -> dict:
+        way = route if route is not None else np.stack([state.position, positions[index]])
+        pieces = list(zip(way[:-1], way[1:]))
+        length = float(sum(np.linalg.norm(b - a) for a, b in pieces))
+        leg = {
             "length_m": length,
             "travel_s": float(budget.leg_seconds(length)),
-            "clearance_recon_m": clear,
-            "clearance_mesh_m": mesh_clearance(start, end),
+            "clearance_recon_m": min(float(segment_clearance(a, b[None], recon.points, np.inf)[0]) for a, b in pieces),
+            "clearance_mesh_m": min(mesh_clearance(a, b) for a, b in pieces),
         }
+        if fly == "known-free":
+            leg["clearance_known_free_m"] = min(_known_clearance(state.occupancy, a, b) for a, b in pieces)
+        if route is not None:
+            leg["waypoints"] = way[1:-1]
+        return leg
 
-    def capture(index: int, kind: str, score: float | None, score_s: float) -> None:
+    def capture(index: int, kind: str, score: float | None, score_s: float, route: np.ndarray | None = None) -> None:
         nonlocal travel, tour
         t = time.perf_counter()
-        leg = leg_to(index) if state.order else {}
+        leg = leg_to(index, route) if state.order else {}
         if leg:
             travel += leg["length_m"]
             spent["s"] += leg["travel_s"]
@@ -191,9 +202,10 @@ def plan(
 
     while len(state.order) < max_views:
         t = time.perf_counter()
-        allowed, reason = eligible(state, budget, spent, tour)
+        reach = eligible(state, budget, spent, tour, fly)
+        allowed = reach.mask
         if not allowed.any():
-            return result(reason)
+            return result(reach.reason)
         scores = np.asarray(scorer.score(state), dtype=np.float64)
         value = scores
         if budget.select == "gain-per-second":
@@ -201,45 +213,126 @@ def plan(
                 added = tour.insertion(positions)[0]
                 value = scores / np.maximum(added / budget.speed_mps + budget.capture_s, 1e-9)
             else:
-                value = scores / np.maximum(budget.leg_seconds(np.linalg.norm(positions - state.position, axis=1)), 1e-9)
+                value = scores / np.maximum(budget.leg_seconds(reach.lengths), 1e-9)
         masked = np.where(~allowed | ~np.isfinite(value), -np.inf, value)
-        best = int(np.argmax(masked))
-        if not np.isfinite(masked[best]):
-            return result("no candidate left with a finite score")
-        capture(best, "nbv", float(scores[best]), time.perf_counter() - t)
+        while True:
+            best = int(np.argmax(masked))
+            if not np.isfinite(masked[best]):
+                return result(reach.reason or "no candidate left with a finite score")
+            flyable, route = reach.route(best)
+            if flyable:
+                break
+            masked[best] = -np.inf  # its route does not keep the clearance at the map's resolution
+        capture(best, "nbv", float(scores[best]), time.perf_counter() - t, route)
     return result("max views reached")
 
 
-def eligible(state: PlanState, budget: Budget, spent: dict, tour: TourBudget | None = None) -> tuple[np.ndarray, str]:
-    """Candidates the next leg may go to: ``(C,) bool``, and the stop reason if there are none.
+@dataclass
+class Reach:
+    """Which candidates the next leg may go to, and how it gets there."""
+
+    mask: np.ndarray
+    """(C,) bool: eligible candidates."""
+    reason: str
+    """Why none is, when none is ("" otherwise)."""
+    lengths: np.ndarray
+    """(C,) float64 length of the leg to each candidate, metres: straight, or routed through
+    known-free space (``--fly known-free``); inf where no route was found."""
+    routed: np.ndarray | None = None
+    """(C,) bool: eligible candidates whose straight leg is not known free, reached by a route
+    around (``--fly known-free``); their ``lengths`` are the route search's upper bounds."""
+    router: Routes | None = None
+    """Gives those routes' waypoints (:meth:`~nbvplan.occupancy.Routes.path`)."""
+    positions: np.ndarray | None = None
+    """(C, 3) float64 the candidates' positions, metres."""
+
+    def route(self, index: int) -> tuple[bool, np.ndarray | None]:
+        """Whether candidate ``index`` can be flown to, and the waypoints ``(P, 3)`` (start first)
+        of its route when the straight leg is not known free (None: the straight leg)."""
+        if self.routed is None or not self.routed[index]:
+            return True, None
+        way = self.router.path(self.positions[index])
+        return way is not None, way
+
+
+def eligible(state: PlanState, budget: Budget, spent: dict, tour: TourBudget | None = None, fly: str = "recon") -> Reach:
+    """Candidates the next leg may go to (:class:`Reach`).
 
     ``spent`` holds the seconds (``"s"``) and metres (``"m"``) flown so far; ``tour``, with
-    ``budget.mode == "tour"``, the tour through the views so far (the budgets then bound it)."""
+    ``budget.mode == "tour"``, the tour through the views so far (the budgets then bound it);
+    ``fly``, where legs may go (``"known-free"`` reads ``state.occupancy``)."""
     positions = state.scene.candidates.positions
     free = ~state.visited
-    if not free.any():
-        return free, "no candidate left"
-    if tour is not None:
-        return _tour_eligible(state, budget, tour, free)
     length = np.linalg.norm(positions - state.position, axis=1)
+    if not free.any():
+        return Reach(free, "no candidate left", length)
+    if tour is not None:
+        mask, reason = _tour_eligible(state, budget, tour, free)
+        return Reach(mask, reason, length)
     reach = free.copy()
+    out = Reach(reach, "", length, positions=positions)
+    if fly == "known-free":
+        reach, out.reason, out.routed, out.router = _known_free(state, budget, spent, reach, length)
+        out.mask = reach
+        if not reach.any():
+            return out
     if budget.time_s is not None:
         reach &= spent["s"] + budget.leg_seconds(length) <= budget.time_s + 1e-9
         if not reach.any():
-            return reach, "time budget: no reachable candidate"
+            out.reason = "time budget: no reachable candidate"
+            return out
     if budget.distance_m is not None:
         reach &= spent["m"] + length <= budget.distance_m + 1e-9
         if not reach.any():
-            return reach, "distance budget: no reachable candidate"
-    if budget.clearance_m is not None:
+            out.reason = "distance budget: no reachable candidate"
+            return out
+    if budget.clearance_m is not None and fly != "known-free":
         idx = np.flatnonzero(reach)
         clear = segment_clearance(state.position, positions[idx], state.recon.points, budget.clearance_m)
         safe = np.zeros_like(reach)
         safe[idx] = clear >= budget.clearance_m
+        out.mask = safe
         if not safe.any():
-            return safe, "clearance: no safe candidate"
-        reach = safe
-    return reach, ""
+            out.reason = "clearance: no safe candidate"
+    return out
+
+
+def _known_clearance(occ, start: np.ndarray, end: np.ndarray) -> float:
+    """Least known-free clearance bound along the straight piece ``start -> end`` (every half voxel), metres."""
+    n = max(2, int(np.ceil(float(np.linalg.norm(end - start)) / (0.5 * occ.voxel))) + 1)
+    return float(occ.clearance(start + np.linspace(0.0, 1.0, n)[:, None] * (end - start)).min())
+
+
+def _known_free(state: PlanState, budget: Budget, spent: dict, reach: np.ndarray, length: np.ndarray):
+    """``--fly known-free``: keep the candidates standing in known-free space with the clearance
+    whose leg keeps it too, straight or routed around. ``length`` (C,) is updated in place to the
+    routes' lengths (inf where there is none). Returns the mask, the reason when it is empty,
+    which candidates are routed, and the :class:`~nbvplan.occupancy.Routes`."""
+    occ = state.occupancy
+    if occ is None:
+        raise PlanningError("--fly known-free needs the occupancy map of the captures; none was kept")
+    positions = state.scene.candidates.positions
+    margin = budget.margin_m
+    reach = reach & (occ.clearance(positions) >= margin)
+    routed = np.zeros_like(reach)
+    if not reach.any():
+        return reach, f"known-free: no candidate stands in known-free space with {margin:g} m clearance", routed, None
+    idx = np.flatnonzero(reach)
+    blocked = idx[~occ.segment_clear(state.position, positions[idx], margin)]
+    router = None
+    if len(blocked):
+        left = budget.reach_m
+        if budget.time_s is not None:
+            left = min(left, max(budget.time_s - spent["s"] - budget.capture_s, 0.0) * budget.speed_mps)
+        if budget.distance_m is not None:
+            left = min(left, budget.distance_m - spent["m"])
+        router = occ.routes(state.position, margin, left)
+        length[blocked] = router.lengths(positions[blocked])
+        reach[blocked] = np.isfinite(length[blocked])
+        routed[blocked] = reach[blocked]
+    if not reach.any():
+        return reach, f"known-free: no leg stays in known-free space with {margin:g} m clearance", routed, router
+    return reach, "", routed, router
 
 
 def _tour_eligible(state: PlanState, budget: Budget, tour: TourBudget, free: np.ndarray) -> tuple[np.ndarray, str]:

@@ -8,18 +8,24 @@ or oracle evaluations use it.
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
+from typing import Literal
 
 import numpy as np
 
 from .camera import Intrinsics
-from .candidates import CandidateSet, ShellConfig, hemisphere_shells
+from .candidates import CandidateSet, FreeSpaceConfig, ShellConfig, farthest_points, free_space_candidates, hemisphere_shells
 from .capture.frame import Frame
 from .capture.simulated import SimulatedSensor
 from .errors import InputError
 from .groundtruth import Accuracy, GroundTruth, GTMode, sample_ground_truth
 from .mesh import Mesh
 from .metrics import nearest_distances
+from .occupancy import OccupancyMap, map_voxel_size
 from .reconstruction import Observation, grid_pair, observe_grids
+
+SceneKind = Literal["object", "interior"]
+"""What is planned: an object seen from outside (shells around it), or an interior seen from
+inside (candidates in its free space)."""
 
 
 @dataclass(frozen=True)
@@ -34,6 +40,14 @@ class SceneConfig:
     """Horizontal field of view, degrees."""
     shells: ShellConfig = field(default_factory=ShellConfig)
     """Layout of the candidate shells."""
+    scene: SceneKind = "object"
+    """``object``: candidates on shells around the mesh, ground truth seen from above the ground;
+    ``interior``: candidates in the mesh's enclosed free space, ground truth seen from inside it."""
+    free_space: FreeSpaceConfig = field(default_factory=FreeSpaceConfig)
+    """Layout of the candidates of an interior."""
+    map_voxel_rel: float = 1.0 / 150.0
+    """Voxel edge of the occupancy map (``--fly known-free``, the volumetric scorer) as a fraction
+    of the bounding-box diagonal; coarser where the mapped box would need over 3 million voxels."""
     voxel_rel: float = 1.0 / 500.0
     """Voxel edge of the reconstruction (the cloud a plan writes and the metrics and the oracle
     score) as a fraction of the bounding-box diagonal (ignored if ``voxel`` set)."""
@@ -72,7 +86,8 @@ class SceneConfig:
         """The config written as ``dataclasses.asdict`` (e.g. read back from JSON, lists for
         tuples); fields it lacks take their defaults."""
         shells = {k: tuple(v) if isinstance(v, list) else v for k, v in d["shells"].items()}
-        return cls(**{**d, "shells": ShellConfig(**shells)})
+        free = {k: tuple(v) if isinstance(v, list) else v for k, v in d.get("free_space", {}).items()}
+        return cls(**{**d, "shells": ShellConfig(**shells), "free_space": FreeSpaceConfig(**free)})
 
 
 class Scene:
@@ -98,17 +113,21 @@ class Scene:
         self.tau = config.tau if config.tau is not None else config.tau_rel * mesh.diagonal
         if not np.isfinite(self.tau) or self.tau <= 0:
             raise InputError(f"tau {self.tau} is not a positive distance; give metres, e.g. --tau 0.05")
+        self.sensor = SimulatedSensor(mesh, config.depth_noise, config.noise_seed)
+        self._inside: np.ndarray | None = None
+        if candidates is None and config.scene == "interior":
+            candidates = free_space_candidates(self.inside_points(), self.intrinsics, config.free_space)
         self.candidates = candidates or hemisphere_shells(self.center, self.radius, self.intrinsics, config.shells)
         score = config.score_voxel if config.score_voxel is not None else config.score_voxel_rel * mesh.diagonal
         self.grid, self.score_grid = grid_pair(mesh.bounds[0], self.voxel_size, score)
         self.score_voxel_size = self.score_grid.size
         """Voxel edge of the planning cloud, metres (>= ``voxel_size``)."""
-        self.sensor = SimulatedSensor(mesh, config.depth_noise, config.noise_seed)
         self._gt: GroundTruth | None = None
         self._obs: dict[int, Observation] = {}
         self._score_obs: dict[int, Observation] = {}
         self._acc: dict[int, np.ndarray] = {}
         self._comp: dict[int, np.ndarray] = {}
+        self._map_depth: dict[int, tuple[np.ndarray, Intrinsics]] = {}
         self.renders = 0
         """How many views were ray-cast (each candidate at most once)."""
 
@@ -132,6 +151,28 @@ class Scene:
             "noise_seed": self.config.noise_seed,
         }
 
+    def inside_points(self, spacing_count: int = 40_000) -> np.ndarray:
+        """``(N, 3) float64`` points of the mesh's enclosed free space: a regular lattice over its
+        box (about ``spacing_count`` points) kept where the point is at least the free-space
+        standoff from every surface and the mesh lies straight ahead of it along all six axis
+        directions (walled in: inside, and not in a window opening). Made once."""
+        if self._inside is None:
+            lo, hi = self.mesh.bounds
+            step = (float(np.prod(np.maximum(hi - lo, 1e-9))) / spacing_count) ** (1.0 / 3.0)
+            axes = [np.arange(lo[a] + 0.5 * step, hi[a], step) for a in range(3)]
+            pts = np.stack([g.ravel() for g in np.meshgrid(*axes, indexing="ij")], axis=1)
+            pts = pts[self.sensor.distance(pts) >= self.config.free_space.standoff_m]
+            big = 10.0 * self.mesh.diagonal
+            for axis in np.concatenate([np.eye(3), -np.eye(3)]):  # walled in on all six sides
+                pts = pts[self.sensor.occluded(pts, np.broadcast_to(axis, pts.shape), big)]
+            if len(pts) == 0:
+                raise InputError(
+                    f"'{self.mesh.name}' has no enclosed space at least {self.config.free_space.standoff_m:g} m from its surfaces; "
+                    "it is not an interior: leave out --scene interior, or give a smaller --standoff"
+                )
+            self._inside = pts
+        return self._inside
+
     @property
     def gt(self) -> GroundTruth:
         """The ground truth, sampled on first use."""
@@ -139,15 +180,40 @@ class Scene:
             cfg = self.config
             n = int(np.clip(cfg.gt_density * self.mesh.area() / self.voxel_size**2, cfg.gt_min_points, cfg.gt_max_points))
             outer = float(np.max(np.linalg.norm(self.candidates.positions - self.center, axis=1)))
+            viewpoints = None
+            if cfg.scene == "interior":  # seen from anywhere inside, not from above
+                inside = self.inside_points()
+                viewpoints = inside[farthest_points(inside, 256, cfg.gt_seed)]
             self._gt = sample_ground_truth(
-                self.sensor, n, cfg.gt_seed, self.center, max(outer, 2.0 * self.radius), cfg.gt, accuracy=cfg.accuracy
+                self.sensor, n, cfg.gt_seed, self.center, max(outer, 2.0 * self.radius), cfg.gt, accuracy=cfg.accuracy,
+                viewpoints=viewpoints,
             )
             if len(self._gt) == 0:
+                where = "from inside" if cfg.scene == "interior" else "from above the ground"
                 raise InputError(
-                    f"no surface of '{self.mesh.name}' is visible from above the ground; "
-                    "check --up, or use --gt surface"
+                    f"no surface of '{self.mesh.name}' is visible {where}; "
+                    "check --up and --scene, or use --gt surface"
                 )
         return self._gt
+
+    def new_map(self, body_radius: float) -> OccupancyMap:
+        """An empty occupancy map of the box holding the mesh and every candidate (padded by two
+        voxels), voxel ``map_voxel_rel`` of the diagonal or coarser; each camera position frees a
+        ball of ``body_radius``."""
+        pos = self.candidates.positions
+        lo = np.minimum(self.mesh.bounds[0], pos.min(axis=0))
+        hi = np.maximum(self.mesh.bounds[1], pos.max(axis=0))
+        voxel = map_voxel_size(lo, hi, self.config.map_voxel_rel * self.mesh.diagonal)
+        lo, hi = lo - 2.0 * voxel, hi + 2.0 * voxel
+        return OccupancyMap(lo, hi, map_voxel_size(lo, hi, voxel), body_radius)
+
+    def map_depth(self, index: int) -> tuple[np.ndarray, Intrinsics]:
+        """The depth of candidate ``index`` min-pooled 2 x 2 (``(H/2, W/2) float32``; inf where the
+        rays hit nothing, 0 where the noise dropped a pixel) and its intrinsics, for the occupancy
+        map (from the one render)."""
+        if index not in self._map_depth:
+            self._observe(index)
+        return self._map_depth[index]
 
     def render(self, index: int) -> Frame:
         """Ray-cast candidate ``index`` (not cached; use :meth:`observation` for planning)."""
@@ -168,7 +234,13 @@ class Scene:
         return self._score_obs[index]
 
     def _observe(self, index: int) -> None:
-        self._obs[index], self._score_obs[index] = observe_grids(self.render(index), [self.grid, self.score_grid])
+        frame = self.render(index)
+        self._obs[index], self._score_obs[index] = observe_grids(frame, [self.grid, self.score_grid])
+        # The simulated sensor sees a surface at any range: a ray that hits nothing crosses free
+        # space all the way (inf), unlike a pixel the noise model dropped (0: nothing known).
+        clean = frame if self.sensor.noise is None else self.sensor.render_clean(frame.pose, frame.intrinsics)
+        depth = np.where(clean.depth > 0, frame.depth, np.inf).astype(np.float32)
+        self._map_depth[index] = pooled_depth(depth, frame.intrinsics)
 
     def observations(self) -> list[Observation]:
         return [self.observation(i) for i in range(len(self.candidates))]
@@ -190,3 +262,13 @@ class Scene:
             d = nearest_distances(self.observation(index).centers, self.gt.queries)
             self._comp[index] = d
         return d
+
+
+def pooled_depth(depth: np.ndarray, k: Intrinsics) -> tuple[np.ndarray, Intrinsics]:
+    """``depth (H, W)`` min-pooled over 2 x 2 blocks, a block with a pixel without return giving 0,
+    and the intrinsics of the pooled image (pixel centres at integers: ``c' = (c - 0.5) / 2``)."""
+    h, w = (depth.shape[0] // 2) * 2, (depth.shape[1] // 2) * 2
+    d = np.asarray(depth[:h, :w], dtype=np.float32).reshape(h // 2, 2, w // 2, 2)
+    valid = (d > 0).all(axis=(1, 3))
+    pooled = np.where(valid, d.min(axis=(1, 3)), 0.0).astype(np.float32)
+    return pooled, Intrinsics(k.fx / 2, k.fy / 2, (k.cx - 0.5) / 2, (k.cy - 0.5) / 2, w // 2, h // 2)

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .metrics import ChamferTracker
+from .occupancy import OccupancyMap
 from .reconstruction import Reconstruction
 from .scene import Scene
 
@@ -32,6 +33,9 @@ class PlanState:
     score_recon: Reconstruction | None = None
     """The planning cloud: the same views fused into the scene's coarser ``score_grid``, which the
     scorers without ground truth read. None: ``recon`` itself (one grid)."""
+    occupancy: OccupancyMap | None = None
+    """What the captures have shown free, occupied and unknown (None: no map is kept; plans keep
+    one for ``--fly known-free`` and for scorers with ``needs_occupancy``)."""
 
     def __post_init__(self) -> None:
         if self.score_recon is None:
@@ -55,12 +59,15 @@ class PlanState:
         return self.captured_positions[-1]
 
     @classmethod
-    def start(cls, scene: Scene, views=(), track_metrics: bool = True) -> "PlanState":
-        """A state with nothing captured, then ``views`` captured in order."""
+    def start(cls, scene: Scene, views=(), track_metrics: bool = True, map_body: float | None = None) -> "PlanState":
+        """A state with nothing captured, then ``views`` captured in order; with ``map_body``
+        (metres), an occupancy map is kept whose camera positions free a ball of that radius."""
         tracker = ChamferTracker(scene.gt, scene.tau) if track_metrics else None
         recon = Reconstruction(scene.grid)
         score_recon = recon if scene.score_grid is scene.grid else Reconstruction(scene.score_grid)
         state = cls(scene, recon, np.zeros(len(scene.candidates), dtype=bool), [], tracker, score_recon=score_recon)  # type: ignore[arg-type]
+        if map_body is not None:
+            state.occupancy = scene.new_map(map_body)
         for v in views:
             state.add_view(int(v))
         return state
@@ -70,6 +77,9 @@ class PlanState:
         new = self.recon.fuse(self.scene.observation(index))
         if self.score_recon is not self.recon:
             self.score_recon.fuse(self.scene.score_observation(index))
+        if self.occupancy is not None:
+            depth, k = self.scene.map_depth(index)
+            self.occupancy.integrate(depth, self.scene.candidates.poses[index], k, self.scene.observation(index).centers)
         if self.tracker is not None:
             self.tracker.add(self.scene.acc_distances(index)[new], self.scene.comp_distances(index))
         self.visited[index] = True

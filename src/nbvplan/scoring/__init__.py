@@ -13,10 +13,12 @@ from .baselines import RandomScorer, UniformScorer
 from .coverage import CoverageScorer
 from .oracle import OracleScorer
 from .vin import VINScorer
+from .volumetric import VolumetricScorer
 
 SCORERS: dict[str, type[Scorer]] = {
     "vin": VINScorer,
     "coverage": CoverageScorer,
+    "volumetric": VolumetricScorer,
     "random": RandomScorer,
     "uniform": UniformScorer,
     "oracle": OracleScorer,

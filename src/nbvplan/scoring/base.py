@@ -14,6 +14,8 @@ class Scorer:
     name = "scorer"
     needs_ground_truth = False
     """True for scorers that read the ground truth (the oracle): planning needs a mesh then."""
+    needs_occupancy = False
+    """True for scorers that read ``state.occupancy`` (the volumetric one): plans keep the map then."""
 
     def reset(self, scene: Scene, seed: int) -> None:
         """Prepare for a new plan over ``scene`` with ``seed``."""

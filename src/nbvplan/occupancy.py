@@ -1,0 +1,348 @@
+"""An occupancy map of the scene: which space the depth has shown free, which occupied, which unknown.
+
+The map is a dense voxel grid over a box of the level frame (Z up, metres). Every depth image
+updates it as OctoMap does (Hornung et al., 2013): a voxel holding a measured surface point gets a
+*hit*, a voxel the rays crossed before reaching the surface gets a *miss*, once per image each,
+added as clamped log-odds; a voxel no image has updated is *unknown*. A voxel is free when its
+log-odds are below 0 and occupied when above.
+
+The free voxels of one image are found by projection rather than by marching rays, with OctoMap's
+rule: a voxel is free when some ray of the image crosses it whole before reaching its measured
+surface, and no ray of the image ends in it. The rays tested for a voxel are those through a
+window of pixels about its centre's projection that stays inside the voxel's image (the depth is
+max-pooled over windows of a few fixed sizes); a pixel without a return frees nothing. The
+camera's own position is free: a ball of ``body_radius`` plus two voxels around it is marked so
+(the vehicle was there), except where a surface was measured.
+
+Safety queries (:meth:`OccupancyMap.clearance`, :meth:`OccupancyMap.segment_clear`,
+:class:`Routes`) count occupied *and* unknown voxels as obstacles: a vehicle flying by
+the map goes only where the depth has shown space to be free.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .camera import Intrinsics, backproject
+from .errors import PlanningError
+
+# SciPy and scikit-image are imported inside the functions that use them: importing this module stays fast.
+
+UNKNOWN, FREE, OCCUPIED = 0, 1, 2
+"""Voxel states of :meth:`OccupancyMap.states`."""
+
+HIT, MISS = 0.85, -0.4
+"""Log-odds added by one image's hit and miss (OctoMap's defaults: p 0.7 and 0.4)."""
+
+CLAMP = (-2.0, 3.5)
+"""Log-odds clamping bounds (OctoMap's defaults: p 0.12 and 0.97)."""
+
+POOL_RADII = (0, 1, 2, 3, 4, 6, 8, 11, 16, 22, 32, 45, 64)
+"""Half-widths, pixels, of the max-pooled depth images a voxel's rays are looked up in."""
+
+
+def map_voxel_size(lo: np.ndarray, hi: np.ndarray, finest: float, max_voxels: int = 3_000_000) -> float:
+    """The voxel edge, metres, for a map of the box ``lo``..``hi`` ``(3,)``: ``finest``, or coarser
+    where the box would need more than ``max_voxels`` voxels."""
+    volume = float(np.prod(np.maximum(np.asarray(hi, float) - np.asarray(lo, float), 1e-9)))
+    return max(float(finest), (volume / max_voxels) ** (1.0 / 3.0))
+
+
+class OccupancyMap:
+    """A dense occupancy grid.
+
+    Parameters
+    ----------
+    lo, hi : (3,) float
+        Corners of the mapped box, level frame, metres. Space outside it is unknown.
+    voxel : float
+        Voxel edge, metres. Voxel ``(i, j, k)`` spans ``lo + voxel * [i, i+1) x ...``.
+    body_radius : float
+        Radius of the ball about each camera position that is marked free, metres.
+    """
+
+    def __init__(self, lo: np.ndarray, hi: np.ndarray, voxel: float, body_radius: float = 0.0) -> None:
+        if not np.isfinite(voxel) or voxel <= 0:
+            raise PlanningError(f"occupancy voxel {voxel} is not a positive length")
+        self.origin = np.asarray(lo, dtype=np.float64).reshape(3)
+        self.voxel = float(voxel)
+        self.shape = tuple(int(n) for n in np.maximum(np.ceil((np.asarray(hi, float) - self.origin) / voxel), 1).astype(int))
+        self.body_radius = float(body_radius)
+        self.logodds = np.zeros(self.shape, dtype=np.float32)
+        """(X, Y, Z) float32 log-odds of occupancy; 0 where no image has updated the voxel."""
+        self.updated = np.zeros(self.shape, dtype=bool)
+        """(X, Y, Z) bool: some image updated the voxel (else it is unknown)."""
+        self.images = 0
+        """Depth images integrated so far."""
+        self._centres: np.ndarray | None = None
+        self._free: np.ndarray | None = None
+        self._border = None
+
+    # ----------------------------------------------------------------------------------- layout
+    @property
+    def size(self) -> int:
+        return int(np.prod(self.shape))
+
+    def centres(self) -> np.ndarray:
+        """``(X*Y*Z, 3) float32`` voxel centres, C order, metres (made once)."""
+        if self._centres is None:
+            axes = [self.origin[a] + (np.arange(self.shape[a]) + 0.5) * self.voxel for a in range(3)]
+            g = np.meshgrid(*axes, indexing="ij")
+            self._centres = np.stack([x.ravel() for x in g], axis=1).astype(np.float32)
+        return self._centres
+
+    def index(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(N, 3) int64`` voxel index of each point ``(N, 3)`` and ``(N,) bool`` whether it is inside the box."""
+        idx = np.floor((np.asarray(points, dtype=np.float64) - self.origin) / self.voxel).astype(np.int64)
+        inside = np.all((idx >= 0) & (idx < np.asarray(self.shape)), axis=1)
+        return idx, inside
+
+    def states(self) -> np.ndarray:
+        """``(X, Y, Z) uint8``: :data:`UNKNOWN`, :data:`FREE` or :data:`OCCUPIED` per voxel."""
+        out = np.zeros(self.shape, dtype=np.uint8)
+        out[self.free_mask()] = FREE
+        out[self.updated & (self.logodds > 0)] = OCCUPIED
+        return out
+
+    def state_at(self, points: np.ndarray) -> np.ndarray:
+        """``(N,) uint8`` state of the voxel holding each point ``(N, 3)`` (outside the box: unknown)."""
+        idx, inside = self.index(points)
+        out = np.zeros(len(idx), dtype=np.uint8)
+        s = self.states()
+        out[inside] = s[tuple(idx[inside].T)]
+        return out
+
+    # ------------------------------------------------------------------------------ integration
+    def integrate(self, depth: np.ndarray, pose: np.ndarray, intrinsics: Intrinsics, hits: np.ndarray | None = None) -> None:
+        """Add one depth image.
+
+        Parameters
+        ----------
+        depth : (H, W) float
+            Camera-z depth, metres; 0 or nan: no return (frees nothing); inf: the ray met no
+            surface at any range (a simulated sensor's miss: frees the whole ray).
+        pose : (4, 4) float
+            Camera-to-world matrix (OpenCV axes), level frame.
+        intrinsics : Intrinsics
+            Of ``depth``.
+        hits : (M, 3) float, optional
+            The measured surface points (default: ``depth`` back-projected).
+        """
+        depth = np.where(depth > 0, depth, 0.0).astype(np.float32)  # nan -> 0
+        if hits is None:
+            hits = backproject(depth, pose, intrinsics)[0]
+        hit = np.zeros(self.size, dtype=bool)
+        idx, inside = self.index(hits)
+        hit[np.ravel_multi_index(tuple(idx[inside].T), self.shape)] = True
+        free = self._carve(depth, pose, intrinsics) | self._body(pose[:3, 3])
+        free &= ~hit
+        lo = self.logodds.reshape(-1)
+        lo[free] += MISS
+        lo[hit] += HIT
+        np.clip(lo, *CLAMP, out=lo)
+        upd = self.updated.reshape(-1)
+        upd |= free | hit
+        self.images += 1
+        self._free = None
+        self._border = None
+
+    def _carve(self, depth: np.ndarray, pose: np.ndarray, k: Intrinsics) -> np.ndarray:
+        """``(X*Y*Z,) bool``: voxels some ray of this image crosses whole before its measured surface."""
+        from scipy.ndimage import maximum_filter
+
+        c = self.centres()
+        rot = pose[:3, :3].astype(np.float32)
+        cam = (c - pose[:3, 3].astype(np.float32)) @ rot
+        z = cam[:, 2]
+        half = 0.5 * math.sqrt(3.0) * self.voxel
+        out = np.zeros(len(c), dtype=bool)
+        sel = np.flatnonzero(z > half)
+        if len(sel) == 0:
+            return out
+        zs = z[sel]
+        u = k.fx * cam[sel, 0] / zs + k.cx
+        v = k.fy * cam[sel, 1] / zs + k.cy
+        inscribed = 0.5 * self.voxel * min(k.fx, k.fy) / (zs + half)  # pixels of a disc every ray of which crosses the voxel
+        radii = np.asarray(POOL_RADII, dtype=np.float32)
+        level = np.searchsorted(radii, inscribed, side="right") - 1  # the widest window inside that disc
+        ui, vi = np.rint(u).astype(np.int64), np.rint(v).astype(np.int64)
+        rad = np.asarray(POOL_RADII, dtype=np.int64)[level]
+        inside = (ui - rad >= 0) & (vi - rad >= 0) & (ui + rad < k.width) & (vi + rad < k.height)
+        for lv, radius in enumerate(POOL_RADII):
+            m = inside & (level == lv)
+            if not m.any():
+                continue
+            pooled = depth if radius == 0 else maximum_filter(depth, size=2 * radius + 1, mode="constant", cval=0.0)
+            out[sel[m]] = zs[m] + half < pooled[vi[m], ui[m]]
+        return out
+
+    def _body(self, position: np.ndarray) -> np.ndarray:
+        """``(X*Y*Z,) bool``: voxels within ``body_radius`` of a camera position (and the one holding it)."""
+        out = np.zeros(self.size, dtype=bool)
+        idx, inside = self.index(np.asarray(position, dtype=np.float64)[None])
+        if inside[0]:
+            out[np.ravel_multi_index(tuple(idx[0]), self.shape)] = True
+        d = np.linalg.norm(self.centres() - np.asarray(position, dtype=np.float32), axis=1)
+        out |= d <= self.body_radius + 2.0 * self.voxel
+        return out
+
+    # ---------------------------------------------------------------------------------- safety
+    def free_mask(self) -> np.ndarray:
+        """``(X, Y, Z) bool``: the free voxels (made once per update)."""
+        if self._free is None:
+            self._free = self.updated & (self.logodds < 0)
+        return self._free
+
+    def _border_tree(self):
+        """A KD-tree of the centres of the voxels not known free that touch a free one (26-neighbours),
+        the box's outer layer included: the nearest space not known free to any free point is in one."""
+        if self._border is None:
+            from scipy.ndimage import binary_dilation
+            from scipy.spatial import cKDTree
+
+            free = np.pad(self.free_mask(), 1, constant_values=False)
+            border = binary_dilation(free, structure=np.ones((3, 3, 3), dtype=bool)) & ~free
+            centres = self.origin + (np.argwhere(border) - 1 + 0.5) * self.voxel  # padded layer: outside the box
+            self._border = (cKDTree(centres), centres)
+        return self._border
+
+    def clearance(self, points: np.ndarray) -> np.ndarray:
+        """``(N,) float64`` lower bound on the distance from each point ``(N, 3)`` to the nearest
+        voxel (a cube) not known free, metres; -1 for a point not in a free voxel.
+
+        Exact point-to-cube distances to the 16 nearest border voxels (by centre); any other cube is
+        no nearer than the 16th centre less half a voxel diagonal, so the bound is the smaller of
+        the two (exact wherever the nearest cube is among the 16)."""
+        points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        idx, inside = self.index(points)
+        out = np.full(len(points), -1.0)
+        ok = np.zeros(len(points), dtype=bool)
+        ok[inside] = self.free_mask()[tuple(idx[inside].T)]
+        if not ok.any():
+            return out
+        tree, centres = self._border_tree()
+        if len(centres) == 0:
+            out[ok] = np.inf
+            return out
+        p = points[ok]
+        half = 0.5 * self.voxel
+        k = min(16, len(centres))
+        dist, near = tree.query(p, k=k)
+        dist, near = dist.reshape(len(p), k), near.reshape(len(p), k)
+        gap = np.maximum(np.abs(centres[near] - p[:, None]) - half, 0.0)  # (N, k, 3)
+        best = np.sqrt((gap * gap).sum(axis=2)).min(axis=1)
+        if k < len(centres):
+            best = np.minimum(best, dist[:, -1] - math.sqrt(3.0) * half)
+        out[ok] = best
+        return out
+
+    def segment_clear(self, start: np.ndarray, ends: np.ndarray, margin: float) -> np.ndarray:
+        """``(C,) bool``: the straight leg ``start -> ends[i]`` stays in known-free space with at
+        least ``margin`` metres to anything not known free (:meth:`clearance`), sampled every
+        half voxel (and, between samples, by the margin's slack)."""
+        start = np.asarray(start, dtype=np.float64)
+        ends = np.asarray(ends, dtype=np.float64).reshape(-1, 3)
+        if len(ends) == 0:
+            return np.zeros(0, dtype=bool)
+        n = np.maximum(2, np.ceil(np.linalg.norm(ends - start, axis=1) / (0.5 * self.voxel)).astype(int) + 1)
+        owner = np.repeat(np.arange(len(ends)), n)
+        t = np.concatenate([np.linspace(0.0, 1.0, k) for k in n])
+        pts = start + t[:, None] * (ends[owner] - start)
+        # Between two samples a quarter voxel apart at most, the clearance drops by at most that.
+        good = self.clearance(pts) >= margin + 0.25 * self.voxel
+        return np.bincount(owner, weights=~good, minlength=len(ends)) == 0
+
+    def routes(self, start: np.ndarray, margin: float, max_length: float = np.inf) -> "Routes":
+        """Shortest paths through known-free space from ``start`` (:class:`Routes`)."""
+        return Routes(self, np.asarray(start, dtype=np.float64), margin, max_length)
+
+
+ROUTE_VOXELS = 400_000
+"""The path search runs on the map coarsened by 2, 3, ... until it has at most this many cells."""
+
+
+class Routes:
+    """Paths from one start through known-free space, keeping ``margin`` to anything not known free.
+
+    One Dijkstra (scikit-image's ``MCP_Geometric``, 26-connected, geometric step lengths) runs over
+    the cells of a coarsened copy of the map whose every point is at least ``margin`` from space
+    not known free (a distance transform of the coarse free cells, less a cell diagonal); it gives
+    every goal's path length at once (:meth:`lengths`, an upper bound on the flown length). A
+    goal's path (:meth:`path`) is traced back, pulled straight wherever a straight piece keeps the
+    margin, and checked piece by piece at the map's own resolution (:meth:`OccupancyMap.segment_clear`).
+    """
+
+    def __init__(self, occ: OccupancyMap, start: np.ndarray, margin: float, max_length: float) -> None:
+        from scipy.ndimage import distance_transform_edt
+        from skimage.graph import MCP_Geometric
+
+        self.occ, self.start, self.margin, self.max_length = occ, start, float(margin), float(max_length)
+        f = max(1, math.ceil((occ.size / ROUTE_VOXELS) ** (1.0 / 3.0)))
+        self.factor, self.cell = f, f * occ.voxel
+        free = occ.free_mask()
+        shape = tuple(-(-n // f) * f for n in occ.shape)
+        padded = np.zeros(shape, dtype=bool)
+        padded[tuple(slice(0, n) for n in occ.shape)] = free
+        coarse = padded.reshape(shape[0] // f, f, shape[1] // f, f, shape[2] // f, f).all(axis=(1, 3, 5))
+        d = distance_transform_edt(np.pad(coarse, 1, constant_values=False), sampling=self.cell)[1:-1, 1:-1, 1:-1]
+        ok = coarse & (d - math.sqrt(3.0) * self.cell >= margin)  # every point of the cell keeps the margin
+        self.cshape = ok.shape
+        self.s_cell = self._cell(start[None])[0]
+        self.found = self.s_cell is not None
+        if not self.found:
+            return
+        ok[self.s_cell] = True  # the vehicle is where it is
+        self.mcp = MCP_Geometric(np.where(ok, 1.0, np.inf), fully_connected=True)
+        kwargs = {"max_cost": max_length / self.cell + 2.0} if np.isfinite(max_length) else {}
+        self.costs, _ = self.mcp.find_costs([self.s_cell], **kwargs)
+
+    def _cell(self, points: np.ndarray) -> list:
+        """The coarse cell holding each point ``(N, 3)``, as an index tuple (None: outside)."""
+        idx = np.floor((points - self.occ.origin) / self.cell).astype(np.int64)
+        shape = np.asarray(self.cshape)
+        return [tuple(int(v) for v in i) if np.all((i >= 0) & (i < shape)) else None for i in idx]
+
+    def lengths(self, goals: np.ndarray) -> np.ndarray:
+        """``(C,) float64`` length, metres, of the grid path to each goal ``(C, 3)``: its cells'
+        centre-to-centre steps plus the pieces from the start and to the goal (inf: none)."""
+        goals = np.asarray(goals, dtype=np.float64).reshape(-1, 3)
+        out = np.full(len(goals), np.inf)
+        if not self.found:
+            return out
+        for i, (g, c) in enumerate(zip(goals, self._cell(goals))):
+            if c is None or not np.isfinite(self.costs[c]):
+                continue
+            centre = self.occ.origin + (np.asarray(c) + 0.5) * self.cell
+            out[i] = self.costs[c] * self.cell + float(np.linalg.norm(g - centre)) + np.sqrt(3.0) * self.cell
+        out[out > self.max_length + 1e-9] = np.inf
+        return out
+
+    def path(self, goal: np.ndarray) -> np.ndarray | None:
+        """``(P, 3) float64`` waypoints from the start to ``goal`` (both included), pulled straight
+        and checked to keep the margin; None when there is none."""
+        goal = np.asarray(goal, dtype=np.float64)
+        c = self._cell(goal[None])[0] if self.found else None
+        if c is None or not np.isfinite(self.costs[c]):
+            return None
+        cells = np.asarray(self.mcp.traceback(c), dtype=np.float64)
+        way = np.concatenate([self.start[None], self.occ.origin + (cells[1:-1] + 0.5) * self.cell, goal[None]])
+        way = self._pull(way)
+        if not all(self.occ.segment_clear(a, b[None], self.margin)[0] for a, b in zip(way[:-1], way[1:])):
+            return None  # a piece between cell centres does not keep the margin at the map's resolution
+        if float(np.linalg.norm(np.diff(way, axis=0), axis=1).sum()) > self.max_length + 1e-9:
+            return None
+        return way
+
+    def _pull(self, way: np.ndarray) -> np.ndarray:
+        """Drop waypoints where the straight piece between their neighbours keeps the margin."""
+        out = [way[0]]
+        i = 0
+        while i < len(way) - 1:
+            j = len(way) - 1
+            while j > i + 1 and not self.occ.segment_clear(way[i], way[j][None], self.margin)[0]:
+                j -= 1
+            out.append(way[j])
+            i = j
+        return np.stack(out)
