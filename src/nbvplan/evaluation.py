@@ -50,21 +50,29 @@ class EvaluateConfig:
     """Budget modes compared in the sweep: ``leg`` (greedy legs) and/or ``tour`` (the tour flown)."""
     speed_mps: float = 4 * 0.44704
     capture_s: float = 0.0
+    fly: str | None = None
+    """Where legs may go (``--fly``); None: the plans' default (``recon``). Without a time-budget
+    sweep, ``known-free`` plans keep the first of ``clearances``."""
 
 
 def _budget_runs(config: EvaluateConfig):
     """(label, Budget or None) for every plan variant of one policy."""
     if not config.time_budgets:
-        return [(None, None)]
+        if config.fly is None:
+            return [(None, None)]
+        c = config.clearances[0]
+        return [({"fly": config.fly, "clearance_m": c}, Budget(clearance_m=c or None, fly=config.fly))]
     out = []
     for tb in config.time_budgets:
         for c in config.clearances:
             for sel in config.selects:
                 for mode in config.budget_modes:
-                    b = Budget(time_s=tb, speed_mps=config.speed_mps, capture_s=config.capture_s, clearance_m=c or None, select=sel, mode=mode)
+                    b = Budget(time_s=tb, speed_mps=config.speed_mps, capture_s=config.capture_s, clearance_m=c or None, select=sel, mode=mode, fly=config.fly)
                     label = {"time_s": tb, "clearance_m": c, "select": sel}
                     if mode != "leg":  # leg-mode labels stay as before, so stored results still match
                         label["mode"] = mode
+                    if config.fly is not None:
+                        label["fly"] = config.fly
                     out.append((label, b))
     return out
 

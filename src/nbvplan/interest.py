@@ -47,6 +47,8 @@ class Interest:
     """How it was chosen: ``look-at part``, ``roi``, ``center/radius``, ``scan box``."""
     look_at: np.ndarray | None = None
     """(3,) float64 the cameras' look-at point, when it was used."""
+    box: tuple[np.ndarray, np.ndarray] | None = None
+    """``(3,), (3,) float64`` corners of its bounding box, when it was found in the scan."""
 
 
 def look_at_point(fs: FrameSet, points: np.ndarray) -> np.ndarray:
@@ -90,7 +92,7 @@ def object_of_interest(fs: FrameSet, points: np.ndarray, ground_z: float | None)
     target = look_at_point(fs, points)
     keep = points if ground_z is None else points[points[:, 2] - ground_z > GROUND_MARGIN * voxel]
     if len(keep) < 10:
-        return Interest(0.5 * (lo + hi), 0.5 * float(np.linalg.norm(hi - lo)), "scan box", target)
+        return Interest(0.5 * (lo + hi), 0.5 * float(np.linalg.norm(hi - lo)), "scan box", target, (lo, hi))
     labels = _components(keep, voxel)
     sizes = np.bincount(labels)
     big = sizes[labels] >= MIN_PART_SHARE * len(keep)
@@ -100,4 +102,18 @@ def object_of_interest(fs: FrameSet, points: np.ndarray, ground_z: float | None)
     plo, phi = part.min(axis=0), part.max(axis=0)
     if ground_z is not None:
         plo[2] = min(plo[2], ground_z)
-    return Interest(0.5 * (plo + phi), max(0.5 * float(np.linalg.norm(phi - plo)), voxel), "look-at part", target)
+    return Interest(0.5 * (plo + phi), max(0.5 * float(np.linalg.norm(phi - plo)), voxel), "look-at part", target, (plo, phi))
+
+
+def seen_from_inside(fs: FrameSet, interest: Interest) -> tuple[bool, str]:
+    """Whether the capture was made from inside the scene (a room, a hall): most cameras stand
+    inside the box of the object of interest, below its top. Returns the decision and a sentence
+    saying how it was made (level frame)."""
+    if interest.box is None:
+        return False, "the object was given, not found: object"
+    lo, hi = interest.box
+    p = fs.positions
+    inside = np.all((p >= lo) & (p <= hi), axis=1)
+    n = int(inside.sum())
+    kind = "interior" if 2 * n > len(p) else "object"
+    return kind == "interior", f"{n} of {len(p)} cameras inside the box of the scanned scene: {kind}"

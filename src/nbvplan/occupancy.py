@@ -50,6 +50,16 @@ def map_voxel_size(lo: np.ndarray, hi: np.ndarray, finest: float, max_voxels: in
     return max(float(finest), (volume / max_voxels) ** (1.0 / 3.0))
 
 
+def pooled_depth(depth: np.ndarray, k: Intrinsics) -> tuple[np.ndarray, Intrinsics]:
+    """``depth (H, W)`` min-pooled over 2 x 2 blocks, a block with a pixel without return giving 0,
+    and the intrinsics of the pooled image (pixel centres at integers: ``c' = (c - 0.5) / 2``)."""
+    h, w = (depth.shape[0] // 2) * 2, (depth.shape[1] // 2) * 2
+    d = np.asarray(depth[:h, :w], dtype=np.float32).reshape(h // 2, 2, w // 2, 2)
+    valid = (d > 0).all(axis=(1, 3))
+    pooled = np.where(valid, d.min(axis=(1, 3)), 0.0).astype(np.float32)
+    return pooled, Intrinsics(k.fx / 2, k.fy / 2, (k.cx - 0.5) / 2, (k.cy - 0.5) / 2, w // 2, h // 2)
+
+
 class OccupancyMap:
     """A dense occupancy grid.
 
@@ -187,6 +197,22 @@ class OccupancyMap:
         d = np.linalg.norm(self.centres() - np.asarray(position, dtype=np.float32), axis=1)
         out |= d <= self.body_radius + 2.0 * self.voxel
         return out
+
+    @classmethod
+    def from_frames(cls, frames, lo: np.ndarray, hi: np.ndarray, voxel: float, body_radius: float = 0.0) -> "OccupancyMap":
+        """A map of the box ``lo``..``hi`` from recorded frames (each a
+        :class:`~nbvplan.capture.frame.Frame`, level frame): every valid depth pixel is a hit, the
+        depth min-pooled 2 x 2 carves the free space; a pixel without a return frees nothing."""
+        occ = cls(lo, hi, voxel, body_radius)
+        for f in frames:
+            depth, k = pooled_depth(np.where(f.depth > 0, f.depth, 0.0), f.intrinsics)
+            occ.integrate(depth, f.pose, k, backproject(f.depth, f.pose, f.intrinsics)[0])
+        return occ
+
+    def counts(self) -> dict:
+        """How many voxels are ``free``, ``occupied`` and ``unknown``."""
+        s = self.states()
+        return {"free": int((s == FREE).sum()), "occupied": int((s == OCCUPIED).sum()), "unknown": int((s == UNKNOWN).sum())}
 
     # ---------------------------------------------------------------------------------- safety
     def free_mask(self) -> np.ndarray:

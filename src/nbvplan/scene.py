@@ -20,7 +20,7 @@ from .errors import InputError
 from .groundtruth import Accuracy, GroundTruth, GTMode, sample_ground_truth
 from .mesh import Mesh
 from .metrics import nearest_distances
-from .occupancy import OccupancyMap, map_voxel_size
+from .occupancy import OccupancyMap, map_voxel_size, pooled_depth
 from .reconstruction import Observation, grid_pair, observe_grids
 
 SceneKind = Literal["object", "interior"]
@@ -80,6 +80,11 @@ class SceneConfig:
     """Simulated sensor noise: ``none``, ``kinect`` or ``realsense`` (:mod:`nbvplan.noise`)."""
     noise_seed: int = 0
     """Seeds the depth noise (each view's noise is fixed by it and the view's pose)."""
+
+    @property
+    def candidate_count(self) -> int:
+        """How many candidates the default layout has (shells, or free-space positions times yaws)."""
+        return self.free_space.positions * self.free_space.yaws if self.scene == "interior" else self.shells.count
 
     @classmethod
     def from_dict(cls, d: dict) -> "SceneConfig":
@@ -263,12 +268,3 @@ class Scene:
             self._comp[index] = d
         return d
 
-
-def pooled_depth(depth: np.ndarray, k: Intrinsics) -> tuple[np.ndarray, Intrinsics]:
-    """``depth (H, W)`` min-pooled over 2 x 2 blocks, a block with a pixel without return giving 0,
-    and the intrinsics of the pooled image (pixel centres at integers: ``c' = (c - 0.5) / 2``)."""
-    h, w = (depth.shape[0] // 2) * 2, (depth.shape[1] // 2) * 2
-    d = np.asarray(depth[:h, :w], dtype=np.float32).reshape(h // 2, 2, w // 2, 2)
-    valid = (d > 0).all(axis=(1, 3))
-    pooled = np.where(valid, d.min(axis=(1, 3)), 0.0).astype(np.float32)
-    return pooled, Intrinsics(k.fx / 2, k.fy / 2, (k.cx - 0.5) / 2, (k.cy - 0.5) / 2, w // 2, h // 2)

@@ -23,11 +23,12 @@ import numpy as np
 
 from .budget import Budget, segment_clearance
 from .camera import CONVENTIONS, backproject
-from .candidates import CandidateSet, ShellConfig, hemisphere_shells
+from .candidates import CandidateSet, FreeSpaceConfig, ShellConfig, free_space_candidates, hemisphere_shells
 from .capture.frame import FrameSet
 from .errors import InputError, PlanningError
-from .interest import Interest, object_of_interest
+from .interest import Interest, object_of_interest, seen_from_inside
 from .io import json_safe
+from .occupancy import OccupancyMap, map_voxel_size
 from .policy import eligible as eligible_candidates
 from .reconstruction import Reconstruction, VoxelGrid, grid_pair, observe_grids
 from .scene import SceneConfig
@@ -68,6 +69,15 @@ class NextConfig:
     """``--up``: an axis of the input frame or ``auto`` (None: ``z`` for frames nbvplan wrote, else ``auto``)."""
     roi: tuple[float, float, float, float, float, float] | None = None
     """Box ``xmin, ymin, zmin, xmax, ymax, zmax`` of the object of interest, input frame, metres."""
+    scene: str | None = None
+    """``object`` (shells around the object of interest), ``interior`` (candidates in the known-free
+    space, looking around) or ``auto`` (decided from the cameras); None: ``object`` for frames
+    nbvplan wrote, else ``auto``."""
+    free_space: FreeSpaceConfig = field(default_factory=FreeSpaceConfig)
+    """Layout of an interior's candidates."""
+    map_voxel: float | None = None
+    """Occupancy-map voxel edge, metres (default: 1/150 of the object's box diagonal, coarser
+    where the mapped box would need over 3 million voxels)."""
 
 
 @dataclass
@@ -102,6 +112,14 @@ class NextView:
     """The object the shells were placed around (level frame; None: the frames' own scene)."""
     below_ground: int = 0
     """Candidates left out because they lie below the ground plane."""
+    scene_kind: str = "object"
+    """``object`` or ``interior``."""
+    scene_method: str = ""
+    """How the scene kind was chosen."""
+    fly: str = "recon"
+    """Where the legs may go (``recon`` or ``known-free``)."""
+    occupancy: OccupancyMap | None = None
+    """The occupancy map of the frames (level frame), when one was built."""
     choice: int | None = None
     scores: np.ndarray | None = None
     """(C,) float64 scorer value of every candidate (nan where not eligible)."""
@@ -203,9 +221,22 @@ def next_view(fs: FrameSet, config: NextConfig = NextConfig(), scorer=None) -> N
     fs = wf.level(fs)
     center, radius, grid, score_grid, shells, interest = _geometry(fs, wf, config)
     k = fs.frames[-1].intrinsics
+    recorded = not fs.meta.get("scene")
+    kind, method = _scene_kind(fs, interest, config, recorded)
+    fly = config.budget.fly or ("known-free" if recorded else "recon")
+    if fly == "known-free" and fs.cloud is not None:
+        raise InputError("--fly known-free needs depth frames to tell free space from unknown; a partial scan has none: give --fly recon")
+    if kind == "interior" and fs.cloud is not None:
+        raise InputError("--scene interior places candidates in the space the depth shows free; a partial scan has no depth: give --scene object")
+    margin = config.budget.margin_m
+    occ = None
+    if fly == "known-free" or kind == "interior" or scorer.needs_occupancy:
+        occ = _map(fs, center, radius, kind, shells, k, config, margin)
     if config.candidates is not None:
         given = config.candidates
         cands = CandidateSet(np.einsum("ij,njk->nik", wf.matrix, given.poses), given.intrinsics, wf.to_level(given.targets), given.shell)
+    elif kind == "interior":
+        cands = free_space_candidates(_free_positions(occ, wf, max(config.free_space.standoff_m, margin)), k, config.free_space, config.seed)
     else:
         cands = hemisphere_shells(center, radius, k, shells)
     scene = FrameScene(cands, grid.size, grid, center, radius, cands.intrinsics, score_grid.size, score_grid)
@@ -227,14 +258,14 @@ def next_view(fs: FrameSet, config: NextConfig = NextConfig(), scorer=None) -> N
     matched = _matches(pos, np.stack([f.pose[:3, :3] for f in fs.frames]), cands, 1e-6 * max(radius, 1.0))
     visited = np.zeros(len(cands), dtype=bool)
     visited[[m for m in matched if m >= 0]] = True
-    state = PlanState(scene, recon, visited, [m for m in matched if m >= 0], None, frame_positions=pos, score_recon=score_recon)  # type: ignore[arg-type]
+    state = PlanState(scene, recon, visited, [m for m in matched if m >= 0], None, frame_positions=pos, score_recon=score_recon, occupancy=occ)  # type: ignore[arg-type]
     budget = config.budget
     legs = np.linalg.norm(np.diff(pos, axis=0), axis=1)
     spent = {"s": 0.0, "m": 0.0}
     for length in legs:
         spent["s"] += float(budget.leg_seconds(length))
         spent["m"] += float(length)
-    out = NextView(scene, recon, len(fs), True, "", spent["s"], spent["m"], wf, interest)
+    out = NextView(scene, recon, len(fs), True, "", spent["s"], spent["m"], wf, interest, scene_kind=kind, scene_method=method, fly=fly, occupancy=occ)
     if config.max_views is not None and len(fs) >= config.max_views:
         out.stop_reason = "max views reached"
         return out
@@ -243,31 +274,98 @@ def next_view(fs: FrameSet, config: NextConfig = NextConfig(), scorer=None) -> N
         under = cands.positions[:, 2] <= ground_z + (budget.clearance_m or 0.0)
         state.visited = state.visited | under
         out.below_ground = int(under.sum())
-    eligible, reason = eligible_candidates(state, budget, spent)
+    reach = eligible_candidates(state, budget, spent, fly=fly)
+    eligible = reach.mask
     if not eligible.any():
-        out.stop_reason = reason
+        out.stop_reason = reach.reason
         return out
     scorer.reset(scene, config.seed)
     scores = np.asarray(scorer.score(state), dtype=np.float64)
     value = scores
     if budget.select == "gain-per-second":
-        value = scores / np.maximum(budget.leg_seconds(np.linalg.norm(cands.positions - state.position, axis=1)), 1e-9)
+        value = scores / np.maximum(budget.leg_seconds(reach.lengths), 1e-9)
     masked = np.where(~eligible | ~np.isfinite(value), -np.inf, value)
-    order = np.argsort(-masked, kind="stable")
-    best = int(order[0])
-    if not np.isfinite(masked[best]):
-        out.stop_reason = "no candidate left with a finite score"
+    ranking, routes = [], {}
+    for i in np.argsort(-masked, kind="stable"):  # the best first, each checked flyable (its route, if it needs one)
+        if not np.isfinite(masked[i]) or len(ranking) == config.top:
+            break
+        flyable, route = reach.route(int(i))
+        if flyable:
+            ranking.append(int(i))
+            routes[int(i)] = route
+    if not ranking:
+        out.stop_reason = reach.reason or "no candidate left with a finite score"
         return out
-    length = float(np.linalg.norm(cands.positions[best] - state.position))
+    best = ranking[0]
+    route = routes[best]
+    way = route if route is not None else np.stack([state.position, cands.positions[best]])
+    length = float(np.linalg.norm(np.diff(way, axis=0), axis=1).sum())
     out.done, out.stop_reason, out.choice = False, "", best
     out.scores = np.where(eligible, scores, np.nan)
-    out.ranking = [int(i) for i in order[: config.top] if np.isfinite(masked[i])]
+    out.ranking = ranking
     out.leg = {
         "length_m": length,
         "travel_s": float(budget.leg_seconds(length)),
-        "clearance_recon_m": float(segment_clearance(state.position, cands.positions[best][None], recon.points, np.inf)[0]),
+        "clearance_recon_m": min(float(segment_clearance(a, b[None], recon.points, np.inf)[0]) for a, b in zip(way[:-1], way[1:])),
     }
+    if occ is not None:
+        samples = np.concatenate([a + np.linspace(0.0, 1.0, 64)[:, None] * (b - a) for a, b in zip(way[:-1], way[1:])])
+        out.leg["clearance_known_free_m"] = float(occ.clearance(samples).min())
+    if route is not None:
+        out.leg["waypoints"] = route[1:-1]
     return out
+
+
+def _scene_kind(fs: FrameSet, interest: Interest | None, config: NextConfig, recorded: bool) -> tuple[str, str]:
+    """``object`` or ``interior``, and how it was chosen."""
+    kind = config.scene or ("auto" if recorded else "object")
+    if kind != "auto":
+        return kind, "--scene" if config.scene else "frames nbvplan wrote: object"
+    if interest is None:
+        return "object", "the frames' own scene: object"
+    inside, why = seen_from_inside(fs, interest)
+    return ("interior" if inside else "object"), f"auto: {why}"
+
+
+def _map(fs: FrameSet, center: np.ndarray, radius: float, kind: str, shells: ShellConfig, k, config: NextConfig, margin: float) -> OccupancyMap:
+    """The occupancy map of the frames (level frame) over the box of the scan, the cameras and (an
+    object's) shells; each camera position frees a ball of twice the clearance."""
+    points, _ = surface_samples(fs, stride=4)
+    boxes = [points, fs.positions]
+    if kind == "object":
+        boxes.append(hemisphere_shells(center, radius, k, shells).positions)
+    lo = np.min([b.min(axis=0) for b in boxes], axis=0)
+    hi = np.max([b.max(axis=0) for b in boxes], axis=0)
+    voxel = map_voxel_size(lo, hi, config.map_voxel if config.map_voxel is not None else 2.0 * radius / 150.0)
+    lo, hi = lo - 2.0 * voxel, hi + 2.0 * voxel
+    return OccupancyMap.from_frames(fs.frames, lo, hi, map_voxel_size(lo, hi, voxel), 2.0 * margin)
+
+
+def _free_positions(occ: OccupancyMap, wf: WorldFrame, standoff: float) -> np.ndarray:
+    """``(N, 3) float64`` centres of free voxels (every other one along each axis) at least
+    ``standoff`` from anything not known free, and as high above the ground (level frame)."""
+    free = occ.free_mask().copy()
+    sub = np.zeros_like(free)
+    sub[::2, ::2, ::2] = True
+    idx = np.argwhere(free & sub)
+    pts = occ.origin + (idx + 0.5) * occ.voxel
+    pts = pts[occ.clearance(pts) >= standoff]
+    if wf.ground is not None:
+        ground_z = float(wf.to_level(wf.ground.normal * wf.ground.offset)[2])
+        pts = pts[pts[:, 2] >= ground_z + standoff]
+    if len(pts) == 0:
+        raise PlanningError(
+            f"no space the frames show free lies {standoff:g} m from every surface and from the unknown; "
+            "give a smaller --standoff or --clearance, or capture more frames"
+        )
+    return pts
+
+
+def _leg_document(leg: dict, to_input) -> dict:
+    """The leg with its waypoints (if routed) in the input's frame."""
+    if "waypoints" not in leg:
+        return leg
+    return {**leg, "waypoints": to_input(np.asarray(leg["waypoints"]))}
 
 
 def next_document(nv: NextView, fs: FrameSet, config: NextConfig) -> dict:
@@ -312,9 +410,12 @@ def next_document(nv: NextView, fs: FrameSet, config: NextConfig) -> dict:
         "world_frame": None if wf is None else {**wf.describe(), "input_to_level": wf.matrix},
         "object": interest,
         "below_ground": nv.below_ground,
+        "scene": {"kind": nv.scene_kind, "method": nv.scene_method},
+        "fly": nv.fly,
+        "occupancy": None if nv.occupancy is None else {"voxel_m": nv.occupancy.voxel, **nv.occupancy.counts()},
         "spent": {"seconds": nv.spent_s, "metres": nv.spent_m},
         "budget": {"time_s": config.budget.time_s, "distance_m": config.budget.distance_m, "clearance_m": config.budget.clearance_m, "select": config.budget.select},
-        "next": None if nv.choice is None else {**view(nv.choice), "intrinsics": c.intrinsics.to_dict(), "leg": nv.leg},
+        "next": None if nv.choice is None else {**view(nv.choice), "intrinsics": c.intrinsics.to_dict(), "leg": _leg_document(nv.leg, to_input)},
         "ranking": [view(i) for i in nv.ranking],
         "notes": list(fs.notes) + ([] if wf is None else list(wf.notes)),
         "conventions": CONVENTIONS if wf is None or wf.identity else {**CONVENTIONS, "world": "the input's own world frame (its up: world_frame.up), metres"},

@@ -24,6 +24,7 @@ from .app import app, console, handle_errors
 from .options import (
     CAPTURE_TIME_OPTION,
     SPEED_OPTION,
+    FlyChoice,
     ForceOpt,
     JsonOpt,
     QuietOpt,
@@ -56,6 +57,7 @@ def evaluate(
     clearances: Annotated[str, typer.Option("--clearances", help="Clearances compared in the sweep, metres (0: none), e.g. 0,1.")] = "0",
     select: Annotated[str, typer.Option("--select", help="Selection rules compared in the sweep: gain,gain-per-second.")] = "gain",
     budget_modes: Annotated[str, typer.Option("--budget-modes", help="Budget modes compared in the sweep: leg (greedy legs), tour (the tour the plan is flown as), e.g. leg,tour.")] = "leg",
+    fly: Annotated[Optional[FlyChoice], typer.Option("--fly", help="Where legs may go: recon (keep the clearance from the reconstruction) or known-free (only through space the depth has shown free; without --time-budgets it keeps the first of --clearances).")] = None,
     speed: SweepSpeedOpt = SPEED_OPTION[1],
     capture_time: CaptureTimeOpt = CAPTURE_TIME_OPTION[1],
     workers: WorkersOpt = 1,
@@ -73,7 +75,7 @@ def evaluate(
     """
     names = parse_policies(policies)
     seed_list = parse_numbers(seeds, "--seeds", int)
-    check_max_views(max_views, scene_config.shells.count)
+    check_max_views(max_views, scene_config.candidate_count)
     if "vin" in names:
         weights = make_scorer("vin", weights=weights).weights  # bad weights fail before any work
     sweep = parse_numbers(time_budgets, "--time-budgets") if time_budgets else ()
@@ -84,10 +86,10 @@ def evaluate(
         for c in clear:
             for sel in selects:
                 for mode in modes:
-                    Budget(time_s=tb, clearance_m=c or None, select=sel, mode=mode)  # bad values fail before any work
+                    Budget(time_s=tb, clearance_m=c or None, select=sel, mode=mode, fly=None if fly is None else fly.value)  # bad values fail before any work
     config = EvaluateConfig(
         names, seed_list, max_views, mesh_options, scene_config, str(weights) if weights else None,
-        sweep, clear, selects, modes, parse_speed(speed), capture_time,
+        sweep, clear, selects, modes, parse_speed(speed), capture_time, None if fly is None else fly.value,
     )
     check_backend(workers, ray)
     check_output_dir(out, evaluate_outputs(html), force)

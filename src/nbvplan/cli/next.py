@@ -9,7 +9,7 @@ import typer
 from rich.table import Table
 
 from ..budget import Budget
-from ..candidates import ShellConfig, load_candidates
+from ..candidates import FreeSpaceConfig, ShellConfig, load_candidates
 from ..capture.formats import read_frames
 from ..capture.frame import ReadOptions
 from ..errors import InputError, OutputExistsError
@@ -19,6 +19,7 @@ from ..survey import NextConfig, cloud_center, next_document, next_view
 from .app import app, console, handle_errors
 from .options import (
     GRID_OPTIONS,
+    NextSceneChoice,
     Policy,
     UpChoice,
     WeightsOpt,
@@ -54,6 +55,8 @@ def next_cmd(
     candidates_file: Annotated[Optional[Path], typer.Option("--candidates-file", help="JSON list of candidate poses replacing the shells.")] = None,
     up: Annotated[Optional[UpChoice], typer.Option("--up", help="Up axis of the frames' world, or auto: estimated from the cameras and the floor [default: z for frames nbvplan wrote, else auto].")] = None,
     roi: Annotated[Optional[str], typer.Option("--roi", help="Box around the object of interest, xmin,ymin,zmin,xmax,ymax,zmax in metres, in the frames' world (default: the part of the scan above the ground nearest where the cameras looked).")] = None,
+    scene: Annotated[Optional[NextSceneChoice], typer.Option("--scene", help="object: candidate shells around the object of interest; interior: candidates in the space the frames show free, looking around; auto: interior when most cameras stand inside the scanned scene's box [default: object for frames nbvplan wrote, else auto].")] = None,
+    standoff: Annotated[float, typer.Option("--standoff", help="Least distance of an interior's candidates from anything not known free, metres.")] = FreeSpaceConfig().standoff_m,
     weights: WeightsOpt = None,
     *,
     read_options: ReadOptions,
@@ -77,6 +80,8 @@ def next_cmd(
     if max_views is not None and max_views < 1:
         raise InputError(f"--max-views {max_views} is not positive")
     check_grid(voxel, score_voxel)
+    if not (standoff >= 0 and standoff < float("inf")):
+        raise InputError(f"--standoff {standoff} is not a distance; give metres, e.g. 0.6")
     box = None
     if roi is not None:
         box = parse_numbers(roi, "--roi")
@@ -94,7 +99,8 @@ def next_cmd(
     cfg = NextConfig(
         policy=name, weights=str(scorer.weights) if name == "vin" else None, top=top, seed=seed, max_views=max_views,
         budget=budget, center=c, radius=radius, shells=shell_config, voxel=voxel, score_voxel=score_voxel, candidates=cands,
-        up=None if up is None else up.value, roi=box,
+        up=None if up is None else up.value, roi=box, scene=None if scene is None else scene.value,
+        free_space=FreeSpaceConfig(standoff_m=standoff),
     )
     nv = next_view(fs, cfg, scorer)
     doc = next_document(nv, fs, cfg)
@@ -108,6 +114,7 @@ def next_cmd(
     if wf is not None and nv.frame is not None and not nv.frame.identity:
         ground = "" if wf["ground"] is None else f", ground {-wf['ground']['offset_m']:.2f} m along -up from the origin"
         con.print(f"up ({', '.join(f'{x:.3f}' for x in wf['up'])}) from {wf['method']}{ground}")
+    con.print(f"scene: {doc['scene']['kind']} ({doc['scene']['method']}); flying {doc['fly']}")
     if obj is not None:
         con.print(f"object of interest ({obj['method']}): centre ({', '.join(f'{x:.2f}' for x in obj['center'])}), radius {obj['radius_m']:.2f} m")
     if nv.done:

@@ -16,8 +16,8 @@ from typing import Annotated, Any, Optional, get_args
 
 import typer
 
-from ..budget import Budget, BudgetMode, Select, parse_speed
-from ..candidates import ShellConfig
+from ..budget import Budget, BudgetMode, Fly, Select, parse_speed
+from ..candidates import FreeSpaceConfig, ShellConfig
 from ..capture.depth_files import DEPTH_FORMATS
 from ..capture.formats import FORMATS
 from ..capture.frame import CameraAxes, ReadOptions
@@ -25,7 +25,7 @@ from ..capture.noise import NOISE_MODELS
 from ..errors import InputError
 from ..groundtruth import Accuracy, GTMode
 from ..mesh import MeshOptions, UpAxis
-from ..scene import SceneConfig
+from ..scene import SceneConfig, SceneKind
 from ..scoring import SCORERS
 from ..tour import Order
 from ..world_frame import UP_CHOICES
@@ -48,6 +48,9 @@ FrameFormat = choices("FrameFormat", tuple(FORMATS))
 UpChoice = choices("UpChoice", UP_CHOICES)
 OrderChoice = choices("OrderChoice", Order)
 CameraAxesChoice = choices("CameraAxesChoice", CameraAxes)
+SceneChoice = choices("SceneChoice", SceneKind)
+NextSceneChoice = choices("NextSceneChoice", (*get_args(SceneKind), "auto"))
+FlyChoice = choices("FlyChoice", Fly)
 
 
 def parse_numbers(text: str, what: str, kind: type = float) -> tuple:
@@ -161,6 +164,10 @@ METRIC_OPTIONS = {
     "gt": (Annotated[GTChoice, typer.Option("--gt", help="Ground truth: surface visible from above the ground, or all of it.")], GTChoice(_SCENE.gt)),
     "accuracy": (Annotated[AccuracyChoice, typer.Option("--accuracy", help="Accuracy of a reconstruction point: distance to the mesh surface (exact), or to the nearest ground-truth sample (the paper's point-cloud Chamfer).")], AccuracyChoice(_SCENE.accuracy)),
 }
+INTERIOR_OPTIONS = {
+    "scene": (Annotated[SceneChoice, typer.Option("--scene", help="object: candidates on shells around the mesh; interior: candidates in its enclosed free space, looking around, and ground truth seen from inside.")], SceneChoice("object")),
+    "standoff": (Annotated[float, typer.Option("--standoff", help="Least distance of an interior's candidates from any surface, metres.")], FreeSpaceConfig().standoff_m),
+}
 NOISE_OPTIONS = {
     "depth_noise": (Annotated[NoiseChoice, typer.Option("--depth-noise", help="Simulated depth noise.")], NoiseChoice(_SCENE.depth_noise)),
     "noise_seed": (Annotated[int, typer.Option("--noise-seed", help="Seeds the depth noise (fixed per view and pose).")], _SCENE.noise_seed),
@@ -177,22 +184,26 @@ def _scene_config(
     candidates: int, shells: int, radii: str, elevation: str, width: int, height: int, fov: float,
     voxel: float | None, score_voxel: float | None, depth_noise: NoiseChoice, noise_seed: int,
     tau: float | None = None, gt: GTChoice = GTChoice.visible, accuracy: AccuracyChoice = AccuracyChoice.surface,
+    scene: SceneChoice = SceneChoice.object, standoff: float = FreeSpaceConfig().standoff_m,
 ) -> SceneConfig:
     check_grid(voxel, score_voxel)
     positive_length(tau, "--tau")
+    if not (standoff >= 0 and math.isfinite(standoff)):
+        raise InputError(f"--standoff {standoff} is not a distance; give metres, e.g. 0.6")
+    free = FreeSpaceConfig(positions=max(1, candidates // FreeSpaceConfig().yaws), standoff_m=standoff)
     return SceneConfig(
         width=width, height=height, fov_deg=fov, shells=shell_config(candidates, shells, radii, elevation), tau=tau,
         gt=gt.value, voxel=voxel, score_voxel=score_voxel, depth_noise=depth_noise.value, noise_seed=noise_seed,
-        accuracy=accuracy.value,
+        accuracy=accuracy.value, scene=scene.value, free_space=free,
     )
 
 
 scene_options = option_group(
-    {**SHELL_OPTIONS, **SENSOR_OPTIONS, **GRID_OPTIONS, **METRIC_OPTIONS, **NOISE_OPTIONS}, _scene_config, "scene_config"
+    {**SHELL_OPTIONS, **SENSOR_OPTIONS, **GRID_OPTIONS, **METRIC_OPTIONS, **INTERIOR_OPTIONS, **NOISE_OPTIONS}, _scene_config, "scene_config"
 )
 """Adds the candidate, sensor, voxel, metric and noise options; the command receives ``scene_config: SceneConfig``."""
 
-sensor_scene_options = option_group({**SHELL_OPTIONS, **SENSOR_OPTIONS, **GRID_OPTIONS, **NOISE_OPTIONS}, _scene_config, "scene_config")
+sensor_scene_options = option_group({**SHELL_OPTIONS, **SENSOR_OPTIONS, **GRID_OPTIONS, **INTERIOR_OPTIONS, **NOISE_OPTIONS}, _scene_config, "scene_config")
 """As :data:`scene_options` without the metric options (for ``capture``, which measures nothing)."""
 
 NEXT_SHELL_OPTIONS = {k: _shell_param(k, t, False) for k, t in SHELL_TYPES.items()}
@@ -216,15 +227,16 @@ BUDGET_OPTIONS = {
     "distance_budget": (Annotated[Optional[float], typer.Option("--distance-budget", help="Travel distance budget in metres.")], None),
     "speed": SPEED_OPTION,
     "capture_time": CAPTURE_TIME_OPTION,
-    "clearance": (Annotated[Optional[float], typer.Option("--clearance", help="Least distance each leg keeps from the reconstruction, metres.")], None),
+    "clearance": (Annotated[Optional[float], typer.Option("--clearance", help="Least distance each leg keeps from the reconstruction (--fly known-free: from anything not known free), metres.")], None),
     "select": (Annotated[SelectChoice, typer.Option("--select", help="gain, or gain-per-second (score over leg and capture time).")], SelectChoice.gain),
+    "fly": (Annotated[Optional[FlyChoice], typer.Option("--fly", help="recon: legs keep --clearance from the points reconstructed so far; known-free: only through space the depth has shown free, keeping --clearance from anything occupied or unknown, routed around where the straight leg is not [default: recon for plans, known-free for next on recorded frames].")], None),
     "budget_mode": (Annotated[BudgetModeChoice, typer.Option("--budget-mode", help="Spend the time and distance budgets leg by leg in greedy order, or on the tour the plan is flown as.")], BudgetModeChoice("leg")),
 }
 
 
-def _budget(time_budget: float | None, distance_budget: float | None, speed: str, capture_time: float, clearance: float | None, select: SelectChoice, budget_mode=None) -> Budget:
+def _budget(time_budget: float | None, distance_budget: float | None, speed: str, capture_time: float, clearance: float | None, select: SelectChoice, fly=None, budget_mode=None) -> Budget:
     mode = "leg" if budget_mode is None else budget_mode.value
-    return Budget(time_budget, distance_budget, parse_speed(speed), capture_time, clearance, select.value, mode)
+    return Budget(time_budget, distance_budget, parse_speed(speed), capture_time, clearance, select.value, mode, None if fly is None else fly.value)
 
 
 budget_options = option_group(BUDGET_OPTIONS, _budget, "budget")

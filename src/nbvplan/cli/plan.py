@@ -57,7 +57,7 @@ def plan(
     depth_scale: WrittenDepthScaleOpt = 1000.0,
     export: Annotated[Optional[str], typer.Option("--export", help="Also write nerfstudio (camera files) and/or csv (waypoints), comma-separated.")] = None,
     html: Annotated[bool, typer.Option("--html/--no-html", help="Write report.html (3D view, plots, step table).")] = True,
-    order: Annotated[OrderChoice, typer.Option("--order", help="Fly the chosen views as the shortest tour (legs kept at --clearance from the mesh, detours written), or in the greedy order they were chosen in.")] = OrderChoice("tour"),
+    order: Annotated[Optional[OrderChoice], typer.Option("--order", help="Fly the chosen views as the shortest tour (legs kept at --clearance from the mesh, detours written), or in the greedy order they were chosen in [default: tour; greedy with --fly known-free, whose legs are checked as they are chosen].")] = None,
     start: Annotated[Optional[str], typer.Option("--start", help="Take-off point x,y,z of the tour, metres (default: the first base view).")] = None,
     ret: Annotated[bool, typer.Option("--return", help="The tour comes back to its start.")] = False,
     *,
@@ -72,13 +72,17 @@ def plan(
         take_off = parse_numbers(start, "--start")
         if len(take_off) != 3:
             raise InputError(f"--start '{start}' needs three numbers x,y,z in metres")
+    if order is None:
+        order = OrderChoice("greedy" if budget.fly == "known-free" else "tour")
+    elif order.value == "tour" and budget.fly == "known-free":
+        raise InputError("--fly known-free checks each leg against what was known when it was chosen, so it flies the greedy order; leave out --order tour")
     if order.value == "greedy" and (take_off is not None or ret):
         raise InputError("--start and --return shape a tour; leave them out with --order greedy")
     if order.value == "greedy" and budget.mode == "tour":
         raise InputError("--budget-mode tour budgets the tour the plan is flown as; it needs --order tour")
     check_mesh_path(mesh)  # the cheap checks first: no heavy import before the input is known good
     if candidates_file is None:
-        check_max_views(max_views, scene_config.shells.count)
+        check_max_views(max_views, scene_config.candidate_count)
     out = out or Path("runs") / mesh.stem
     check_output_dir(out, plan_outputs(exports), force)
     if save_frames_to is not None:
