@@ -201,15 +201,19 @@ def load_pose(path) -> np.ndarray:
 class FreeSpaceConfig:
     """How candidates in free space are laid out (interiors; ``--scene interior``)."""
 
-    positions: int = 15
+    positions: int = 7
     """Camera positions, spread by farthest-point sampling over the allowed space."""
     yaws: int = 8
-    """View directions per position, evenly spaced in azimuth."""
-    pitches_deg: tuple[float, ...] = (-30.0, 10.0)
-    """Pitch of the view directions, degrees (negative: down), cycled over the yaws."""
+    """View directions per position and pitch, evenly spaced in azimuth."""
+    pitches_deg: tuple[float, ...] = (-25.0, 15.0)
+    """Pitches of the view directions, degrees (negative: down); every yaw has each of them."""
     standoff_m: float = 0.6
     """Least distance of a position from any surface (and, from recorded frames, from space not
     known to be free), metres."""
+    layer_m: float = 0.5
+    """Thickness of the horizontal layer the positions are spread over, metres: about the flight
+    height (the cameras' height when there are captures, else the middle of the free space), so
+    that moving between them needs no climb through space no view has seen."""
 
 
 def farthest_points(points: np.ndarray, count: int, seed: int = 0) -> np.ndarray:
@@ -230,7 +234,8 @@ def farthest_points(points: np.ndarray, count: int, seed: int = 0) -> np.ndarray
 
 
 def free_space_candidates(
-    allowed: np.ndarray, intrinsics: Intrinsics, config: FreeSpaceConfig = FreeSpaceConfig(), seed: int = 0
+    allowed: np.ndarray, intrinsics: Intrinsics, config: FreeSpaceConfig = FreeSpaceConfig(), seed: int = 0,
+    height: float | None = None,
 ) -> CandidateSet:
     """Candidates at positions spread over ``allowed`` space, each looking several ways.
 
@@ -244,11 +249,14 @@ def free_space_candidates(
         Positions, yaw steps and pitches.
     seed : int
         Picks the first position of the farthest-point sampling.
+    height : float, optional
+        Flight height, metres: the positions lie within half ``config.layer_m`` of the allowed
+        height nearest to it (default: the median height of ``allowed``).
 
     Returns
     -------
     CandidateSet
-        ``positions * yaws`` candidates (fewer positions if ``allowed`` has fewer points); the
+        ``positions * yaws * len(pitches_deg)`` candidates (fewer positions if ``allowed`` has fewer points); the
         look-at target of each is 1 m along its view direction; ``shell`` is the position's index.
     """
     allowed = np.asarray(allowed, dtype=np.float64).reshape(-1, 3)
@@ -256,11 +264,14 @@ def free_space_candidates(
         raise InputError("no free space to place candidates in; give a smaller --clearance, or --scene object")
     if config.positions < 1 or config.yaws < 1 or not config.pitches_deg:
         raise InputError("free-space candidates need at least one position, one yaw and one pitch")
-    picks = allowed[farthest_points(allowed, config.positions, seed)]
+    z = allowed[:, 2]
+    level = float(np.median(z)) if height is None else float(z[np.argmin(np.abs(z - height))])
+    layer = allowed[np.abs(z - level) <= 0.5 * config.layer_m]
+    picks = layer[farthest_points(layer, config.positions, seed)]
     poses, targets, group = [], [], []
     for p_i, p in enumerate(picks):
-        for k in range(config.yaws):
-            yaw = 2.0 * math.pi * k / config.yaws
+        for k in range(config.yaws * len(config.pitches_deg)):
+            yaw = 2.0 * math.pi * (k // len(config.pitches_deg)) / config.yaws
             pitch = math.radians(config.pitches_deg[k % len(config.pitches_deg)])
             d = np.array([math.cos(pitch) * math.cos(yaw), math.cos(pitch) * math.sin(yaw), math.sin(pitch)])
             poses.append(look_at(p, p + d))

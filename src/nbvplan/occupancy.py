@@ -11,7 +11,7 @@ rule: a voxel is free when some ray of the image crosses it whole before reachin
 surface, and no ray of the image ends in it. The rays tested for a voxel are those through a
 window of pixels about its centre's projection that stays inside the voxel's image (the depth is
 max-pooled over windows of a few fixed sizes); a pixel without a return frees nothing. The
-camera's own position is free: a ball of ``body_radius`` plus two voxels around it is marked so
+camera's own position is free: a ball of ``body_radius`` plus three voxels around it is marked so
 (the vehicle was there), except where a surface was measured.
 
 Safety queries (:meth:`OccupancyMap.clearance`, :meth:`OccupancyMap.segment_clear`,
@@ -195,7 +195,7 @@ class OccupancyMap:
         if inside[0]:
             out[np.ravel_multi_index(tuple(idx[0]), self.shape)] = True
         d = np.linalg.norm(self.centres() - np.asarray(position, dtype=np.float32), axis=1)
-        out |= d <= self.body_radius + 2.0 * self.voxel
+        out |= d <= self.body_radius + 3.0 * self.voxel
         return out
 
     @classmethod
@@ -285,7 +285,7 @@ class OccupancyMap:
         return Routes(self, np.asarray(start, dtype=np.float64), margin, max_length)
 
 
-ROUTE_VOXELS = 400_000
+ROUTE_VOXELS = 4_000_000
 """The path search runs on the map coarsened by 2, 3, ... until it has at most this many cells."""
 
 
@@ -293,8 +293,9 @@ class Routes:
     """Paths from one start through known-free space, keeping ``margin`` to anything not known free.
 
     One Dijkstra (scikit-image's ``MCP_Geometric``, 26-connected, geometric step lengths) runs over
-    the cells of a coarsened copy of the map whose every point is at least ``margin`` from space
-    not known free (a distance transform of the coarse free cells, less a cell diagonal); it gives
+    the cells of a coarsened copy of the map (a cell is free when all its voxels are) whose centre
+    is at least ``margin`` from every cell not free (a distance transform, less half a cell
+    diagonal); it gives
     every goal's path length at once (:meth:`lengths`, an upper bound on the flown length). A
     goal's path (:meth:`path`) is traced back, pulled straight wherever a straight piece keeps the
     margin, and checked piece by piece at the map's own resolution (:meth:`OccupancyMap.segment_clear`).
@@ -313,7 +314,7 @@ class Routes:
         padded[tuple(slice(0, n) for n in occ.shape)] = free
         coarse = padded.reshape(shape[0] // f, f, shape[1] // f, f, shape[2] // f, f).all(axis=(1, 3, 5))
         d = distance_transform_edt(np.pad(coarse, 1, constant_values=False), sampling=self.cell)[1:-1, 1:-1, 1:-1]
-        ok = coarse & (d - math.sqrt(3.0) * self.cell >= margin)  # every point of the cell keeps the margin
+        ok = coarse & (d - 0.5 * math.sqrt(3.0) * self.cell >= margin)  # the cell's centre keeps the margin
         self.cshape = ok.shape
         self.s_cell = self._cell(start[None])[0]
         self.found = self.s_cell is not None
@@ -322,7 +323,14 @@ class Routes:
         ok[self.s_cell] = True  # the vehicle is where it is
         self.mcp = MCP_Geometric(np.where(ok, 1.0, np.inf), fully_connected=True)
         kwargs = {"max_cost": max_length / self.cell + 2.0} if np.isfinite(max_length) else {}
-        self.costs, _ = self.mcp.find_costs([self.s_cell], **kwargs)
+        self.costs = None
+        self._kwargs = kwargs
+
+    def _search(self, cells: list) -> None:
+        """Run the Dijkstra until every reachable one of ``cells`` is settled (once)."""
+        if self.costs is None:
+            ends = [c for c in cells if c is not None] or [self.s_cell]
+            self.costs, _ = self.mcp.find_costs([self.s_cell], ends, find_all_ends=True, **self._kwargs)
 
     def _cell(self, points: np.ndarray) -> list:
         """The coarse cell holding each point ``(N, 3)``, as an index tuple (None: outside)."""
@@ -337,7 +345,9 @@ class Routes:
         out = np.full(len(goals), np.inf)
         if not self.found:
             return out
-        for i, (g, c) in enumerate(zip(goals, self._cell(goals))):
+        cells = self._cell(goals)
+        self._search(cells)
+        for i, (g, c) in enumerate(zip(goals, cells)):
             if c is None or not np.isfinite(self.costs[c]):
                 continue
             centre = self.occ.origin + (np.asarray(c) + 0.5) * self.cell
@@ -350,6 +360,8 @@ class Routes:
         and checked to keep the margin; None when there is none."""
         goal = np.asarray(goal, dtype=np.float64)
         c = self._cell(goal[None])[0] if self.found else None
+        if c is not None:
+            self._search([c])
         if c is None or not np.isfinite(self.costs[c]):
             return None
         cells = np.asarray(self.mcp.traceback(c), dtype=np.float64)

@@ -85,7 +85,8 @@ def check_max_views(max_views: int, candidates: int) -> None:
 
 
 def base_views(scene: Scene, seed: int) -> tuple[int, int]:
-    """The paper's start: a seeded random candidate, then the candidate nearest to it."""
+    """The paper's start: a seeded random candidate, then the candidate nearest to it (with
+    ``--fly known-free``, :func:`plan` takes the nearest the first view shows a known-free way to)."""
     rng = np.random.default_rng(seed)
     first = int(rng.integers(len(scene.candidates)))
     d = np.linalg.norm(scene.candidates.positions - scene.candidates.positions[first], axis=1)
@@ -190,16 +191,30 @@ def plan(
         if on_step is not None:
             on_step(step)
 
-    for b in base_views(scene, seed):
-        capture(b, "base", None, 0.0)
-    if len(recon) == 0:
-        raise PlanningError("the base views saw nothing of the mesh; check the candidate poses")
     def result(reason: str) -> PlanResult:
         if tour is None:
             return PlanResult(scorer.name, seed, steps, recon, reason, setup, budget)
         audit = [mesh_clearance(a, b) for a, b in zip(tour.path[:-1], tour.path[1:])]
         return PlanResult(scorer.name, seed, steps, recon, reason, setup, budget, list(tour.ids), tour.length, audit)
 
+    first, second = base_views(scene, seed)
+    capture(first, "base", None, 0.0)
+    route = None
+    if fly == "known-free":  # the second base view: the nearest candidate the first one shows a way to
+        reach = eligible(state, budget, spent, tour, fly)
+        second = -1
+        for i in np.argsort(np.where(reach.mask, reach.lengths, np.inf), kind="stable"):
+            if not reach.mask[i]:
+                break
+            flyable, route = reach.route(int(i))
+            if flyable:
+                second = int(i)
+                break
+        if second < 0:
+            return result(reach.reason or "known-free: no candidate reachable from the first view")
+    capture(second, "base", None, 0.0, route)
+    if len(recon) == 0:
+        raise PlanningError("the base views saw nothing of the mesh; check the candidate poses")
     while len(state.order) < max_views:
         t = time.perf_counter()
         reach = eligible(state, budget, spent, tour, fly)

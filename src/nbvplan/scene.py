@@ -84,7 +84,8 @@ class SceneConfig:
     @property
     def candidate_count(self) -> int:
         """How many candidates the default layout has (shells, or free-space positions times yaws)."""
-        return self.free_space.positions * self.free_space.yaws if self.scene == "interior" else self.shells.count
+        f = self.free_space
+        return f.positions * f.yaws * len(f.pitches_deg) if self.scene == "interior" else self.shells.count
 
     @classmethod
     def from_dict(cls, d: dict) -> "SceneConfig":

@@ -236,7 +236,8 @@ def next_view(fs: FrameSet, config: NextConfig = NextConfig(), scorer=None) -> N
         given = config.candidates
         cands = CandidateSet(np.einsum("ij,njk->nik", wf.matrix, given.poses), given.intrinsics, wf.to_level(given.targets), given.shell)
     elif kind == "interior":
-        cands = free_space_candidates(_free_positions(occ, wf, max(config.free_space.standoff_m, margin)), k, config.free_space, config.seed)
+        allowed = _free_positions(occ, wf, max(config.free_space.standoff_m, margin))
+        cands = free_space_candidates(allowed, k, config.free_space, config.seed, height=float(np.median(fs.positions[:, 2])))
     else:
         cands = hemisphere_shells(center, radius, k, shells)
     scene = FrameScene(cands, grid.size, grid, center, radius, cands.intrinsics, score_grid.size, score_grid)

@@ -190,7 +190,8 @@ def _scene_config(
     positive_length(tau, "--tau")
     if not (standoff >= 0 and math.isfinite(standoff)):
         raise InputError(f"--standoff {standoff} is not a distance; give metres, e.g. 0.6")
-    free = FreeSpaceConfig(positions=max(1, candidates // FreeSpaceConfig().yaws), standoff_m=standoff)
+    per = FreeSpaceConfig().yaws * len(FreeSpaceConfig().pitches_deg)
+    free = FreeSpaceConfig(positions=max(1, candidates // per), standoff_m=standoff)
     return SceneConfig(
         width=width, height=height, fov_deg=fov, shells=shell_config(candidates, shells, radii, elevation), tau=tau,
         gt=gt.value, voxel=voxel, score_voxel=score_voxel, depth_noise=depth_noise.value, noise_seed=noise_seed,

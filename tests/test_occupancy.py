@@ -1,0 +1,205 @@
+"""The occupancy map, known-free flight and its routes, the volumetric scorer, interiors and their candidates."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from nbvplan.budget import Budget
+from nbvplan.camera import Intrinsics, look_at
+from nbvplan.capture.frame import FrameSet
+from nbvplan.capture.simulated import SimulatedSensor
+from nbvplan.mesh import from_arrays
+from nbvplan.occupancy import FREE, OCCUPIED, UNKNOWN, OccupancyMap
+from nbvplan.policy import plan
+from nbvplan.rooms import generate_room
+from nbvplan.scene import Scene
+from nbvplan.scoring import make_scorer
+from nbvplan.scoring.volumetric import ray_grid, unknown_gain
+from nbvplan.state import PlanState
+from nbvplan.survey import NextConfig, next_view
+
+from .conftest import SMALL, box_mesh, merge
+
+K = Intrinsics.from_fov(128, 96, 70.0)
+
+
+def _room(pillar: bool = False):
+    """An 8 x 6 x 3 m empty room seen from inside (faces turned inwards), with a 0.8 m pillar in the middle."""
+    import trimesh
+
+    shell = trimesh.creation.box(extents=(8.0, 6.0, 3.0))
+    shell.invert()
+    room = from_arrays(np.asarray(shell.vertices) + [0.0, 0.0, 1.5], np.asarray(shell.faces), "room")
+    return merge(room, box_mesh((-0.4, -0.4, 0.0), (0.4, 0.4, 3.0)), name="pillar_room") if pillar else room
+
+
+def _look_around(sensor, position, yaws=8):
+    """Frames from ``position`` looking level in ``yaws`` directions."""
+    out = []
+    for a in np.linspace(0.0, 2 * np.pi, yaws, endpoint=False):
+        pose = look_at(position, position + np.array([np.cos(a), np.sin(a), 0.0]))
+        out.append(sensor.render(pose, K))
+    return out
+
+
+def _map(mesh, positions, voxel=0.1, body=0.6):
+    sensor = SimulatedSensor(mesh)
+    occ = OccupancyMap(np.array([-4.2, -3.2, -0.2]), np.array([4.2, 3.2, 3.2]), voxel, body)
+    for p in positions:
+        for f in _look_around(sensor, np.asarray(p, dtype=float)):
+            occ.integrate(f.depth, f.pose, f.intrinsics)
+    return occ, sensor
+
+
+def test_one_view_frees_the_space_before_the_wall_marks_the_wall_and_leaves_the_rest_unknown():
+    sensor = SimulatedSensor(_room())
+    occ = OccupancyMap(np.array([-4.2, -3.2, -0.2]), np.array([4.2, 3.2, 3.2]), 0.1, 0.0)
+    f = sensor.render(look_at(np.array([-2.0, 0.0, 1.5]), np.array([0.0, 0.0, 1.5])), K)
+    occ.integrate(f.depth, f.pose, f.intrinsics)
+    state = occ.state_at(np.array([[0.0, 0.0, 1.5], [3.0, 0.0, 1.5], [3.98, 0.0, 1.5], [-3.5, 0.0, 1.5], [5.0, 0.0, 1.5]]))
+    assert state.tolist() == [FREE, FREE, OCCUPIED, UNKNOWN, UNKNOWN]  # ahead, ahead, the far wall, behind, outside
+
+
+def test_clearance_is_a_lower_bound_on_the_distance_to_space_not_known_free():
+    occ, _ = _map(_room(pillar=True), [(-3.0, 0.0, 1.5)], voxel=0.2)
+    rng = np.random.default_rng(0)
+    pts = rng.uniform([-4, -3, 0], [4, 3, 3], size=(400, 3))
+    got = occ.clearance(pts)
+    s = occ.states()
+    blocked = np.argwhere(np.pad(s != FREE, 1, constant_values=True)) - 1  # the outside counts as unknown
+    lo = occ.origin + blocked * occ.voxel
+    for p, c in zip(pts, got):
+        gap = np.maximum(np.maximum(lo - p, p - (lo + occ.voxel)), 0.0)
+        exact = float(np.sqrt((gap * gap).sum(axis=1)).min())
+        if occ.state_at(p[None])[0] == FREE:
+            assert c <= exact + 1e-9
+            assert c >= exact - 0.5 * np.sqrt(3) * occ.voxel
+        else:
+            assert c < 0
+
+
+def test_a_leg_blocked_by_the_pillar_is_routed_around_it_with_its_true_length():
+    occ, sensor = _map(_room(pillar=True), [(-3.0, 0.0, 1.5), (0.0, -2.2, 1.5), (3.0, 0.0, 1.5)], voxel=0.1)
+    start, goal, margin = np.array([-3.0, 0.0, 1.5]), np.array([3.0, 0.0, 1.5]), 0.3
+    assert not occ.segment_clear(start, goal[None], margin)[0]  # the pillar is in the way
+    routes = occ.routes(start, margin)
+    way = routes.path(goal)
+    assert way is not None
+    length = float(np.linalg.norm(np.diff(way, axis=0), axis=1).sum())
+    assert 6.0 < length <= routes.lengths(goal[None])[0] + 1e-9  # longer than straight, no longer than the search's bound
+    samples = np.concatenate([a + np.linspace(0, 1, 200)[:, None] * (b - a) for a, b in zip(way[:-1], way[1:])])
+    assert sensor.distance(samples).min() >= margin  # against the true mesh
+    assert (occ.state_at(samples) == FREE).all()
+
+
+def test_unknown_gain_matches_a_ray_by_ray_count():
+    occ, sensor = _map(_room(pillar=True), [(-3.0, 0.0, 1.5)], voxel=0.2)
+    s = occ.states()
+    poses = np.stack([look_at(np.array([x, 1.0, 1.5]), np.array([x + 1.0, 1.0, 1.0])) for x in (-3.0, 0.0, 2.0)])
+    dirs = ray_grid(K, 6)
+    gain = unknown_gain(s, occ.origin, occ.voxel, poses, dirs, 12.0)
+    unit = dirs / np.linalg.norm(dirs, axis=1, keepdims=True)
+    for pose, g in zip(poses, gain):
+        count = 0
+        for d in unit @ pose[:3, :3].T:
+            for t in np.arange(1, int(np.ceil(12.0 / occ.voxel)) + 1) * occ.voxel:
+                idx = np.floor((pose[:3, 3] + t * d - occ.origin) / occ.voxel).astype(int)
+                if np.any(idx < 0) or np.any(idx >= s.shape) or s[tuple(idx)] == OCCUPIED:
+                    break
+                count += s[tuple(idx)] == UNKNOWN
+        assert g == count
+    f = sensor.render(poses[2], K)  # capturing a view leaves it less to discover
+    occ.integrate(f.depth, f.pose, f.intrinsics)
+    assert unknown_gain(occ.states(), occ.origin, occ.voxel, poses[2:], dirs, 12.0)[0] < 0.5 * gain[2]
+
+
+def test_generated_rooms_are_the_same_for_a_seed_and_stand_on_the_floor():
+    a, b = generate_room(7), generate_room(7)
+    assert np.array_equal(a.vertices, b.vertices) and np.array_equal(a.faces, b.faces)
+    assert not np.array_equal(generate_room(8).vertices.shape, a.vertices.shape) or not np.array_equal(generate_room(8).vertices, a.vertices)
+    flat = generate_room(3, "flat")
+    assert flat.bounds[0, 2] == pytest.approx(-0.2)  # the floor slab's underside; its top is z = 0
+
+
+@pytest.fixture(scope="module")
+def room_scene() -> Scene:
+    cfg = replace(SMALL, width=256, height=192, fov_deg=70.0, scene="interior")
+    return Scene(generate_room(11, "room"), cfg)
+
+
+def test_an_interior_has_candidates_inside_looking_around_and_ground_truth_seen_from_inside(room_scene):
+    sc = room_scene
+    cfg = sc.config.free_space
+    assert len(sc.candidates) == cfg.positions * cfg.yaws * len(cfg.pitches_deg) == sc.config.candidate_count
+    assert sc.sensor.distance(sc.candidates.positions).min() >= cfg.standoff_m
+    # Each position looks all around.
+    for g in range(cfg.positions):
+        fwd = sc.candidates.poses[sc.candidates.shell == g][:, :3, 2]
+        assert np.ptp(np.arctan2(fwd[:, 1], fwd[:, 0])) > np.pi
+    # No ground-truth point lies on the outer faces of the walls.
+    inner = sc.inside_points()
+    lo, hi = inner.min(axis=0) - 1.0, inner.max(axis=0) + 1.0
+    assert np.all((sc.gt.points >= lo) & (sc.gt.points <= hi))
+
+
+def _replay_known_free(scene: Scene, result, margin: float) -> int:
+    """Replays a known-free plan's captures into a fresh map and checks each leg against the map as
+    it stood when the leg was chosen and against the true mesh; returns how many legs moved."""
+    state = PlanState.start(scene, track_metrics=False, map_body=2.0 * margin)
+    moved = 0
+    for s in result.steps:
+        if s.leg:
+            start = state.position
+            end = scene.candidates.positions[s.candidate]
+            way = np.concatenate([start[None], np.asarray(s.leg.get("waypoints", np.zeros((0, 3)))).reshape(-1, 3), end[None]])
+            samples = np.concatenate([a + np.linspace(0, 1, 100)[:, None] * (b - a) for a, b in zip(way[:-1], way[1:])])
+            assert (state.occupancy.state_at(samples) == FREE).all()  # known free when chosen
+            assert state.occupancy.clearance(samples).min() >= margin
+            assert scene.sensor.distance(samples).min() >= margin  # and truly clear
+            assert s.leg["length_m"] == pytest.approx(float(np.linalg.norm(np.diff(way, axis=0), axis=1).sum()))
+            moved += s.leg["length_m"] > 1e-6
+        state.add_view(s.candidate)
+    return moved
+
+
+def test_a_known_free_plan_in_a_room_flies_only_through_known_free_space(room_scene):
+    result = plan(room_scene, make_scorer("volumetric"), 14, seed=0, budget=Budget(clearance_m=0.25, fly="known-free"))
+    assert _replay_known_free(room_scene, result, 0.25) >= 1
+    assert all(s.leg["clearance_mesh_m"] >= 0.25 for s in result.steps if s.leg)
+
+
+def test_a_known_free_plan_outside_never_enters_space_unknown_when_chosen():
+    from .conftest import fenced_block
+
+    scene = Scene(fenced_block(), replace(SMALL, width=192, height=192, shells=replace(SMALL.shells, count=120)))
+    result = plan(scene, make_scorer("coverage"), 6, seed=0, budget=Budget(clearance_m=0.3, fly="known-free"))
+    assert len(result.steps) == 6
+    assert _replay_known_free(scene, result, 0.3) >= 4
+
+
+def test_volumetric_plans_are_the_same_for_the_same_seed(block_scene):
+    a = plan(block_scene, make_scorer("volumetric"), 5, seed=2)
+    b = plan(block_scene, make_scorer("volumetric"), 5, seed=2)
+    assert [s.candidate for s in a.steps] == [s.candidate for s in b.steps]
+    assert [s.score for s in a.steps] == [s.score for s in b.steps]
+
+
+def _recorded(scene: Scene, indices) -> FrameSet:
+    frames = [scene.render(int(i)) for i in indices]
+    return FrameSet(frames, Path("recorded"))
+
+
+def test_next_tells_an_interior_from_an_object_and_suggests_views_in_known_free_space(room_scene, block_scene):
+    c = room_scene.candidates
+    inside = _recorded(room_scene, np.flatnonzero(c.shell == 0))
+    nv = next_view(inside, NextConfig(policy="volumetric", budget=Budget(clearance_m=0.25)))
+    assert nv.scene_kind == "interior" and nv.fly == "known-free"
+    for i in nv.ranking:
+        p = nv.frame.to_input(nv.scene.candidates.positions[i]) if nv.frame is not None else nv.scene.candidates.positions[i]
+        assert room_scene.sensor.distance(np.asarray(p)[None])[0] >= 0.25
+    outside = _recorded(block_scene, [0, 1, 5])
+    assert next_view(outside, NextConfig(policy="coverage")).scene_kind == "object"
