@@ -230,7 +230,7 @@ def test_implausible_depth_scale_is_a_warning_naming_the_fix(frames, tmp_path):
     (tmp_path / "poses.txt").write_text("\n".join(_tum_line(f.pose) for f in frames) + "\n")
     fs = read_frames(tmp_path, ReadOptions(poses="poses.txt", intrinsics=_intr()))
     assert any("--depth-scale 5000" in n for n in fs.notes), fs.notes
-    code, out = _cli([tmp_path, "--poses", "poses.txt", "--intrinsics", _intr(), "--up", "z"])
+    code, out = _cli([tmp_path, "--poses", "poses.txt", "--intrinsics", _intr(), "--up", "z", "--fly", "recon"])
     assert code == 0 and "warning: median depth" in out
 
 

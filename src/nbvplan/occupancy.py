@@ -6,13 +6,18 @@ updates it as OctoMap does (Hornung et al., 2013): a voxel holding a measured su
 added as clamped log-odds; a voxel no image has updated is *unknown*. A voxel is free when its
 log-odds are below 0 and occupied when above.
 
-The free voxels of one image are found by projection rather than by marching rays, with OctoMap's
-rule: a voxel is free when some ray of the image crosses it whole before reaching its measured
-surface, and no ray of the image ends in it. The rays tested for a voxel are those through a
-window of pixels about its centre's projection that stays inside the voxel's image (the depth is
-max-pooled over windows of a few fixed sizes); a pixel without a return frees nothing. The
-camera's own position is free: a ball of ``body_radius`` plus three voxels around it is marked so
-(the vehicle was there), except where a surface was measured.
+The free voxels of one image are found by projection rather than by marching rays, by one of two
+rules. OctoMap's (simulated plans): a voxel is free when some ray of the image crosses it whole
+before reaching its measured surface, and no ray of the image ends in it; the rays tested are those
+through a window of pixels about its centre's projection that stays inside the voxel's image (the
+depth max-pooled over windows of a few fixed sizes). The strict one (recorded frames): every
+measured ray through a window holding the voxel's whole image must cross it (the depth min-pooled
+over the pixels with a return), and at least half of the window's pixels must have measured one,
+so every point of a free voxel lies in front of the surface measured about it. Either way a pixel
+without a return frees nothing. With a ``body_radius`` (simulated plans), the camera's own position is taken as
+free: a ball of that radius plus three voxels about it is marked so (the vehicle was there),
+except where a surface was measured. Without one (recorded frames) nothing is assumed: the space
+about a camera is free only where another frame saw it so.
 
 Safety queries (:meth:`OccupancyMap.clearance`, :meth:`OccupancyMap.segment_clear`,
 :class:`Routes`) count occupied *and* unknown voxels as obstacles: a vehicle flying by
@@ -40,7 +45,10 @@ CLAMP = (-2.0, 3.5)
 """Log-odds clamping bounds (OctoMap's defaults: p 0.12 and 0.97)."""
 
 POOL_RADII = (0, 1, 2, 3, 4, 6, 8, 11, 16, 22, 32, 45, 64)
-"""Half-widths, pixels, of the max-pooled depth images a voxel's rays are looked up in."""
+
+STRICT_SHARE = 0.5
+"""The strict rule frees a voxel only where at least this share of the pixels of its image measured a depth."""
+"""Half-widths, pixels, of the pooled depth images a voxel's rays are looked up in."""
 
 
 def map_voxel_size(lo: np.ndarray, hi: np.ndarray, finest: float, max_voxels: int = 3_000_000) -> float:
@@ -69,17 +77,22 @@ class OccupancyMap:
         Corners of the mapped box, level frame, metres. Space outside it is unknown.
     voxel : float
         Voxel edge, metres. Voxel ``(i, j, k)`` spans ``lo + voxel * [i, i+1) x ...``.
-    body_radius : float
-        Radius of the ball about each camera position that is marked free, metres.
+    body_radius : float, optional
+        Radius of the ball about each camera position that is marked free, metres (plus three
+        voxels); None: none is.
+    strict : bool
+        Free only what every ray through a voxel's image shows free (recorded frames), instead of
+        OctoMap's rule (some ray crosses it; simulated plans).
     """
 
-    def __init__(self, lo: np.ndarray, hi: np.ndarray, voxel: float, body_radius: float = 0.0) -> None:
+    def __init__(self, lo: np.ndarray, hi: np.ndarray, voxel: float, body_radius: float | None = None, strict: bool = False) -> None:
         if not np.isfinite(voxel) or voxel <= 0:
             raise PlanningError(f"occupancy voxel {voxel} is not a positive length")
         self.origin = np.asarray(lo, dtype=np.float64).reshape(3)
         self.voxel = float(voxel)
         self.shape = tuple(int(n) for n in np.maximum(np.ceil((np.asarray(hi, float) - self.origin) / voxel), 1).astype(int))
-        self.body_radius = float(body_radius)
+        self.body_radius = body_radius
+        self.strict = strict
         self.logodds = np.zeros(self.shape, dtype=np.float32)
         """(X, Y, Z) float32 log-odds of occupancy; 0 where no image has updated the voxel."""
         self.updated = np.zeros(self.shape, dtype=bool)
@@ -146,7 +159,9 @@ class OccupancyMap:
         hit = np.zeros(self.size, dtype=bool)
         idx, inside = self.index(hits)
         hit[np.ravel_multi_index(tuple(idx[inside].T), self.shape)] = True
-        free = self._carve(depth, pose, intrinsics) | self._body(pose[:3, 3])
+        free = self._carve(depth, pose, intrinsics)
+        if self.body_radius is not None:
+            free |= self._body(pose[:3, 3])
         free &= ~hit
         lo = self.logodds.reshape(-1)
         lo[free] += MISS
@@ -159,8 +174,8 @@ class OccupancyMap:
         self._border = None
 
     def _carve(self, depth: np.ndarray, pose: np.ndarray, k: Intrinsics) -> np.ndarray:
-        """``(X*Y*Z,) bool``: voxels some ray of this image crosses whole before its measured surface."""
-        from scipy.ndimage import maximum_filter
+        """``(X*Y*Z,) bool``: voxels this image shows free (OctoMap's rule, or the strict one)."""
+        from scipy.ndimage import maximum_filter, minimum_filter, uniform_filter
 
         c = self.centres()
         rot = pose[:3, :3].astype(np.float32)
@@ -174,18 +189,32 @@ class OccupancyMap:
         zs = z[sel]
         u = k.fx * cam[sel, 0] / zs + k.cx
         v = k.fy * cam[sel, 1] / zs + k.cy
-        inscribed = 0.5 * self.voxel * min(k.fx, k.fy) / (zs + half)  # pixels of a disc every ray of which crosses the voxel
         radii = np.asarray(POOL_RADII, dtype=np.float32)
-        level = np.searchsorted(radii, inscribed, side="right") - 1  # the widest window inside that disc
+        if self.strict:  # a window holding the voxel's whole image: every ray through it must cross the voxel
+            reach = half * max(k.fx, k.fy) / (zs - half)
+            level = np.searchsorted(radii, reach, side="left")
+        else:  # a window inside the voxel's image: some ray through it crosses the voxel
+            inscribed = 0.5 * self.voxel * min(k.fx, k.fy) / (zs + half)
+            level = np.searchsorted(radii, inscribed, side="right") - 1
         ui, vi = np.rint(u).astype(np.int64), np.rint(v).astype(np.int64)
-        rad = np.asarray(POOL_RADII, dtype=np.int64)[level]
+        rad = np.asarray(POOL_RADII + (10**9,), dtype=np.int64)[level]
         inside = (ui - rad >= 0) & (vi - rad >= 0) & (ui + rad < k.width) & (vi + rad < k.height)
+        valid = depth > 0
+        measured = np.where(valid, depth, np.inf)  # strict: a pixel without a return neither frees nor blocks
         for lv, radius in enumerate(POOL_RADII):
             m = inside & (level == lv)
             if not m.any():
                 continue
-            pooled = depth if radius == 0 else maximum_filter(depth, size=2 * radius + 1, mode="constant", cval=0.0)
-            out[sel[m]] = zs[m] + half < pooled[vi[m], ui[m]]
+            if not self.strict:
+                pooled = depth if radius == 0 else maximum_filter(depth, size=2 * radius + 1, mode="constant", cval=0.0)
+                d = pooled[vi[m], ui[m]]
+                out[sel[m]] = (d > 0) & (zs[m] + half < d)
+                continue
+            size = 2 * radius + 1
+            pooled = measured if radius == 0 else minimum_filter(measured, size=size, mode="constant", cval=0.0)
+            share = valid.astype(np.float32) if radius == 0 else uniform_filter(valid.astype(np.float32), size=size, mode="constant")
+            d = pooled[vi[m], ui[m]]
+            out[sel[m]] = (share[vi[m], ui[m]] >= STRICT_SHARE) & np.isfinite(d) & (zs[m] + half < d)
         return out
 
     def _body(self, position: np.ndarray) -> np.ndarray:
@@ -199,11 +228,12 @@ class OccupancyMap:
         return out
 
     @classmethod
-    def from_frames(cls, frames, lo: np.ndarray, hi: np.ndarray, voxel: float, body_radius: float = 0.0) -> "OccupancyMap":
+    def from_frames(cls, frames, lo: np.ndarray, hi: np.ndarray, voxel: float, body_radius: float | None = None) -> "OccupancyMap":
         """A map of the box ``lo``..``hi`` from recorded frames (each a
-        :class:`~nbvplan.capture.frame.Frame`, level frame): every valid depth pixel is a hit, the
-        depth min-pooled 2 x 2 carves the free space; a pixel without a return frees nothing."""
-        occ = cls(lo, hi, voxel, body_radius)
+        :class:`~nbvplan.capture.frame.Frame`, level frame), carved by the strict rule: every valid
+        depth pixel is a hit, the depth min-pooled 2 x 2 carves the free space; a pixel without a
+        return frees nothing."""
+        occ = cls(lo, hi, voxel, body_radius, strict=True)
         for f in frames:
             depth, k = pooled_depth(np.where(f.depth > 0, f.depth, 0.0), f.intrinsics)
             occ.integrate(depth, f.pose, k, backproject(f.depth, f.pose, f.intrinsics)[0])
@@ -264,20 +294,30 @@ class OccupancyMap:
         out[ok] = best
         return out
 
-    def segment_clear(self, start: np.ndarray, ends: np.ndarray, margin: float) -> np.ndarray:
+    def segment_clear(self, start: np.ndarray, ends: np.ndarray, margin: float, from_vehicle: bool = False) -> np.ndarray:
         """``(C,) bool``: the straight leg ``start -> ends[i]`` stays in known-free space with at
         least ``margin`` metres to anything not known free (:meth:`clearance`), sampled every
-        half voxel (and, between samples, by the margin's slack)."""
+        half voxel (and, between samples, by the margin's slack).
+
+        ``from_vehicle``: ``start`` is where the vehicle is. If it stands closer than ``margin`` to
+        the unknown, the first ``margin`` metres of the leg need only keep the clearance it has
+        there (the leg may not bring it closer); beyond, the full margin."""
         start = np.asarray(start, dtype=np.float64)
         ends = np.asarray(ends, dtype=np.float64).reshape(-1, 3)
         if len(ends) == 0:
             return np.zeros(0, dtype=bool)
-        n = np.maximum(2, np.ceil(np.linalg.norm(ends - start, axis=1) / (0.5 * self.voxel)).astype(int) + 1)
+        length = np.linalg.norm(ends - start, axis=1)
+        n = np.maximum(2, np.ceil(length / (0.5 * self.voxel)).astype(int) + 1)
         owner = np.repeat(np.arange(len(ends)), n)
         t = np.concatenate([np.linspace(0.0, 1.0, k) for k in n])
         pts = start + t[:, None] * (ends[owner] - start)
-        # Between two samples a quarter voxel apart at most, the clearance drops by at most that.
-        good = self.clearance(pts) >= margin + 0.25 * self.voxel
+        need = np.full(len(pts), margin + 0.25 * self.voxel)  # between samples, the clearance drops by a quarter voxel at most
+        if from_vehicle:
+            here = float(self.clearance(start[None])[0])
+            if 0.0 <= here < margin + 0.25 * self.voxel:
+                near = t * length[owner] <= margin
+                need[near] = here - 0.25 * self.voxel
+        good = self.clearance(pts) >= need
         return np.bincount(owner, weights=~good, minlength=len(ends)) == 0
 
     def routes(self, start: np.ndarray, margin: float, max_length: float = np.inf) -> "Routes":
@@ -367,7 +407,7 @@ class Routes:
         cells = np.asarray(self.mcp.traceback(c), dtype=np.float64)
         way = np.concatenate([self.start[None], self.occ.origin + (cells[1:-1] + 0.5) * self.cell, goal[None]])
         way = self._pull(way)
-        if not all(self.occ.segment_clear(a, b[None], self.margin)[0] for a, b in zip(way[:-1], way[1:])):
+        if not all(self.occ.segment_clear(a, b[None], self.margin, from_vehicle=(n == 0))[0] for n, (a, b) in enumerate(zip(way[:-1], way[1:]))):
             return None  # a piece between cell centres does not keep the margin at the map's resolution
         if float(np.linalg.norm(np.diff(way, axis=0), axis=1).sum()) > self.max_length + 1e-9:
             return None
@@ -379,7 +419,7 @@ class Routes:
         i = 0
         while i < len(way) - 1:
             j = len(way) - 1
-            while j > i + 1 and not self.occ.segment_clear(way[i], way[j][None], self.margin)[0]:
+            while j > i + 1 and not self.occ.segment_clear(way[i], way[j][None], self.margin, from_vehicle=(i == 0))[0]:
                 j -= 1
             out.append(way[j])
             i = j

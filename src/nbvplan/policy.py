@@ -333,7 +333,7 @@ def _known_free(state: PlanState, budget: Budget, spent: dict, reach: np.ndarray
     if not reach.any():
         return reach, f"known-free: no candidate stands in known-free space with {margin:g} m clearance", routed, None
     idx = np.flatnonzero(reach)
-    blocked = idx[~occ.segment_clear(state.position, positions[idx], margin)]
+    blocked = idx[~occ.segment_clear(state.position, positions[idx], margin, from_vehicle=True)]
     router = None
     if len(blocked):
         left = budget.reach_m

@@ -124,6 +124,9 @@ class NextView:
     scores: np.ndarray | None = None
     """(C,) float64 scorer value of every candidate (nan where not eligible)."""
     ranking: list[int] = field(default_factory=list)
+    routes: dict = field(default_factory=dict)
+    """Ranked candidate -> ``(P, 3)`` waypoints (level frame, start first) of its route around an
+    obstacle, or None for a straight leg."""
     leg: dict = field(default_factory=dict)
 
 
@@ -223,7 +226,7 @@ def next_view(fs: FrameSet, config: NextConfig = NextConfig(), scorer=None) -> N
     k = fs.frames[-1].intrinsics
     recorded = not fs.meta.get("scene")
     kind, method = _scene_kind(fs, interest, config, recorded)
-    fly = config.budget.fly or ("known-free" if recorded else "recon")
+    fly = config.budget.fly or ("known-free" if recorded and fs.cloud is None else "recon")
     if fly == "known-free" and fs.cloud is not None:
         raise InputError("--fly known-free needs depth frames to tell free space from unknown; a partial scan has none: give --fly recon")
     if kind == "interior" and fs.cloud is not None:
@@ -277,8 +280,9 @@ def next_view(fs: FrameSet, config: NextConfig = NextConfig(), scorer=None) -> N
         out.below_ground = int(under.sum())
     reach = eligible_candidates(state, budget, spent, fly=fly)
     eligible = reach.mask
+    hint = "; pass --fly recon to fly through space no frame has seen yet" if fly == "known-free" and config.budget.fly is None else ""
     if not eligible.any():
-        out.stop_reason = reach.reason
+        out.stop_reason = reach.reason + (hint if reach.reason.startswith("known-free") else "")
         return out
     scorer.reset(scene, config.seed)
     scores = np.asarray(scorer.score(state), dtype=np.float64)
@@ -304,6 +308,7 @@ def next_view(fs: FrameSet, config: NextConfig = NextConfig(), scorer=None) -> N
     out.done, out.stop_reason, out.choice = False, "", best
     out.scores = np.where(eligible, scores, np.nan)
     out.ranking = ranking
+    out.routes = routes
     out.leg = {
         "length_m": length,
         "travel_s": float(budget.leg_seconds(length)),
@@ -330,7 +335,7 @@ def _scene_kind(fs: FrameSet, interest: Interest | None, config: NextConfig, rec
 
 def _map(fs: FrameSet, center: np.ndarray, radius: float, kind: str, shells: ShellConfig, k, config: NextConfig, margin: float) -> OccupancyMap:
     """The occupancy map of the frames (level frame) over the box of the scan, the cameras and (an
-    object's) shells; each camera position frees a ball of twice the clearance."""
+    object's) shells; nothing is assumed free about the cameras."""
     points, _ = surface_samples(fs, stride=4)
     boxes = [points, fs.positions]
     if kind == "object":
@@ -339,7 +344,7 @@ def _map(fs: FrameSet, center: np.ndarray, radius: float, kind: str, shells: She
     hi = np.max([b.max(axis=0) for b in boxes], axis=0)
     voxel = map_voxel_size(lo, hi, config.map_voxel if config.map_voxel is not None else 2.0 * radius / 150.0)
     lo, hi = lo - 2.0 * voxel, hi + 2.0 * voxel
-    return OccupancyMap.from_frames(fs.frames, lo, hi, map_voxel_size(lo, hi, voxel), 2.0 * margin)
+    return OccupancyMap.from_frames(fs.frames, lo, hi, map_voxel_size(lo, hi, voxel))
 
 
 def _free_positions(occ: OccupancyMap, wf: WorldFrame, standoff: float) -> np.ndarray:
