@@ -101,7 +101,7 @@ def test_bad_mesh_files(case, tmp_path):
 @pytest.mark.parametrize(
     "args, message",
     [
-        (["--policy", "foo"], "unknown --policy 'foo'; choose one of: vin, coverage, random, uniform, oracle"),
+        (["--policy", "foo"], "unknown --policy 'foo'; choose one of: vin, coverage, volumetric, random, uniform, oracle"),
         (["--max-views", "1"], "--max-views 1 is out of range"),
         (["--max-views", "25"], "--max-views 25 is out of range; give 2 to 24"),
         (["--radii", "a,b"], "--radii"),

@@ -247,7 +247,7 @@ def test_log_of_another_sequence_is_caught(frames, tmp_path):
 
 def test_roi_and_named_up_in_the_cli(frames, tmp_path):
     _plain(tmp_path, frames, [_tum_line(f.pose) for f in frames])
-    args = [tmp_path, "--poses", "poses.txt", "--intrinsics", _intr(), "--json", "--policy", "coverage"]
+    args = [tmp_path, "--poses", "poses.txt", "--intrinsics", _intr(), "--json", "--policy", "coverage", "--fly", "recon"]
     r = runner.invoke(app, ["next", *map(str, args), "--up", "z", "--roi", "-1,-1,0,1,1,1.5"])
     assert r.exit_code == 0, r.output
     d = json.loads(r.stdout.strip())

@@ -59,7 +59,7 @@ def test_the_policy_list_is_read_from_scorers(registered):
 
     assert parse_policies(f"vin,{registered}") == ("vin", registered)
     assert registered in policy_names(ground_truth=False) and "oracle" not in policy_names(ground_truth=False)
-    assert EvaluateConfig().policies == ("vin", "coverage", "random", "uniform", "oracle")  # the shipped list
+    assert EvaluateConfig().policies == ("vin", "coverage", "volumetric", "random", "uniform", "oracle")  # the shipped list
 
 
 def _write_ply(mesh, path) -> None:

@@ -80,14 +80,14 @@ def test_next_applies_budgets_from_the_last_frame(house_file, tmp_path):
 def test_next_on_frames_of_a_version_with_one_grid_uses_one_grid(house_file, tmp_path):
     frames = tmp_path / "frames"
     assert runner.invoke(app, ["capture", str(house_file), "--base-views", "--out", str(frames), *SMALL]).exit_code == 0
-    r = runner.invoke(app, ["next", str(frames), "--policy", "coverage", "--json"])
+    r = runner.invoke(app, ["next", str(frames), "--policy", "coverage", "--json", "--fly", "recon"])
     new = json.loads(r.stdout.strip())
     assert new["score_voxel_size_m"] > new["voxel_size_m"]  # the defaults: 1/200 and 1/500 of the diagonal
     doc = json.loads((frames / "transforms.json").read_text())
     for key in ("score_voxel_size", "score_grid_origin"):
         del doc["nbvplan"]["scene"][key]
     (frames / "transforms.json").write_text(json.dumps(doc))
-    r = runner.invoke(app, ["next", str(frames), "--policy", "coverage", "--json"])
+    r = runner.invoke(app, ["next", str(frames), "--policy", "coverage", "--json", "--fly", "recon"])
     assert r.exit_code == 0, r.output
     old = json.loads(r.stdout.strip())
     assert old["score_voxel_size_m"] == old["voxel_size_m"] == new["voxel_size_m"] and old["points"] == new["points"]
@@ -100,11 +100,11 @@ def test_next_without_scene_metadata_uses_the_clouds_box(house_file, tmp_path):
     doc = json.loads((frames / "transforms.json").read_text())
     del doc["nbvplan"]  # as a real capture would be: no mesh, no grid
     (frames / "transforms.json").write_text(json.dumps(doc))
-    r = runner.invoke(app, ["next", str(frames), "--policy", "coverage", "--json"])
+    r = runner.invoke(app, ["next", str(frames), "--policy", "coverage", "--json", "--fly", "recon"])
     assert r.exit_code == 0, r.output
     d = json.loads(r.stdout.strip())
     assert d["candidates"] == 120 and d["points"] > 0
-    r = runner.invoke(app, ["next", str(frames), "--policy", "coverage", "--json", "--center", "0,0,2", "--radius", "9"])
+    r = runner.invoke(app, ["next", str(frames), "--policy", "coverage", "--json", "--fly", "recon", "--center", "0,0,2", "--radius", "9"])
     d = json.loads(r.stdout.strip())
     assert d["center"] == pytest.approx([0, 0, 2], abs=1e-9) and d["radius_m"] == 9
     assert np.isclose(np.linalg.norm(np.array(d["next"]["position"]) - [0, 0, 2]), 9 * np.array([1.5, 2.0, 2.5])).any()
@@ -189,7 +189,7 @@ def test_next_reads_a_redwood_style_folder(house_file, tmp_path):
     (tmp_path / "trajectory.log").write_text("\n".join(log) + "\n")
     k: Intrinsics = scene.intrinsics
     (tmp_path / "intrinsic.json").write_text(json.dumps({"width": 64, "height": 64, "intrinsic_matrix": [k.fx, 0, 0, 0, k.fy, 0, k.cx, k.cy, 1]}))
-    r = runner.invoke(app, ["next", str(tmp_path), "--policy", "vin", "--json", "--top", "3"])
+    r = runner.invoke(app, ["next", str(tmp_path), "--policy", "vin", "--json", "--top", "3", "--fly", "recon"])
     assert r.exit_code == 0, r.output
     d = json.loads(r.stdout.strip())
     assert d["frames"] == 3 and d["points"] > 100 and len(d["ranking"]) == 3

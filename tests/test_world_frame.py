@@ -5,6 +5,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from nbvplan.budget import Budget
 from nbvplan.camera import Intrinsics, look_at
 from nbvplan.capture.frame import Frame, FrameSet
 from nbvplan.capture.simulated import SimulatedSensor
@@ -82,7 +83,7 @@ def test_cameras_alone_give_a_rough_up_and_one_frame_without_a_plane_asks_for_up
 def test_next_view_is_the_same_in_a_rotated_tilted_world(policy):
     fs = _capture(4, tilt_deg=10.0)
     q = _rotation(np.random.default_rng(7))
-    cfg = NextConfig(policy=policy, up="auto")
+    cfg = NextConfig(policy=policy, up="auto", budget=Budget(fly="recon"))  # shells around an object: through space not seen yet
     a = next_view(fs, cfg)
     b = next_view(_turned(fs, q), cfg)
     assert a.choice is not None and a.choice == b.choice
