@@ -54,6 +54,11 @@ def _cases(tmp: Path) -> list[list[str]]:
         ["plan", HOUSE, "--max-veiws", "5", "--out", out],
         ["plan", HOUSE, "--export", "kml", "--out", out],
         ["plan", HOUSE, "--clearance", "-1", "--out", out],
+        ["plan", HOUSE, "--fly", "anywhere", "--out", out],
+        ["plan", HOUSE, "--fly", "known-free", "--order", "tour", "--out", out],
+        ["plan", HOUSE, "--fly", "known-free", "--budget-mode", "tour", "--out", out],
+        ["plan", HOUSE, "--scene", "inside", "--out", out],
+        ["plan", HOUSE, "--scene", "interior", "--standoff", "-1", "--out", out],
         ["evaluate", str(tmp / "missing.obj"), "--out", out],
         ["evaluate", HOUSE, "--out", "/proc/nbvplan_x"],
         ["evaluate", HOUSE, "--policies", "vin,nope", "--out", out],
@@ -71,6 +76,10 @@ def _cases(tmp: Path) -> list[list[str]]:
         ["capture", HOUSE, "--out", out],
         ["capture", HOUSE, "--out", str(frames), "--base-views"],
         ["generate", "houses", "--count", "0", "--out", out],
+        ["generate", "rooms", "--count", "0", "--out", out],
+        ["generate", "rooms", "--furniture", str(tmp / "missing.obj"), "--out", out],
+        ["next", str(tmp / "depth_only"), "--scene", "outside"],
+        ["next", str(tmp / "depth_only"), "--standoff", "-2"],
         ["train", "fit", "--epochs", "abc"],
     ]
 
