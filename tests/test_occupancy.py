@@ -170,6 +170,13 @@ def test_a_known_free_plan_in_a_room_flies_only_through_known_free_space(room_sc
     result = plan(room_scene, make_scorer("volumetric"), 14, seed=0, budget=Budget(clearance_m=0.25, fly="known-free"))
     assert _replay_known_free(room_scene, result, 0.25) >= 1
     assert all(s.leg["clearance_mesh_m"] >= 0.25 for s in result.steps if s.leg)
+    # A leg whose straight line was not known free went around, and its flown length is what it cost.
+    routed = [(prev, s) for prev, s in zip(result.steps, result.steps[1:]) if "waypoints" in s.leg]
+    assert routed
+    pos = room_scene.candidates.positions
+    for prev, s in routed:
+        assert s.leg["length_m"] > np.linalg.norm(pos[s.candidate] - pos[prev.candidate]) + 1e-6
+        assert s.leg["travel_s"] == pytest.approx(s.leg["length_m"] / Budget().speed_mps)
 
 
 def test_a_known_free_plan_outside_never_enters_space_unknown_when_chosen():
