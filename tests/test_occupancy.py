@@ -210,3 +210,10 @@ def test_next_tells_an_interior_from_an_object_and_suggests_views_in_known_free_
         assert room_scene.sensor.distance(np.asarray(p)[None])[0] >= 0.25
     outside = _recorded(block_scene, [0, 1, 5])
     assert next_view(outside, NextConfig(policy="coverage")).scene_kind == "object"
+
+
+def test_next_warns_when_the_last_camera_stands_nearer_the_unknown_than_the_clearance(room_scene):
+    inside = _recorded(room_scene, np.flatnonzero(room_scene.candidates.shell == 0))
+    nv = next_view(inside, NextConfig(policy="random", scene="object", budget=Budget(clearance_m=3.0)))
+    assert any(n.startswith("the last camera stands") for n in nv.notes)
+    assert nv.done and "pass --fly recon" in nv.stop_reason  # shells around a room: none in known-free space

@@ -120,6 +120,8 @@ class NextView:
     """Where the legs may go (``recon`` or ``known-free``)."""
     occupancy: OccupancyMap | None = None
     """The occupancy map of the frames (level frame), when one was built."""
+    notes: list[str] = field(default_factory=list)
+    """Warnings about the plan for the user, one line each."""
     choice: int | None = None
     scores: np.ndarray | None = None
     """(C,) float64 scorer value of every candidate (nan where not eligible)."""
@@ -278,6 +280,14 @@ def next_view(fs: FrameSet, config: NextConfig = NextConfig(), scorer=None) -> N
         under = cands.positions[:, 2] <= ground_z + (budget.clearance_m or 0.0)
         state.visited = state.visited | under
         out.below_ground = int(under.sum())
+    if fly == "known-free" and occ is not None and budget.clearance_m:
+        here = float(occ.clearance(state.position[None])[0])
+        if here < budget.clearance_m:
+            out.notes.append(
+                f"the last camera stands {max(here, 0.0):.2f} m from space no frame has shown free, less than --clearance "
+                f"{budget.clearance_m:g}: legs keep at least {max(here, 0.0):.2f} m for their first {budget.clearance_m:g} m "
+                f"and {budget.clearance_m:g} m after that"
+            )
     reach = eligible_candidates(state, budget, spent, fly=fly)
     eligible = reach.mask
     hint = "; pass --fly recon to fly through space no frame has seen yet" if fly == "known-free" and config.budget.fly is None else ""
@@ -423,7 +433,7 @@ def next_document(nv: NextView, fs: FrameSet, config: NextConfig) -> dict:
         "budget": {"time_s": config.budget.time_s, "distance_m": config.budget.distance_m, "clearance_m": config.budget.clearance_m, "select": config.budget.select},
         "next": None if nv.choice is None else {**view(nv.choice), "intrinsics": c.intrinsics.to_dict(), "leg": _leg_document(nv.leg, to_input)},
         "ranking": [view(i) for i in nv.ranking],
-        "notes": list(fs.notes) + ([] if wf is None else list(wf.notes)),
+        "notes": list(fs.notes) + ([] if wf is None else list(wf.notes)) + list(nv.notes),
         "conventions": CONVENTIONS if wf is None or wf.identity else {**CONVENTIONS, "world": "the input's own world frame (its up: world_frame.up), metres"},
     }
     return json_safe(doc)
