@@ -108,14 +108,14 @@ class Budget:
         """The clearance, metres (0 when none is set)."""
         return self.clearance_m or 0.0
 
-    @property
-    def reach_m(self) -> float:
-        """The longest leg the time and distance budgets could allow at all, metres (inf without them)."""
+    def reach_left_m(self, spent: dict) -> float:
+        """The longest leg what is left of the time and distance budgets allows, metres (inf
+        without them); ``spent`` holds the seconds (``"s"``) and metres (``"m"``) flown so far."""
         out = np.inf
         if self.time_s is not None:
-            out = min(out, max(self.time_s - self.capture_s, 0.0) * self.speed_mps)
+            out = min(out, max(self.time_s - spent["s"] - self.capture_s, 0.0) * self.speed_mps)
         if self.distance_m is not None:
-            out = min(out, self.distance_m)
+            out = min(out, self.distance_m - spent["m"])
         return float(out)
 
     def tour_seconds(self, length: float, legs: int) -> float:

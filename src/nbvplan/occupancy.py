@@ -294,6 +294,12 @@ class OccupancyMap:
         out[ok] = best
         return out
 
+    def piece_clearance(self, start: np.ndarray, end: np.ndarray) -> float:
+        """Least :meth:`clearance` along the straight piece ``start -> end``, sampled every half voxel, metres."""
+        start, end = np.asarray(start, dtype=np.float64), np.asarray(end, dtype=np.float64)
+        n = max(2, int(np.ceil(float(np.linalg.norm(end - start)) / (0.5 * self.voxel))) + 1)
+        return float(self.clearance(start + np.linspace(0.0, 1.0, n)[:, None] * (end - start)).min())
+
     def segment_clear(self, start: np.ndarray, ends: np.ndarray, margin: float, from_vehicle: bool = False) -> np.ndarray:
         """``(C,) bool``: the straight leg ``start -> ends[i]`` stays in known-free space with at
         least ``margin`` metres to anything not known free (:meth:`clearance`), sampled every
@@ -325,20 +331,15 @@ class OccupancyMap:
         return Routes(self, np.asarray(start, dtype=np.float64), margin, max_length)
 
 
-ROUTE_VOXELS = 4_000_000
-"""The path search runs on the map coarsened by 2, 3, ... until it has at most this many cells."""
-
-
 class Routes:
     """Paths from one start through known-free space, keeping ``margin`` to anything not known free.
 
     One Dijkstra (scikit-image's ``MCP_Geometric``, 26-connected, geometric step lengths) runs over
-    the cells of a coarsened copy of the map (a cell is free when all its voxels are) whose centre
-    is at least ``margin`` from every cell not free (a distance transform, less half a cell
-    diagonal); it gives
-    every goal's path length at once (:meth:`lengths`, an upper bound on the flown length). A
+    the voxels whose centre is at least ``margin`` from every voxel not free (a distance transform,
+    less half a voxel diagonal); it gives every goal's path length at once (:meth:`lengths`, an upper bound on the flown length). A
     goal's path (:meth:`path`) is traced back, pulled straight wherever a straight piece keeps the
-    margin, and checked piece by piece at the map's own resolution (:meth:`OccupancyMap.segment_clear`).
+    margin, and checked piece by piece (:meth:`OccupancyMap.segment_clear`). Paths are traced only
+    to goals given to :meth:`lengths` first (the search stops once those are settled), or alone.
     """
 
     def __init__(self, occ: OccupancyMap, start: np.ndarray, margin: float, max_length: float) -> None:
@@ -346,15 +347,10 @@ class Routes:
         from skimage.graph import MCP_Geometric
 
         self.occ, self.start, self.margin, self.max_length = occ, start, float(margin), float(max_length)
-        f = max(1, math.ceil((occ.size / ROUTE_VOXELS) ** (1.0 / 3.0)))
-        self.factor, self.cell = f, f * occ.voxel
+        self.cell = occ.voxel
         free = occ.free_mask()
-        shape = tuple(-(-n // f) * f for n in occ.shape)
-        padded = np.zeros(shape, dtype=bool)
-        padded[tuple(slice(0, n) for n in occ.shape)] = free
-        coarse = padded.reshape(shape[0] // f, f, shape[1] // f, f, shape[2] // f, f).all(axis=(1, 3, 5))
-        d = distance_transform_edt(np.pad(coarse, 1, constant_values=False), sampling=self.cell)[1:-1, 1:-1, 1:-1]
-        ok = coarse & (d - 0.5 * math.sqrt(3.0) * self.cell >= margin)  # the cell's centre keeps the margin
+        d = distance_transform_edt(np.pad(free, 1, constant_values=False), sampling=self.cell)[1:-1, 1:-1, 1:-1]
+        ok = free & (d - 0.5 * math.sqrt(3.0) * self.cell >= margin)  # the voxel's centre keeps the margin
         self.cshape = ok.shape
         self.s_cell = self._cell(start[None])[0]
         self.found = self.s_cell is not None
@@ -373,7 +369,7 @@ class Routes:
             self.costs, _ = self.mcp.find_costs([self.s_cell], ends, find_all_ends=True, **self._kwargs)
 
     def _cell(self, points: np.ndarray) -> list:
-        """The coarse cell holding each point ``(N, 3)``, as an index tuple (None: outside)."""
+        """The voxel holding each point ``(N, 3)``, as an index tuple (None: outside)."""
         idx = np.floor((points - self.occ.origin) / self.cell).astype(np.int64)
         shape = np.asarray(self.cshape)
         return [tuple(int(v) for v in i) if np.all((i >= 0) & (i < shape)) else None for i in idx]

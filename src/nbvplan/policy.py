@@ -148,19 +148,7 @@ def plan(
 
     def leg_to(index: int, route: np.ndarray | None) -> dict:
         way = route if route is not None else np.stack([state.position, positions[index]])
-        pieces = list(zip(way[:-1], way[1:]))
-        length = float(sum(np.linalg.norm(b - a) for a, b in pieces))
-        leg = {
-            "length_m": length,
-            "travel_s": float(budget.leg_seconds(length)),
-            "clearance_recon_m": min(float(segment_clearance(a, b[None], recon.points, np.inf)[0]) for a, b in pieces),
-            "clearance_mesh_m": min(mesh_clearance(a, b) for a, b in pieces),
-        }
-        if fly == "known-free":
-            leg["clearance_known_free_m"] = min(_known_clearance(state.occupancy, a, b) for a, b in pieces)
-        if route is not None:
-            leg["waypoints"] = way[1:-1]
-        return leg
+        return leg_record(way, budget, recon.points, state.occupancy if fly == "known-free" else None, mesh_clearance)
 
     def capture(index: int, kind: str, score: float | None, score_s: float, route: np.ndarray | None = None) -> None:
         nonlocal travel, tour
@@ -202,16 +190,10 @@ def plan(
     route = None
     if fly == "known-free":  # the second base view: the nearest candidate the first one shows a way to
         reach = eligible(state, budget, spent, tour, fly)
-        second = -1
-        for i in np.argsort(np.where(reach.mask, reach.lengths, np.inf), kind="stable"):
-            if not reach.mask[i]:
-                break
-            flyable, route = reach.route(int(i))
-            if flyable:
-                second = int(i)
-                break
-        if second < 0:
+        picks = reach.best_flyable(np.where(reach.mask, -reach.lengths, -np.inf))
+        if not picks:
             return result(reach.reason or "known-free: no candidate reachable from the first view")
+        second, route = picks[0]
     capture(second, "base", None, 0.0, route)
     if len(recon) == 0:
         raise PlanningError("the base views saw nothing of the mesh; check the candidate poses")
@@ -229,15 +211,10 @@ def plan(
                 value = scores / np.maximum(added / budget.speed_mps + budget.capture_s, 1e-9)
             else:
                 value = scores / np.maximum(budget.leg_seconds(reach.lengths), 1e-9)
-        masked = np.where(~allowed | ~np.isfinite(value), -np.inf, value)
-        while True:
-            best = int(np.argmax(masked))
-            if not np.isfinite(masked[best]):
-                return result(reach.reason or "no candidate left with a finite score")
-            flyable, route = reach.route(best)
-            if flyable:
-                break
-            masked[best] = -np.inf  # its route does not keep the clearance at the map's resolution
+        picks = reach.best_flyable(np.where(~allowed | ~np.isfinite(value), -np.inf, value))
+        if not picks:
+            return result(reach.reason or "no candidate left with a finite score")
+        best, route = picks[0]
         capture(best, "nbv", float(scores[best]), time.perf_counter() - t, route)
     return result("max views reached")
 
@@ -268,6 +245,19 @@ class Reach:
             return True, None
         way = self.router.path(self.positions[index])
         return way is not None, way
+
+    def best_flyable(self, values: np.ndarray, count: int = 1) -> list[tuple[int, np.ndarray | None]]:
+        """Up to ``count`` candidates with a finite ``values (C,)``, the highest first (ties: the
+        lowest index), each one that can be flown to (:meth:`route`: a route that fails its
+        check passes the turn to the next), with its route's waypoints or None."""
+        out: list[tuple[int, np.ndarray | None]] = []
+        for i in np.argsort(-values, kind="stable"):
+            if not np.isfinite(values[i]) or len(out) == count:
+                break
+            flyable, way = self.route(int(i))
+            if flyable:
+                out.append((int(i), way))
+        return out
 
 
 def eligible(state: PlanState, budget: Budget, spent: dict, tour: TourBudget | None = None, fly: str = "recon") -> Reach:
@@ -312,10 +302,25 @@ def eligible(state: PlanState, budget: Budget, spent: dict, tour: TourBudget | N
     return out
 
 
-def _known_clearance(occ, start: np.ndarray, end: np.ndarray) -> float:
-    """Least known-free clearance bound along the straight piece ``start -> end`` (every half voxel), metres."""
-    n = max(2, int(np.ceil(float(np.linalg.norm(end - start)) / (0.5 * occ.voxel))) + 1)
-    return float(occ.clearance(start + np.linspace(0.0, 1.0, n)[:, None] * (end - start)).min())
+def leg_record(way: np.ndarray, budget: Budget, recon_points: np.ndarray, occ=None, mesh_clearance=None) -> dict:
+    """The leg flown along ``way (P, 3)`` (start first, then any waypoints, then the view):
+    ``length_m``, ``travel_s``, ``clearance_recon_m`` (to ``recon_points``), with
+    ``mesh_clearance`` (a piece's least distance to the true mesh) ``clearance_mesh_m``, with an
+    occupancy map ``occ`` ``clearance_known_free_m``, and the ``waypoints`` of a routed leg."""
+    pieces = list(zip(way[:-1], way[1:]))
+    length = float(sum(np.linalg.norm(b - a) for a, b in pieces))
+    leg = {
+        "length_m": length,
+        "travel_s": float(budget.leg_seconds(length)),
+        "clearance_recon_m": min(float(segment_clearance(a, b[None], recon_points, np.inf)[0]) for a, b in pieces),
+    }
+    if mesh_clearance is not None:
+        leg["clearance_mesh_m"] = min(mesh_clearance(a, b) for a, b in pieces)
+    if occ is not None:
+        leg["clearance_known_free_m"] = min(occ.piece_clearance(a, b) for a, b in pieces)
+    if len(way) > 2:
+        leg["waypoints"] = way[1:-1]
+    return leg
 
 
 def _known_free(state: PlanState, budget: Budget, spent: dict, reach: np.ndarray, length: np.ndarray):
@@ -336,12 +341,7 @@ def _known_free(state: PlanState, budget: Budget, spent: dict, reach: np.ndarray
     blocked = idx[~occ.segment_clear(state.position, positions[idx], margin, from_vehicle=True)]
     router = None
     if len(blocked):
-        left = budget.reach_m
-        if budget.time_s is not None:
-            left = min(left, max(budget.time_s - spent["s"] - budget.capture_s, 0.0) * budget.speed_mps)
-        if budget.distance_m is not None:
-            left = min(left, budget.distance_m - spent["m"])
-        router = occ.routes(state.position, margin, left)
+        router = occ.routes(state.position, margin, budget.reach_left_m(spent))
         length[blocked] = router.lengths(positions[blocked])
         reach[blocked] = np.isfinite(length[blocked])
         routed[blocked] = reach[blocked]

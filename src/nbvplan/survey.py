@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .budget import Budget, segment_clearance
+from .budget import Budget
 from .camera import CONVENTIONS, backproject
 from .candidates import CandidateSet, FreeSpaceConfig, ShellConfig, free_space_candidates, hemisphere_shells
 from .capture.frame import FrameSet
@@ -30,6 +30,7 @@ from .interest import Interest, object_of_interest, seen_from_inside
 from .io import json_safe
 from .occupancy import OccupancyMap, map_voxel_size
 from .policy import eligible as eligible_candidates
+from .policy import leg_record
 from .reconstruction import Reconstruction, VoxelGrid, grid_pair, observe_grids
 from .scene import SceneConfig
 from .scoring import make_scorer
@@ -236,7 +237,7 @@ def next_view(fs: FrameSet, config: NextConfig = NextConfig(), scorer=None) -> N
     margin = config.budget.margin_m
     occ = None
     if fly == "known-free" or kind == "interior" or scorer.needs_occupancy:
-        occ = _map(fs, center, radius, kind, shells, k, config, margin)
+        occ = _map(fs, center, radius, kind, shells, k, config)
     if config.candidates is not None:
         given = config.candidates
         cands = CandidateSet(np.einsum("ij,njk->nik", wf.matrix, given.poses), given.intrinsics, wf.to_level(given.targets), given.shell)
@@ -300,35 +301,17 @@ def next_view(fs: FrameSet, config: NextConfig = NextConfig(), scorer=None) -> N
     if budget.select == "gain-per-second":
         value = scores / np.maximum(budget.leg_seconds(reach.lengths), 1e-9)
     masked = np.where(~eligible | ~np.isfinite(value), -np.inf, value)
-    ranking, routes = [], {}
-    for i in np.argsort(-masked, kind="stable"):  # the best first, each checked flyable (its route, if it needs one)
-        if not np.isfinite(masked[i]) or len(ranking) == config.top:
-            break
-        flyable, route = reach.route(int(i))
-        if flyable:
-            ranking.append(int(i))
-            routes[int(i)] = route
-    if not ranking:
+    picks = reach.best_flyable(masked, config.top)  # the best first, each with its route if it needs one
+    if not picks:
         out.stop_reason = reach.reason or "no candidate left with a finite score"
         return out
-    best = ranking[0]
-    route = routes[best]
-    way = route if route is not None else np.stack([state.position, cands.positions[best]])
-    length = float(np.linalg.norm(np.diff(way, axis=0), axis=1).sum())
+    best, route = picks[0]
     out.done, out.stop_reason, out.choice = False, "", best
     out.scores = np.where(eligible, scores, np.nan)
-    out.ranking = ranking
-    out.routes = routes
-    out.leg = {
-        "length_m": length,
-        "travel_s": float(budget.leg_seconds(length)),
-        "clearance_recon_m": min(float(segment_clearance(a, b[None], recon.points, np.inf)[0]) for a, b in zip(way[:-1], way[1:])),
-    }
-    if occ is not None:
-        samples = np.concatenate([a + np.linspace(0.0, 1.0, 64)[:, None] * (b - a) for a, b in zip(way[:-1], way[1:])])
-        out.leg["clearance_known_free_m"] = float(occ.clearance(samples).min())
-    if route is not None:
-        out.leg["waypoints"] = route[1:-1]
+    out.ranking = [i for i, _ in picks]
+    out.routes = dict(picks)
+    way = route if route is not None else np.stack([state.position, cands.positions[best]])
+    out.leg = leg_record(way, budget, recon.points, occ)
     return out
 
 
@@ -343,7 +326,7 @@ def _scene_kind(fs: FrameSet, interest: Interest | None, config: NextConfig, rec
     return ("interior" if inside else "object"), f"auto: {why}"
 
 
-def _map(fs: FrameSet, center: np.ndarray, radius: float, kind: str, shells: ShellConfig, k, config: NextConfig, margin: float) -> OccupancyMap:
+def _map(fs: FrameSet, center: np.ndarray, radius: float, kind: str, shells: ShellConfig, k, config: NextConfig) -> OccupancyMap:
     """The occupancy map of the frames (level frame) over the box of the scan, the cameras and (an
     object's) shells; nothing is assumed free about the cameras."""
     points, _ = surface_samples(fs, stride=4)
