@@ -100,7 +100,7 @@ def _depth_images(points, voxel_size, poses, intrinsics: Intrinsics, device):
 
     from nbvplan.raster import nearest_point_index
 
-    idx = nearest_point_index(points, voxel_size, poses, intrinsics, device)
+    idx = torch.as_tensor(nearest_point_index(points, voxel_size, poses, intrinsics), device=device)
     pts = torch.as_tensor(np.asarray(points, dtype=np.float32), device=device)
     poses_t = torch.as_tensor(np.asarray(poses, dtype=np.float32), device=device)
     v, h, w = idx.shape
@@ -141,7 +141,7 @@ class CarvedSpace:
     def __init__(self, center: np.ndarray, radius: float, cells: int = 128, device=None) -> None:
         import torch
 
-        from nbvplan.raster import default_device
+        from nbvplan.model import default_device
 
         self.device = device or default_device()
         self.cells = int(cells)
@@ -251,7 +251,7 @@ def free_space_rays(
     import torch
 
     from nbvplan.features import raster_intrinsics
-    from nbvplan.raster import default_device
+    from nbvplan.model import default_device
 
     device = device or default_device()
     c = len(poses)

@@ -91,7 +91,8 @@ def cell_depth(state, config, device=None) -> np.ndarray:
     import torch
 
     from nbvplan.features import raster_intrinsics
-    from nbvplan.raster import default_device, nearest_point_index
+    from nbvplan.model import default_device
+    from nbvplan.raster import nearest_point_index
 
     scene, recon = state.scene, state.score_recon
     cs = scene.candidates
@@ -99,7 +100,7 @@ def cell_depth(state, config, device=None) -> np.ndarray:
     if len(recon.points) == 0:
         return np.full((c, g, g), np.inf, dtype=np.float32)
     device = device or default_device()
-    idx = nearest_point_index(recon.points, scene.score_voxel_size, cs.poses, raster_intrinsics(cs.intrinsics, r), device)
+    idx = torch.as_tensor(nearest_point_index(recon.points, scene.score_voxel_size, cs.poses, raster_intrinsics(cs.intrinsics, r)), device=device)
     pts = torch.as_tensor(np.asarray(recon.points, dtype=np.float32), device=device)
     poses = torch.as_tensor(np.asarray(cs.poses, dtype=np.float32), device=device)
     flat = idx.clamp_min(0).view(c, -1)

@@ -107,3 +107,31 @@ def test_empty_view_and_bad_sizes():
         view_features(behind, behind, np.ones(len(behind)), 2, 0.02, pose[None], np.zeros((1, 3)), k, FeatureConfig(30, 8))
 
 
+
+
+def test_pooled_features_equal_a_numpy_pooling_of_the_zbuffer(house_scene):
+    """The fused kernel's grids against gathering the z-buffer's points and pooling them in numpy."""
+    from nbvplan.raster import nearest_point_index
+    from nbvplan.state import PlanState
+
+    st = PlanState.start(house_scene, [0, 7, 13])
+    rec, cs = st.score_recon, house_scene.candidates
+    cfg = FeatureConfig(32, 8)
+    got = view_features(rec.points, rec.normals, rec.visibility, st.views, house_scene.score_voxel_size, cs.poses, cs.targets, cs.intrinsics, cfg)
+    idx = nearest_point_index(rec.points, house_scene.score_voxel_size, cs.poses, raster_intrinsics(cs.intrinsics, cfg.raster))
+    r, g, k = cfg.raster, cfg.grid, cfg.raster // cfg.grid
+    for c in range(0, len(cs.poses), 7):
+        rot, t = cs.poses[c, :3, :3], cs.poses[c, :3, 3]
+        dist = np.linalg.norm(cs.targets[c] - t)
+        m = idx[c]
+        cov = m >= 0
+        p = rec.points[m.clip(0)]
+        feats = np.concatenate([rec.normals[m.clip(0)] @ rot, (rec.visibility[m.clip(0)] / st.views)[..., None], (((p - t) @ rot[:, 2]) / dist)[..., None]], axis=2)
+        cells = lambda a: a.reshape(g, k, g, k, *a.shape[2:]).sum(axis=(1, 3))  # noqa: E731
+        n = cells(cov.astype(float))
+        mean = cells(feats * cov[..., None]) / np.maximum(n, 1)[..., None]
+        var = np.maximum(cells(feats**2 * cov[..., None]) / np.maximum(n, 1)[..., None] - mean**2, 0)
+        want = np.concatenate([mean, (n / k**2)[..., None], var], axis=2).transpose(2, 0, 1)
+        assert np.allclose(got.grid[c], want, atol=1e-6), np.abs(got.grid[c] - want).max()
+        assert np.array_equal(got.empty[c] * r * r, hull_counts(cov[None])[0].astype(np.float32))
+    assert got.grid[:, 5].max() == 1.0

@@ -1,9 +1,8 @@
 import numpy as np
 import pytest
-import torch
 
 from nbvplan.errors import InputError
-from nbvplan.raster import coverage_counts, nearest_point_index, splat
+from nbvplan.raster import coverage_counts, nearest_point_index
 from nbvplan.scoring import SCORERS, make_scorer
 from nbvplan.scoring.oracle import naive_rri
 from nbvplan.state import PlanState
@@ -13,14 +12,35 @@ def _state(scene, views):
     return PlanState.start(scene, views)
 
 
+def _footprint_pixels(points, voxel, pose, k):
+    """Reference splat, one point at a time in numpy: ``{point: [flat pixel, ...]}`` and each point's depth.
+
+    The float32 arithmetic is the kernels' term by term (``(p - t) @ R``, ``u = fx * x / z + cx``),
+    so the footprints agree to the pixel; the loops are plain Python.
+    """
+    f = np.float32
+    p = np.asarray(points, dtype=f)
+    rot, t = np.asarray(pose, dtype=f)[:3, :3], np.asarray(pose, dtype=f)[:3, 3]
+    d = p - t
+    x, y, z = (d[:, 0] * rot[0, a] + d[:, 1] * rot[1, a] + d[:, 2] * rot[2, a] for a in range(3))
+    near = f(1e-3)
+    zc = np.maximum(z, near)
+    u, v = f(k.fx) * x / zc + f(k.cx), f(k.fy) * y / zc + f(k.cy)
+    s = np.maximum(f(0.5 * voxel * k.fx) / zc, f(0.5))
+    pixels = {}
+    for m in np.flatnonzero(z > near):
+        cols = [i for i in range(int(np.ceil(u[m] - s[m])), int(np.floor(u[m] + s[m])) + 1) if 0 <= i < k.width]
+        rows = [j for j in range(int(np.ceil(v[m] - s[m])), int(np.floor(v[m] + s[m])) + 1) if 0 <= j < k.height]
+        if cols and rows:
+            pixels[int(m)] = [j * k.width + i for j in rows for i in cols]
+    return pixels, z
+
+
 def _brute_coverage(points, voxel, poses, k):
-    npix = k.width * k.height
     out = np.zeros(len(poses), dtype=np.int64)
-    for c0, c1, pieces in splat(points, voxel, poses, k, torch.device("cpu")):
-        occ = torch.zeros((c1 - c0) * npix, dtype=torch.bool)
-        for cam, pixel, _, _ in pieces:
-            occ[cam * npix + pixel] = True
-        out[c0:c1] = occ.view(c1 - c0, -1).sum(1).numpy()
+    for c, pose in enumerate(poses):
+        pixels, _ = _footprint_pixels(points, voxel, pose, k)
+        out[c] = len({q for px in pixels.values() for q in px})
     return out
 
 
@@ -61,17 +81,17 @@ def test_zbuffer_keeps_the_nearest_point(block_scene):
     pts = st.recon.points
     idx = nearest_point_index(pts, block_scene.voxel_size, cs.poses[:3], cs.intrinsics)
     for c in range(3):
-        z = (pts - cs.poses[c, :3, 3]) @ cs.poses[c, :3, 2]
-        for c0, c1, pieces in splat(pts, block_scene.voxel_size, cs.poses[c : c + 1], cs.intrinsics):
-            best = {}
-            for _, pixel, point, _ in pieces:
-                for p, q in zip(pixel.tolist(), point.tolist()):
-                    if p not in best or z[q] < z[best[p]] - 1e-6:
-                        best[p] = q
+        pixels, z = _footprint_pixels(pts, block_scene.voxel_size, cs.poses[c], cs.intrinsics)
+        best = {}
+        for point, px in pixels.items():
+            for q in px:
+                if q not in best or z[point] < z[best[q]]:
+                    best[q] = point
         flat = idx[c].reshape(-1)
-        got = flat[list(best)].numpy()
-        assert np.allclose(z[got], z[list(best.values())], atol=2e-6)
-        assert (flat >= 0).sum().item() == len(best)
+        assert set(np.flatnonzero(flat >= 0).tolist()) == set(best)
+        got = flat[list(best)]
+        assert np.array_equal(z[got], z[list(best.values())])  # the nearest depth wins (ties: either point)
+        assert got.max() > 0
 
 
 @pytest.mark.parametrize("scene_name", ["house_scene", "block_scene", "rock_scene", "two_grid_scene", "samples_accuracy_scene"])

@@ -28,6 +28,13 @@ from .io import write_json_atomic
 FORMAT = "nbvplan-vin-1"
 
 
+def default_device():
+    """Where the network runs: CUDA when torch sees it, else the CPU."""
+    import torch
+
+    return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+
+
 @dataclass(frozen=True)
 class VINConfig:
     """Sizes of the network (paper: hidden 256, embed 256, MLP hidden 256, 15 classes)."""

@@ -24,9 +24,8 @@ from .features import FeatureConfig
 from .houses import generate_house, write_mesh
 from .io import write_atomic
 from .mesh_files import sample_meshes
-from .model import VINBundle, VINConfig, build_model, coral_loss, expected_rank, networks, save_weights
+from .model import VINBundle, VINConfig, build_model, coral_loss, default_device, expected_rank, networks, save_weights
 from .parallel import run_tasks
-from .raster import default_device
 from .scene import SceneConfig
 
 # torch is imported inside the functions that use it: importing this module (as the CLI does) stays fast.

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..raster import CoverageRaster
+from ..raster import coverage_counts
 from .base import Scorer
 
 
@@ -19,16 +19,8 @@ class CoverageScorer(Scorer):
 
     name = "coverage"
 
-    def __init__(self, device=None) -> None:
-        self.device = device
-
-    def reset(self, scene, seed: int) -> None:
-        self.raster = CoverageRaster(scene.candidates.intrinsics, self.device)
-
     def score(self, state) -> np.ndarray:
         scene = state.scene
         k = scene.candidates.intrinsics
-        if getattr(self, "raster", None) is None or self.raster.intrinsics != k:
-            self.reset(scene, 0)
-        covered = self.raster.counts(state.score_recon.points, scene.score_voxel_size, scene.candidates.poses)
+        covered = coverage_counts(state.score_recon.points, scene.score_voxel_size, scene.candidates.poses, k)
         return (k.width * k.height - covered).astype(np.float64)

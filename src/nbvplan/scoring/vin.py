@@ -7,8 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from ..features import candidate_features
-from ..model import check_weights, load_weights, score_features
-from ..raster import default_device
+from ..model import check_weights, default_device, load_weights, score_features
 from .base import Scorer
 
 
@@ -25,7 +24,7 @@ class VINScorer(Scorer):
     """Expected rank of VIN's CORAL output for every candidate (higher: larger predicted improvement).
 
     ``weights``: a ``.safetensors`` file with its ``.json`` beside it (default: the shipped ones);
-    ``device``: where the network and the z-buffer run (default: CUDA when torch sees it).
+    ``device``: where the network runs (default: CUDA when torch sees it); the features are computed on the CPU.
     """
 
     name = "vin"
@@ -38,7 +37,7 @@ class VINScorer(Scorer):
 
     @property
     def device(self):
-        """Where the network and the z-buffer run (CUDA when torch sees it, unless given)."""
+        """Where the network runs (CUDA when torch sees it, unless given)."""
         if self._device is None:
             self._device = default_device()
         return self._device
@@ -51,5 +50,5 @@ class VINScorer(Scorer):
         return self._bundle
 
     def score(self, state) -> np.ndarray:
-        feats = candidate_features(state, self.bundle.features, self.device)
+        feats = candidate_features(state, self.bundle.features)
         return score_features(self.bundle, feats.grid, feats.empty, feats.base, self.device)
