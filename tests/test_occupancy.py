@@ -217,3 +217,39 @@ def test_next_warns_when_the_last_camera_stands_nearer_the_unknown_than_the_clea
     nv = next_view(inside, NextConfig(policy="random", scene="object", budget=Budget(clearance_m=3.0)))
     assert any(n.startswith("the last camera stands") for n in nv.notes)
     assert nv.done and "pass --fly recon" in nv.stop_reason  # shells around a room: none in known-free space
+
+
+def test_next_inside_a_room_plans_over_the_room_and_around_a_table_the_cameras_looked_at():
+    """Cameras walking a circle in a room and looking around it: the room is the scanned scene, and
+    ``next`` plans an interior over all of it (not over the table their optical axes pass nearest),
+    leaving from the last camera, which stands where no frame saw (the space it stood in is free).
+    The same cameras all looking down at the table: the table is the object of interest."""
+    import trimesh
+
+    from nbvplan.camera import Intrinsics, look_at
+    from nbvplan.capture.simulated import SimulatedSensor
+    from nbvplan.mesh import from_arrays
+    from nbvplan.primitives import solid_box
+
+    walls = [solid_box(lo, hi) for lo, hi in [
+        ((-3, -3, -0.2), (3, 3, 0.0)), ((-3, -3, 2.6), (3, 3, 2.8)),  # floor, ceiling
+        ((-3.2, -3, 0), (-3, 3, 2.6)), ((3, -3, 0), (3.2, 3, 2.6)), ((-3, -3.2, 0), (3, -3, 2.6)), ((-3, 3, 0), (3, 3.2, 2.6)),
+    ]]
+    both = trimesh.util.concatenate([*walls, solid_box((-0.5, -0.4, 0.0), (0.5, 0.4, 0.75))])
+    sensor = SimulatedSensor(from_arrays(both.vertices, both.faces, "room_with_table"))
+    k = Intrinsics.from_fov(128, 96, 70.0)
+    turns = np.linspace(0.0, 1.6 * np.pi, 8)
+    ring = [np.array([1.2 * np.cos(a), 1.2 * np.sin(a), 1.4]) for a in turns]
+    ahead = [np.array([-np.sin(a + 0.4), np.cos(a + 0.4), -0.1]) for a in turns]  # walking on, looking a little outwards
+    around = [sensor.render(look_at(p, p + d), k) for p, d in zip(ring, ahead)]
+    nv = next_view(FrameSet(around, Path("recorded")), NextConfig(policy="coverage", budget=Budget(clearance_m=0.2)))
+    assert nv.scene_kind == "interior" and nv.interest.method == "scanned scene"
+    lo, hi = nv.interest.box
+    assert np.all(hi[:2] - lo[:2] > 5.0)  # the room, not the 1 m table
+    assert not nv.done, nv.stop_reason
+    assert nv.leg["clearance_known_free_m"] >= 0.2 - 1e-9
+    at_table = [sensor.render(look_at(p, np.array([0.0, 0.0, 0.5])), k) for p in ring]
+    nt = next_view(FrameSet(at_table, Path("recorded")), NextConfig(policy="coverage", budget=Budget(clearance_m=0.2)))
+    assert nt.scene_kind == "object" and nt.interest.method == "look-at part"
+    lo, hi = nt.interest.box
+    assert np.all(hi[:2] - lo[:2] < 1.5)  # the table

@@ -13,6 +13,9 @@ the connected part of the scan above the ground that lies nearest the point the 
    26-connected components (SciPy); the component holding at least :data:`MIN_PART_SHARE` of the
    samples with the sample nearest the look-at point is the object. Its bounding box gives the
    shells' centre and radius.
+4. **Inside or outside.** The largest part is the scanned scene (a room's walls and ceiling
+   join into one). When most cameras stand inside its box the capture was made from inside, and
+   an interior plans over that whole box rather than the object the cameras happened to look at.
 
 ``--roi`` (a box) or ``--center``/``--radius`` replace the choice. Everything here works in the
 level frame (:mod:`nbvplan.world_frame`).
@@ -49,6 +52,14 @@ class Interest:
     """(3,) float64 the cameras' look-at point, when it was used."""
     box: tuple[np.ndarray, np.ndarray] | None = None
     """``(3,), (3,) float64`` corners of its bounding box, when it was found in the scan."""
+    scene: tuple[np.ndarray, np.ndarray] | None = None
+    """``(3,), (3,) float64`` corners of the box of the scanned scene: the largest part above the
+    ground, down to the ground (a room's walls and ceiling), when the parts were found."""
+
+    def as_scene(self) -> "Interest":
+        """The scanned scene as the region of interest (an interior): its box, centre and radius."""
+        lo, hi = self.scene
+        return Interest(0.5 * (lo + hi), 0.5 * float(np.linalg.norm(hi - lo)), "scanned scene", self.look_at, self.scene, self.scene)
 
 
 def look_at_point(fs: FrameSet, points: np.ndarray) -> np.ndarray:
@@ -92,26 +103,32 @@ def object_of_interest(fs: FrameSet, points: np.ndarray, ground_z: float | None)
     target = look_at_point(fs, points)
     keep = points if ground_z is None else points[points[:, 2] - ground_z > GROUND_MARGIN * voxel]
     if len(keep) < 10:
-        return Interest(0.5 * (lo + hi), 0.5 * float(np.linalg.norm(hi - lo)), "scan box", target, (lo, hi))
+        return Interest(0.5 * (lo + hi), 0.5 * float(np.linalg.norm(hi - lo)), "scan box", target, (lo, hi), (lo, hi))
     labels = _components(keep, voxel)
     sizes = np.bincount(labels)
     big = sizes[labels] >= MIN_PART_SHARE * len(keep)
     d = np.linalg.norm(keep - target, axis=1)
     d[~big] = np.inf
-    part = keep[labels == labels[int(np.argmin(d))]]
-    plo, phi = part.min(axis=0), part.max(axis=0)
-    if ground_z is not None:
-        plo[2] = min(plo[2], ground_z)
-    return Interest(0.5 * (plo + phi), max(0.5 * float(np.linalg.norm(phi - plo)), voxel), "look-at part", target, (plo, phi))
+
+    def part_box(label: int) -> tuple[np.ndarray, np.ndarray]:
+        part = keep[labels == label]
+        plo, phi = part.min(axis=0), part.max(axis=0)
+        if ground_z is not None:
+            plo[2] = min(plo[2], ground_z)
+        return plo, phi
+
+    plo, phi = part_box(int(labels[int(np.argmin(d))]))
+    scene = part_box(int(np.argmax(sizes)))
+    return Interest(0.5 * (plo + phi), max(0.5 * float(np.linalg.norm(phi - plo)), voxel), "look-at part", target, (plo, phi), scene)
 
 
 def seen_from_inside(fs: FrameSet, interest: Interest) -> tuple[bool, str]:
     """Whether the capture was made from inside the scene (a room, a hall): most cameras stand
-    inside the box of the object of interest, below its top. Returns the decision and a sentence
-    saying how it was made (level frame)."""
-    if interest.box is None:
+    inside the box of the scanned scene (the largest part above the ground: a room's walls and
+    ceiling), below its top. Returns the decision and a sentence saying how it was made (level frame)."""
+    if interest.scene is None:
         return False, "the object was given, not found: object"
-    lo, hi = interest.box
+    lo, hi = interest.scene
     p = fs.positions
     inside = np.all((p >= lo) & (p <= hi), axis=1)
     n = int(inside.sum())

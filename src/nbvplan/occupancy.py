@@ -14,10 +14,10 @@ depth max-pooled over windows of a few fixed sizes). The strict one (recorded fr
 measured ray through a window holding the voxel's whole image must cross it (the depth min-pooled
 over the pixels with a return), and at least half of the window's pixels must have measured one,
 so every point of a free voxel lies in front of the surface measured about it. Either way a pixel
-without a return frees nothing. With a ``body_radius`` (simulated plans), the camera's own position is taken as
-free: a ball of that radius plus three voxels about it is marked so (the vehicle was there),
-except where a surface was measured. Without one (recorded frames) nothing is assumed: the space
-about a camera is free only where another frame saw it so.
+without a return frees nothing. With a ``body_radius``, the camera's own position is taken as
+free: a ball of that radius about it is marked so (the vehicle was there), except where a surface
+was measured. Simulated plans use twice the clearance plus three voxels; recorded frames
+0.2 m plus one voxel, the space a hand-held camera or a small drone takes up.
 
 Safety queries (:meth:`OccupancyMap.clearance`, :meth:`OccupancyMap.segment_clear`,
 :class:`Routes`) count occupied *and* unknown voxels as obstacles: a vehicle flying by
@@ -45,6 +45,10 @@ CLAMP = (-2.0, 3.5)
 """Log-odds clamping bounds (OctoMap's defaults: p 0.12 and 0.97)."""
 
 POOL_RADII = (0, 1, 2, 3, 4, 6, 8, 11, 16, 22, 32, 45, 64)
+
+TIGHT_COST = 4.0
+"""Cost per metre of a route step through a voxel that keeps the margin with less than a voxel
+diagonal to spare (a wider corridor costs 1)."""
 
 STRICT_SHARE = 0.5
 """The strict rule frees a voxel only where at least this share of the pixels of its image measured a depth."""
@@ -78,20 +82,23 @@ class OccupancyMap:
     voxel : float
         Voxel edge, metres. Voxel ``(i, j, k)`` spans ``lo + voxel * [i, i+1) x ...``.
     body_radius : float, optional
-        Radius of the ball about each camera position that is marked free, metres (plus three
-        voxels); None: none is.
+        Radius of the ball about each camera position that is marked free, metres (plus
+        ``body_pad`` voxels); None: none is.
+    body_pad : float
+        Voxels added to ``body_radius`` (3 in simulated plans, 1 for recorded frames).
     strict : bool
         Free only what every ray through a voxel's image shows free (recorded frames), instead of
         OctoMap's rule (some ray crosses it; simulated plans).
     """
 
-    def __init__(self, lo: np.ndarray, hi: np.ndarray, voxel: float, body_radius: float | None = None, strict: bool = False) -> None:
+    def __init__(self, lo: np.ndarray, hi: np.ndarray, voxel: float, body_radius: float | None = None, strict: bool = False, body_pad: float = 3.0) -> None:
         if not np.isfinite(voxel) or voxel <= 0:
             raise PlanningError(f"occupancy voxel {voxel} is not a positive length")
         self.origin = np.asarray(lo, dtype=np.float64).reshape(3)
         self.voxel = float(voxel)
         self.shape = tuple(int(n) for n in np.maximum(np.ceil((np.asarray(hi, float) - self.origin) / voxel), 1).astype(int))
         self.body_radius = body_radius
+        self.body_pad = float(body_pad)
         self.strict = strict
         self.logodds = np.zeros(self.shape, dtype=np.float32)
         """(X, Y, Z) float32 log-odds of occupancy; 0 where no image has updated the voxel."""
@@ -218,13 +225,13 @@ class OccupancyMap:
         return out
 
     def _body(self, position: np.ndarray) -> np.ndarray:
-        """``(X*Y*Z,) bool``: voxels within ``body_radius`` of a camera position (and the one holding it)."""
+        """``(X*Y*Z,) bool``: voxels within ``body_radius`` plus ``body_pad`` voxels of a camera position (and the one holding it)."""
         out = np.zeros(self.size, dtype=bool)
         idx, inside = self.index(np.asarray(position, dtype=np.float64)[None])
         if inside[0]:
             out[np.ravel_multi_index(tuple(idx[0]), self.shape)] = True
         d = np.linalg.norm(self.centres() - np.asarray(position, dtype=np.float32), axis=1)
-        out |= d <= self.body_radius + 3.0 * self.voxel
+        out |= d <= self.body_radius + self.body_pad * self.voxel
         return out
 
     @classmethod
@@ -232,8 +239,9 @@ class OccupancyMap:
         """A map of the box ``lo``..``hi`` from recorded frames (each a
         :class:`~nbvplan.capture.frame.Frame`, level frame), carved by the strict rule: every valid
         depth pixel is a hit, the depth min-pooled 2 x 2 carves the free space; a pixel without a
-        return frees nothing."""
-        occ = cls(lo, hi, voxel, body_radius, strict=True)
+        return frees nothing. ``body_radius``: the ball about each camera (plus one voxel) taken as
+        free where no surface was measured in it, the space the camera stood in."""
+        occ = cls(lo, hi, voxel, body_radius, strict=True, body_pad=1.0)
         for f in frames:
             depth, k = pooled_depth(np.where(f.depth > 0, f.depth, 0.0), f.intrinsics)
             occ.integrate(depth, f.pose, k, backproject(f.depth, f.pose, f.intrinsics)[0])
@@ -335,8 +343,10 @@ class Routes:
     """Paths from one start through known-free space, keeping ``margin`` to anything not known free.
 
     One Dijkstra (scikit-image's ``MCP_Geometric``, 26-connected, geometric step lengths) runs over
-    the voxels whose centre is at least ``margin`` from every voxel not free (a distance transform,
-    less half a voxel diagonal); it gives every goal's path length at once (:meth:`lengths`, an upper bound on the flown length). A
+    the voxels whose centre is at least ``margin`` (and half a voxel) from every voxel not free (a
+    distance transform, less half a voxel diagonal), steps through voxels with less than another
+    voxel diagonal to spare costing :data:`TIGHT_COST` times their length; it gives every goal's
+    path cost at once (:meth:`lengths`, an upper bound on the flown length). A
     goal's path (:meth:`path`) is traced back, pulled straight wherever a straight piece keeps the
     margin, and checked piece by piece (:meth:`OccupancyMap.segment_clear`). Paths are traced only
     to goals given to :meth:`lengths` first (the search stops once those are settled), or alone.
@@ -350,14 +360,20 @@ class Routes:
         self.cell = occ.voxel
         free = occ.free_mask()
         d = distance_transform_edt(np.pad(free, 1, constant_values=False), sampling=self.cell)[1:-1, 1:-1, 1:-1]
-        ok = free & (d - 0.5 * math.sqrt(3.0) * self.cell >= margin)  # the voxel's centre keeps the margin
+        # Safe cells keep margin + a quarter voxel + half a diagonal at their centre, so every straight step
+        # between neighbours passes segment_clear; tight cells keep only the margin (and half a voxel) at their
+        # centre and cost TIGHT_COST per step, so that routes use them only where nothing wider leads on
+        # (a step through them may fail the piece-by-piece check of the route afterwards).
+        clear = d - 0.5 * math.sqrt(3.0) * self.cell
+        ok = free & (clear >= max(margin, 0.5 * self.cell))
+        safe = free & (clear >= margin + (0.25 + 0.5 * math.sqrt(3.0)) * self.cell)
         self.cshape = ok.shape
         self.s_cell = self._cell(start[None])[0]
         self.found = self.s_cell is not None
         if not self.found:
             return
-        ok[self.s_cell] = True  # the vehicle is where it is
-        self.mcp = MCP_Geometric(np.where(ok, 1.0, np.inf), fully_connected=True)
+        ok[self.s_cell] = safe[self.s_cell] = True  # the vehicle is where it is
+        self.mcp = MCP_Geometric(np.where(safe, 1.0, np.where(ok, TIGHT_COST, np.inf)), fully_connected=True)
         kwargs = {"max_cost": max_length / self.cell + 2.0} if np.isfinite(max_length) else {}
         self.costs = None
         self._kwargs = kwargs

@@ -39,6 +39,9 @@ from .world_frame import WorldFrame, surface_samples, world_frame
 
 DEFAULT_VOXEL_REL = SceneConfig.voxel_rel
 DEFAULT_SCORE_VOXEL_REL = SceneConfig.score_voxel_rel
+CAMERA_BODY_M = 0.2
+"""Recorded frames: the space the camera stood in is free, a ball of this radius (plus one map
+voxel) about each camera centre, except where a surface was measured (the sensor was there)."""
 
 
 @dataclass(frozen=True)
@@ -177,13 +180,18 @@ def _geometry(level: FrameSet, wf: WorldFrame, config: NextConfig) -> tuple[np.n
     if meta and wf.identity and all(v is None for v in settings):
         return (*_meta_geometry(level, meta, config.shells), None)
     interest = _interest(level, wf, config)
+    return (*_grids(interest, config), config.shells or ShellConfig(), interest)
+
+
+def _grids(interest: Interest, config: NextConfig) -> tuple[np.ndarray, float, VoxelGrid, VoxelGrid]:
+    """Centre, radius, reconstruction grid and planning grid about the region of interest (level frame)."""
     center, radius = interest.center, interest.radius
     if not np.isfinite(radius) or radius <= 0:
         raise InputError(f"radius {radius} is not a positive length; give --radius in metres")
     voxel = config.voxel if config.voxel is not None else 2.0 * radius * DEFAULT_VOXEL_REL
     score = config.score_voxel if config.score_voxel is not None else 2.0 * radius * DEFAULT_SCORE_VOXEL_REL
     grid, score_grid = grid_pair(center - radius, voxel, score)
-    return center, radius, grid, score_grid, config.shells or ShellConfig(), interest
+    return center, radius, grid, score_grid
 
 
 def _cloud_box(fs: FrameSet) -> tuple[np.ndarray, np.ndarray]:
@@ -229,6 +237,9 @@ def next_view(fs: FrameSet, config: NextConfig = NextConfig(), scorer=None) -> N
     k = fs.frames[-1].intrinsics
     recorded = not fs.meta.get("scene")
     kind, method = _scene_kind(fs, interest, config, recorded)
+    if kind == "interior" and interest is not None and interest.scene is not None and interest.method == "look-at part":
+        interest = interest.as_scene()  # inside, the region is the whole scanned scene, not what the cameras looked at
+        center, radius, grid, score_grid = _grids(interest, config)
     fly = config.budget.fly or ("known-free" if recorded and fs.cloud is None else "recon")
     if fly == "known-free" and fs.cloud is not None:
         raise InputError("--fly known-free needs depth frames to tell free space from unknown; a partial scan has none: give --fly recon")
@@ -328,7 +339,7 @@ def _scene_kind(fs: FrameSet, interest: Interest | None, config: NextConfig, rec
 
 def _map(fs: FrameSet, center: np.ndarray, radius: float, kind: str, shells: ShellConfig, k, config: NextConfig) -> OccupancyMap:
     """The occupancy map of the frames (level frame) over the box of the scan, the cameras and (an
-    object's) shells; nothing is assumed free about the cameras."""
+    object's) shells; the space each camera stood in is free (:data:`CAMERA_BODY_M`)."""
     points, _ = surface_samples(fs, stride=4)
     boxes = [points, fs.positions]
     if kind == "object":
@@ -337,7 +348,7 @@ def _map(fs: FrameSet, center: np.ndarray, radius: float, kind: str, shells: She
     hi = np.max([b.max(axis=0) for b in boxes], axis=0)
     voxel = map_voxel_size(lo, hi, config.map_voxel if config.map_voxel is not None else 2.0 * radius / 150.0)
     lo, hi = lo - 2.0 * voxel, hi + 2.0 * voxel
-    return OccupancyMap.from_frames(fs.frames, lo, hi, map_voxel_size(lo, hi, voxel))
+    return OccupancyMap.from_frames(fs.frames, lo, hi, map_voxel_size(lo, hi, voxel), body_radius=CAMERA_BODY_M)
 
 
 def _free_positions(occ: OccupancyMap, wf: WorldFrame, standoff: float) -> np.ndarray:
