@@ -260,3 +260,37 @@ def test_roi_and_named_up_in_the_cli(frames, tmp_path):
     assert np.allclose(d["object"]["center"], [0, 0, 0.75], atol=0.15) and 1.0 < d["object"]["radius_m"] < 2.0
     code, out = _cli([*args, "--roi", "1,1,1,0,0,0"])
     assert code == 2 and "each min below its max" in out
+
+
+def _next_json(folder, *extra):
+    r = runner.invoke(app, ["next", str(folder), "--poses", "poses.txt", "--intrinsics", _intr(), "--policy", "coverage", "--fly", "recon", "--json", *extra])
+    assert r.exit_code == 0, r.output
+    return r.output.strip().splitlines()[-1]
+
+
+def test_next_keeps_the_frames_normals_in_a_cache_that_never_changes_the_answer(frames, tmp_path):
+    from nbvplan.capture.noise import normals_from_depth
+    from nbvplan.capture.normal_cache import CACHE_DIR
+
+    cache = tmp_path / CACHE_DIR / "normals"
+    _plain(tmp_path, frames, [_tum_line(f.pose) for f in frames])
+    plain = _next_json(tmp_path, "--no-cache")
+    assert not cache.exists()  # --no-cache writes nothing
+    first = _next_json(tmp_path)
+    assert len(list(cache.glob("*.npy"))) == N
+    assert _next_json(tmp_path) == first == plain  # from the cache: the same answer to the byte
+    fs = read_frames(tmp_path, ReadOptions(poses="poses.txt", intrinsics=_intr(), cache=True))
+    assert fs.normal_cache.hits == N and not fs.normal_cache.pending
+    for f in fs.frames:
+        assert np.array_equal(f.normals, normals_from_depth(f.depth, f.pose, f.intrinsics))
+    # A frame rewritten with other depth is computed again; its old entry goes once next succeeded.
+    _write_depth(tmp_path / "depth" / "3.png", frames[3].depth * 1.01, 1000.0)
+    changed = _next_json(tmp_path)
+    assert len(list(cache.glob("*.npy"))) == N
+    assert changed == _next_json(tmp_path, "--no-cache")
+    # A refused call leaves the cache as it was.
+    before = sorted(p.name for p in cache.glob("*.npy"))
+    _write_depth(tmp_path / "depth" / "5.png", frames[6].depth * 0.97, 1000.0)
+    r = runner.invoke(app, ["next", str(tmp_path), "--poses", "poses.txt", "--intrinsics", _intr(), "--policy", "coverage", "--top", "0"])
+    assert r.exit_code == 2
+    assert sorted(p.name for p in cache.glob("*.npy")) == before

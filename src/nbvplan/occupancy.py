@@ -230,8 +230,15 @@ class OccupancyMap:
         idx, inside = self.index(np.asarray(position, dtype=np.float64)[None])
         if inside[0]:
             out[np.ravel_multi_index(tuple(idx[0]), self.shape)] = True
-        d = np.linalg.norm(self.centres() - np.asarray(position, dtype=np.float32), axis=1)
-        out |= d <= self.body_radius + self.body_pad * self.voxel
+        reach = self.body_radius + self.body_pad * self.voxel
+        lo, _ = self.index(np.asarray(position, dtype=np.float64)[None] - reach - self.voxel)
+        hi, _ = self.index(np.asarray(position, dtype=np.float64)[None] + reach + self.voxel)
+        lo, hi = np.clip(lo[0], 0, self.shape), np.clip(hi[0] + 1, 0, self.shape)
+        if np.any(hi <= lo):
+            return out
+        near = np.ravel_multi_index(np.ix_(*(np.arange(a, b) for a, b in zip(lo, hi))), self.shape).ravel()  # the box about it
+        d = np.linalg.norm(self.centres()[near] - np.asarray(position, dtype=np.float32), axis=1)
+        out[near[d <= reach]] = True
         return out
 
     @classmethod

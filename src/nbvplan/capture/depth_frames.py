@@ -10,12 +10,12 @@ from ..errors import InputError
 from .depth_files import read_color, read_depth
 from .frame import Frame
 from .intrinsics import parse_intrinsics
-from .noise import normals_from_depth
+from .normal_cache import NormalCache
 
 
 def depth_frames(
     depth_paths: list[Path], poses: np.ndarray, colors: list[Path | None], intrinsics: str, depth_scale: float,
-    base: Path, wheres: list[str],
+    base: Path, wheres: list[str], cache: NormalCache | None = None,
 ) -> list[Frame]:
     """One :class:`Frame` per depth image, normals estimated from its depth.
 
@@ -29,7 +29,9 @@ def depth_frames(
     depth_scale : integer depth units per metre.
     base : the folder a relative intrinsics file is looked for in.
     wheres : what each frame is called in messages.
+    cache : where the normals are looked up and kept (:mod:`.normal_cache`); None: computed.
     """
+    normals = cache or NormalCache(None)
     frames, k = [], None
     for dp, pose, cp, where in zip(depth_paths, poses, colors, wheres):
         depth = read_depth(dp, depth_scale, where)
@@ -38,5 +40,5 @@ def depth_frames(
         if depth.shape != (k.height, k.width):
             raise InputError(f"'{dp}' is {depth.shape[1]}x{depth.shape[0]} but the first depth image and the intrinsics are {k.width}x{k.height}; give depth at one image size")
         color = read_color(cp, depth.shape) if cp is not None else None
-        frames.append(Frame(depth, normals_from_depth(depth, pose, k), pose, k, color))
+        frames.append(Frame(depth, normals.normals(depth, pose, k), pose, k, color))
     return frames

@@ -25,6 +25,7 @@ from .depth_files import list_images, natural_key
 from .depth_frames import depth_frames
 from .frame import FrameSet, ReadOptions
 from .intrinsics import resolve
+from .normal_cache import NormalCache
 from .poses import PoseFile, associate, check_distinct, read_pose_file
 
 COLOR_DIRS = ("color", "rgb", "image", "images")
@@ -131,5 +132,6 @@ def _read(folder: Path, pose_path: Path, intrinsics: str, opts: ReadOptions) -> 
     check_distinct(poses, [f.name for f in files], f"'{folder}'")
     depth_scale = 1000.0 if opts.depth_scale is None else opts.depth_scale
     colors = _colors(folder, files, all_files)
-    frames = depth_frames(files, poses, colors, intrinsics, depth_scale, folder, [f"'{folder}' frame {i}" for i in range(len(files))])
-    return FrameSet(frames, folder, [str(p) for p in files], {}, notes=notes, depth_scale=depth_scale)
+    cache = NormalCache(folder if opts.cache else None)
+    frames = depth_frames(files, poses, colors, intrinsics, depth_scale, folder, [f"'{folder}' frame {i}" for i in range(len(files))], cache)
+    return FrameSet(frames, folder, [str(p) for p in files], {}, notes=notes, depth_scale=depth_scale, normal_cache=cache)

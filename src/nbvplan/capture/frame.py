@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 
@@ -32,6 +32,8 @@ class ReadOptions:
     """The camera axes of the pose file."""
     max_dt: float = 0.02
     """Largest time difference, seconds, at which a pose is associated with a frame by timestamp."""
+    cache: bool = False
+    """Keep the frames' estimated normals in a cache beside them (:mod:`.normal_cache`; ``next`` does, unless ``--no-cache``)."""
 
 
 @dataclass
@@ -95,6 +97,9 @@ class FrameSet:
     """Integer depth units per metre the depth files were read with (None: not known)."""
     cloud: ScanCloud | None = None
     """A partial scan's points; then the frames hold only the cameras (their depth is all zero)."""
+    normal_cache: Any = None
+    """The :class:`~.normal_cache.NormalCache` the frames' normals came through (``ReadOptions.cache``):
+    its new entries are written by :meth:`~.normal_cache.NormalCache.save` once the caller succeeded."""
 
     def __len__(self) -> int:
         return len(self.frames)

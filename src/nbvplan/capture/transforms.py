@@ -31,7 +31,7 @@ from ..io import read_json, write_json_atomic
 from .depth_files import DEPTH_FORMATS, read_color, read_depth, write_depth
 from .frame import Frame, FrameSet, ReadOptions
 from .intrinsics import check_intrinsics
-from .noise import normals_from_depth
+from .normal_cache import NormalCache
 from .point_files import cloud_frames, load_cloud
 from .poses import check_distinct
 
@@ -146,6 +146,7 @@ def read_transforms(path: Path, options: ReadOptions | None = None) -> FrameSet:
         top = _intrinsics(doc, f"'{path}'", None, _image_size(doc, root, f"'{path}'") if "w" not in doc else None)
     cloud_path = doc.get("ply_file_path")
     scan_only = bool(cloud_path) and not any(isinstance(e, dict) and "depth_file_path" in e for e in entries)
+    cache = NormalCache(root if options is not None and options.cache else None)
     frames, names = [], []
     for i, e in enumerate(entries):
         where = f"'{path}' frames[{i}]"
@@ -181,7 +182,7 @@ def read_transforms(path: Path, options: ReadOptions | None = None) -> FrameSet:
             if normals.shape != (k.height, k.width, 3):
                 raise InputError(f"{where}.normal_file_path: '{npath}' has shape {normals.shape}, not ({k.height}, {k.width}, 3)")
         if normals is None:
-            normals = normals_from_depth(depth, pose, k)
+            normals = cache.normals(depth, pose, k)
         color = read_color(root / str(e["file_path"]), depth.shape) if e.get("file_path") else None
         frames.append(Frame(depth, normals, pose, k, color))
         names.append(str(dpath))
@@ -193,7 +194,7 @@ def read_transforms(path: Path, options: ReadOptions | None = None) -> FrameSet:
         if not cpath.is_file():
             raise InputError(f"'{path}': ply_file_path '{cloud_path}' does not exist; the frames have no depth, so the scan's cloud is needed")
         cloud = load_cloud(cpath, np.stack([f.pose[:3, 3] for f in frames]))
-    return FrameSet(frames, path, names, meta, depth_scale=depth_scale, cloud=cloud)
+    return FrameSet(frames, path, names, meta, depth_scale=depth_scale, cloud=cloud, normal_cache=cache)
 
 
 def _matrix(e: dict, where: str) -> np.ndarray:

@@ -20,6 +20,7 @@ from ..errors import InputError
 from .depth_frames import depth_frames
 from .frame import FrameSet, ReadOptions
 from .intrinsics import resolve
+from .normal_cache import NormalCache
 from .poses import associate, check_distinct, read_pose_file
 
 TUM_DEPTH_SCALE = 5000.0
@@ -80,5 +81,6 @@ def read_tum(folder: Path, opts: ReadOptions) -> FrameSet:
     names = [d_names[i] for i in keep]
     check_distinct(poses, names, f"'{folder}'")
     wheres = [f"'{folder / 'depth.txt'}' {n}" for n in names]
-    frames = depth_frames([folder / n for n in names], poses, colors, spec, depth_scale, folder, wheres)
-    return FrameSet(frames, folder, [str(folder / n) for n in names], {}, notes=notes, depth_scale=depth_scale)
+    cache = NormalCache(folder if opts.cache else None)
+    frames = depth_frames([folder / n for n in names], poses, colors, spec, depth_scale, folder, wheres, cache)
+    return FrameSet(frames, folder, [str(folder / n) for n in names], {}, notes=notes, depth_scale=depth_scale, normal_cache=cache)

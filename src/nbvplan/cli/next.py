@@ -2,6 +2,7 @@
 
 import json
 import sys
+from dataclasses import replace
 from pathlib import Path
 from typing import Annotated, Optional
 
@@ -58,6 +59,7 @@ def next_cmd(
     scene: Annotated[Optional[NextSceneChoice], typer.Option("--scene", help="object: candidate shells around the object of interest; interior: candidates in the space the frames show free, looking around; auto: interior when most cameras stand inside the scanned scene's box [default: object for frames nbvplan wrote, else auto].")] = None,
     standoff: Annotated[float, typer.Option("--standoff", help="Least distance of an interior's candidates from anything not known free, metres.")] = FreeSpaceConfig().standoff_m,
     weights: WeightsOpt = None,
+    no_cache: Annotated[bool, typer.Option("--no-cache", help="Neither read nor write the cache of estimated normals kept in .nbvplan-cache/ beside the frames.")] = False,
     *,
     read_options: ReadOptions,
     shell_config: Optional[ShellConfig],
@@ -91,7 +93,7 @@ def next_cmd(
         raise OutputExistsError(f"'{cloud}' exists; pass --force to overwrite it or give another --cloud")
     if cloud is not None:
         check_creatable(cloud.parent, "--cloud")
-    fs = read_frames(frames, read_options)
+    fs = read_frames(frames, replace(read_options, cache=not no_cache))
     cands = None
     if candidates_file is not None:
         centre = c if c is not None else cloud_center(fs)  # the default look-at of entries without one
@@ -107,6 +109,8 @@ def next_cmd(
     if cloud is not None:
         rotation = None if nv.frame is None else nv.frame.rotation.T
         write_atomic(cloud, lambda p: nv.recon.write_ply(p, rotation))
+    if fs.normal_cache is not None:
+        fs.normal_cache.save()
     con = console()
     for note in doc["notes"]:
         con.print(f"warning: {note}" if not note.startswith("up from") else note)
