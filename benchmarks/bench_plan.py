@@ -15,8 +15,9 @@ Then it times a whole 20-view ``nbvplan plan`` of the example through the instal
 default policy), start-up and set-up included. With ``--baseline REV`` (a git revision, e.g.
 ``HEAD~5``) every measurement is also made with that revision's code, checked out in a temporary
 worktree and put first on ``PYTHONPATH``, in the same run, and the ratios new / baseline are printed. Targets on the 2-core CI machine: a coverage step
-<= 0.5 s, a VIN step <= 1.5 s and <= 3x a coverage step, fast/naive oracle >= 100x, the whole
-plan < 30 s.
+<= 0.10 s and a VIN step <= 0.15 s (or, as this machine's speed varies from day to day, about 0.5x
+and 0.35x of ``1fdaf3a``'s in the same run), fast/naive oracle >= 100x, the whole plan <= 8 s and
+``--help`` < 0.5 s.
 """
 
 from __future__ import annotations
@@ -145,11 +146,10 @@ def main() -> None:
             f"(timed on {o['naive_candidates_timed']} candidates) -> {o['ratio']:.0f}x; max |fast - naive| RRI {o['max_abs_diff']:.2e}"
         )
         cov = r["step_s"]["coverage"]["score_s"]
-        print(f"coverage step {cov:.3f} s (target <= 0.5 s: {'met' if cov <= 0.5 else 'NOT met'})")
+        print(f"coverage step {cov:.3f} s (target <= 0.10 s: {'met' if cov <= 0.10 else 'NOT met'})")
         if "vin" in r["step_s"]:
             vin = r["step_s"]["vin"]["score_s"]
-            ok = vin <= 1.5 and vin <= 3 * cov
-            print(f"VIN step {vin:.3f} s = {vin / cov:.2f}x the coverage step (target <= 1.5 s and <= 3x: {'met' if ok else 'NOT met'})")
+            print(f"VIN step {vin:.3f} s = {vin / cov:.2f}x the coverage step (target <= 0.15 s: {'met' if vin <= 0.15 else 'NOT met'})")
     for r, b in zip(rows, base_rows):
         print(f"\n## {r['mesh']}: this code / baseline {a.baseline}, median step time")
         print("| scorer | this (s) | baseline (s) | ratio | points this / baseline |")
@@ -171,8 +171,8 @@ def main() -> None:
         subprocess.run([sys.executable, "-m", "nbvplan.cli", "--help"], check=True, env=env, capture_output=True)
         wholes[name + "_help"] = time.perf_counter() - t
     whole = wholes["this"]
-    print(f"\nwhole `nbvplan plan examples/house.obj --max-views 20` (vin): {whole:.1f} s (target < 30 s: {'met' if whole < 30 else 'NOT met'}); "
-          f"`nbvplan --help` {wholes['this_help']:.2f} s")
+    print(f"\nwhole `nbvplan plan examples/house.obj --max-views 20` (vin): {whole:.1f} s (target <= 8 s: {'met' if whole <= 8 else 'NOT met'}); "
+          f"`nbvplan --help` {wholes['this_help']:.2f} s (target < 0.5 s: {'met' if wholes['this_help'] < 0.5 else 'NOT met'})")
     if a.baseline:
         print(f"baseline {a.baseline}: whole plan {wholes['baseline']:.1f} s ({whole / wholes['baseline']:.2f}x), `--help` {wholes['baseline_help']:.2f} s")
         subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(tmp / "baseline")], check=False, capture_output=True)
