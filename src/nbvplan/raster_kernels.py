@@ -1,7 +1,8 @@
 """Compiled kernels behind :mod:`nbvplan.raster` and :mod:`nbvplan.features` (Numba, CPU).
 
-Every kernel runs one camera per thread (``prange`` over cameras) and touches only that camera's
-rows of its outputs, so results do not depend on the number of threads. The arithmetic of the
+Every kernel works on a range of cameras and writes only their rows of its outputs, releasing the
+GIL (``nogil``); :func:`run` splits the cameras among threads, so results do not depend on their
+number. (Numba's own ``parallel=True`` compiled several times slower on first use.) The arithmetic of the
 projection is float32 and follows the order of the torch code it replaced term by term
 (``cam = (p - t) @ R``, then ``u = fx * x / z + cx``), so the footprints and the z-buffer are the
 same as before to the bit; the per-cell statistics are summed in float64.
@@ -15,12 +16,11 @@ CLI's start-up must not pay.
 
 from __future__ import annotations
 
+import os
+from concurrent.futures import ThreadPoolExecutor
+
 import numba
 import numpy as np
-
-# Numba's own thread pool: needs no TBB or OpenMP runtime and is safe after fork. Kernels are never
-# launched from several Python threads at once.
-numba.config.THREADING_LAYER = "workqueue"
 
 NEAR = np.float32(1e-3)
 """Points nearer than this camera depth (metres) are not drawn."""
@@ -77,13 +77,38 @@ def _zbuffer(pts, pose, half, fx, fy, cx, cy, w, h, bits, keys):
                     keys[i] = key
 
 
-@numba.njit(cache=True, parallel=True)
+def threads() -> int:
+    """Threads the kernels use: ``OMP_NUM_THREADS`` when set (worker processes set 1), else the CPUs this process may run on."""
+    env = os.environ.get("OMP_NUM_THREADS", "")
+    if env.isdigit() and int(env) > 0:
+        return int(env)
+    return max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1))
+
+
+def run(kernel, count: int, *args) -> None:
+    """Call ``kernel(c0, c1, *args)`` over cameras ``0 .. count-1`` in contiguous chunks, one per thread."""
+    n = min(threads(), count)
+    if n <= 1:
+        kernel(0, count, *args)
+        return
+    bounds = np.linspace(0, count, n + 1).astype(int)
+    with ThreadPoolExecutor(n) as pool:
+        for f in [pool.submit(kernel, int(a), int(b), *args) for a, b in zip(bounds[:-1], bounds[1:])]:
+            f.result()
+
+
 def nearest_points(pts, poses, half, fx, fy, cx, cy, w, h, bits):
     """``(C, h*w) int64``: the nearest covering point's index per pixel, -1 where none."""
     out = np.full((poses.shape[0], h * w), -1, np.int64)
+    run(_nearest_points, poses.shape[0], pts, poses, half, fx, fy, cx, cy, w, h, bits, out)
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def _nearest_points(c0, c1, pts, poses, half, fx, fy, cx, cy, w, h, bits, out):
     low = (np.int64(1) << bits) - 1
-    for c in numba.prange(poses.shape[0]):
-        keys = np.empty(h * w, np.int64)
+    keys = np.empty(h * w, np.int64)
+    for c in range(c0, c1):
         _zbuffer(pts, poses[c], half, fx, fy, cx, cy, w, h, bits, keys)
         for k in range(h * w):
             if keys[k] != EMPTY_KEY:
@@ -91,14 +116,20 @@ def nearest_points(pts, poses, half, fx, fy, cx, cy, w, h, bits):
     return out
 
 
-@numba.njit(cache=True, parallel=True)
 def covered_pixels(pts, poses, half, fx, fy, cx, cy, w, h):
     """``(C,) int64``: pixels of each camera that some point's footprint covers."""
     out = np.zeros(poses.shape[0], np.int64)
-    for c in numba.prange(poses.shape[0]):
+    run(_covered_pixels, poses.shape[0], pts, poses, half, fx, fy, cx, cy, w, h, out)
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def _covered_pixels(c0, c1, pts, poses, half, fx, fy, cx, cy, w, h, out):
+    img = np.empty(h * w, np.uint8)
+    for c in range(c0, c1):
         rot = poses[c, :3, :3]
         t = poses[c, :3, 3]
-        img = np.zeros(h * w, np.uint8)
+        img[:] = 0
         for m in range(pts.shape[0]):
             x, y, z = _camera_point(pts, m, rot, t)
             if not z > NEAR:
@@ -107,7 +138,6 @@ def covered_pixels(pts, poses, half, fx, fy, cx, cy, w, h):
             for j in range(j0, j1 + 1):
                 img[i0 + j * w : i1 + j * w + 1] = 1
         out[c] = np.count_nonzero(img)
-    return out
 
 
 @numba.njit(cache=True)
@@ -144,31 +174,31 @@ def _hull(covered, h, w):
             n += 1 if last[j] == first[j] else 2
     if n == 0:
         return 0, total
-    xs = np.empty(n, np.int64)
-    ys = np.empty(n, np.int64)
+    # Row by row, first then last: sorted by (y, x), so the monotone chain runs on (y, x) coordinates
+    # (the mirror image of the hull in (x, y): the same vertices, no sort needed).
+    py = np.empty(n, np.int64)
+    px = np.empty(n, np.int64)
     n = 0
     for j in range(h):
         if first[j] >= 0:
-            xs[n], ys[n] = first[j], j
+            py[n], px[n] = j, first[j]
             n += 1
             if last[j] != first[j]:
-                xs[n], ys[n] = last[j], j
+                py[n], px[n] = j, last[j]
                 n += 1
-    order = np.argsort(xs * (h + 1) + ys)  # by x, then y: the points are distinct
-    px, py = xs[order], ys[order]
-    hx = np.empty(2 * n, np.int64)
     hy = np.empty(2 * n, np.int64)
+    hx = np.empty(2 * n, np.int64)
     k = 0
     for q in range(n):  # lower chain
-        while k >= 2 and _cross(hx[k - 2], hy[k - 2], hx[k - 1], hy[k - 1], px[q], py[q]) <= 0:
+        while k >= 2 and _cross(hy[k - 2], hx[k - 2], hy[k - 1], hx[k - 1], py[q], px[q]) <= 0:
             k -= 1
-        hx[k], hy[k] = px[q], py[q]
+        hy[k], hx[k] = py[q], px[q]
         k += 1
     lower = k
     for q in range(n - 2, -1, -1):  # upper chain
-        while k > lower and _cross(hx[k - 2], hy[k - 2], hx[k - 1], hy[k - 1], px[q], py[q]) <= 0:
+        while k > lower and _cross(hy[k - 2], hx[k - 2], hy[k - 1], hx[k - 1], py[q], px[q]) <= 0:
             k -= 1
-        hx[k], hy[k] = px[q], py[q]
+        hy[k], hx[k] = py[q], px[q]
         k += 1
     k -= 1  # the last point is the first again
     if k < 3:  # a point or a line
@@ -196,13 +226,17 @@ def _hull(covered, h, w):
     return holes, total - holes
 
 
-@numba.njit(cache=True, parallel=True)
 def hull_counts(covered, h, w):
     """``(C, 2) int64`` empty pixels inside and outside the hull of each ``(C, h*w) bool`` mask."""
     out = np.zeros((covered.shape[0], 2), np.int64)
-    for c in numba.prange(covered.shape[0]):
-        out[c, 0], out[c, 1] = _hull(covered[c], h, w)
+    run(_hull_counts, covered.shape[0], covered, h, w, out)
     return out
+
+
+@numba.njit(cache=True, nogil=True)
+def _hull_counts(c0, c1, covered, h, w, out):
+    for c in range(c0, c1):
+        out[c, 0], out[c, 1] = _hull(covered[c], h, w)
 
 
 @numba.njit(cache=True)
@@ -245,21 +279,26 @@ def _cells(nearest, pts, nrm, vis, pose, dist, r, g, out):
                     out[6 + a, gj, gi] = max(q[a, gj, gi] / cnt - mean * mean, 0.0)
 
 
-@numba.njit(cache=True, parallel=True)
 def view_cells(pts32, pts, nrm, vis, poses32, poses, dist, half, fx, fy, cx, cy, r, g, bits):
     """VIN's pooled grids ``(C, 11, g, g) float32`` and hull counts ``(C, 2) int64`` of every camera.
 
     ``pts32``/``poses32`` are the float32 copies the z-buffer projects; ``pts``/``poses`` the
     float64 ones the features are computed from.
     """
-    c_all = poses.shape[0]
-    grid = np.zeros((c_all, 11, g, g), np.float32)
-    empty = np.zeros((c_all, 2), np.int64)
+    grid = np.zeros((poses.shape[0], 11, g, g), np.float32)
+    empty = np.zeros((poses.shape[0], 2), np.int64)
+    run(_view_cells, poses.shape[0], pts32, pts, nrm, vis, poses32, poses, dist, half, fx, fy, cx, cy, r, g, bits, grid, empty)
+    return grid, empty
+
+
+@numba.njit(cache=True, nogil=True)
+def _view_cells(c0, c1, pts32, pts, nrm, vis, poses32, poses, dist, half, fx, fy, cx, cy, r, g, bits, grid, empty):
     low = (np.int64(1) << bits) - 1
-    for c in numba.prange(c_all):
-        keys = np.empty(r * r, np.int64)
+    keys = np.empty(r * r, np.int64)
+    nearest = np.empty(r * r, np.int64)
+    for c in range(c0, c1):
         _zbuffer(pts32, poses32[c], half, fx, fy, cx, cy, r, r, bits, keys)
-        nearest = np.where(keys == EMPTY_KEY, -1, keys & low)
+        for k in range(r * r):
+            nearest[k] = -1 if keys[k] == EMPTY_KEY else keys[k] & low
         _cells(nearest, pts, nrm, vis, poses[c], dist[c], r, g, grid[c])
         empty[c, 0], empty[c, 1] = _hull(nearest >= 0, r, r)
-    return grid, empty
