@@ -25,8 +25,8 @@ from .errors import InputError
 
 # torch, Ray and the process machinery are imported inside the functions that use it: importing this module (as the CLI does) stays fast.
 
-ONE_THREAD_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "NUMBA_NUM_THREADS": "1"}
-"""Environment of worker processes: the native thread pools of NumPy's BLAS, Open3D, torch and Numba at one thread."""
+ONE_THREAD_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+"""Environment of worker processes: the native thread pools of NumPy's BLAS, Open3D and torch, and the splatting kernels' threads (:func:`nbvplan.raster_kernels.threads`), at one."""
 
 
 HEAP_SETTINGS = {"M_TRIM_THRESHOLD": (-1, 1 << 34), "M_TOP_PAD": (-2, 256 << 20), "M_MMAP_THRESHOLD": (-3, 32 << 20)}
