@@ -379,6 +379,15 @@ class Routes:
         self.found = self.s_cell is not None
         if not self.found:
             return
+        here = float(occ.clearance(start[None])[0])
+        if 0.0 <= here < margin + 0.25 * self.cell:
+            # As for a straight leg (segment_clear's from_vehicle): within the first `margin` metres a route
+            # need only keep the clearance the vehicle has where it stands.
+            r = int(math.ceil(margin / self.cell)) + 1
+            box = tuple(slice(max(c - r, 0), min(c + r + 1, n)) for c, n in zip(self.s_cell, ok.shape))
+            idx = np.stack(np.meshgrid(*(np.arange(b.start, b.stop) for b in box), indexing="ij"), axis=-1)
+            near = np.linalg.norm((idx + 0.5) * self.cell + occ.origin - start, axis=-1) <= margin
+            ok[box] |= near & free[box] & (clear[box] >= max(here - 0.25 * self.cell, 0.5 * self.cell))
         ok[self.s_cell] = safe[self.s_cell] = True  # the vehicle is where it is
         self.mcp = MCP_Geometric(np.where(safe, 1.0, np.where(ok, TIGHT_COST, np.inf)), fully_connected=True)
         kwargs = {"max_cost": max_length / self.cell + 2.0} if np.isfinite(max_length) else {}
