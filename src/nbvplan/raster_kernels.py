@@ -2,13 +2,13 @@
 
 Every kernel works on a range of cameras and writes only their rows of its outputs, releasing the
 GIL (``nogil``); :func:`run` splits the cameras among threads, so results do not depend on their
-number. (Numba's own ``parallel=True`` compiled several times slower on first use.) The arithmetic of the
-projection is float32 and follows the order of the torch code it replaced term by term
+number (Numba's own ``parallel=True`` compiled four times slower on first use). The arithmetic of
+the projection is float32 and follows the order of the torch code it replaced term by term
 (``cam = (p - t) @ R``, then ``u = fx * x / z + cx``), so the footprints and the z-buffer are the
 same as before to the bit; the per-cell statistics are summed in float64.
 
 Compiled code is cached beside this file (``cache=True``): the first call after an install
-compiles each kernel once (seconds); later processes load it.
+compiles the kernels once (about 8 s on the 2-core machine); later processes load them.
 
 Import this module only where a kernel is called: importing Numba costs about 0.4 s, which the
 CLI's start-up must not pay.
@@ -113,7 +113,6 @@ def _nearest_points(c0, c1, pts, poses, half, fx, fy, cx, cy, w, h, bits, out):
         for k in range(h * w):
             if keys[k] != EMPTY_KEY:
                 out[c, k] = keys[k] & low
-    return out
 
 
 def covered_pixels(pts, poses, half, fx, fy, cx, cy, w, h):
