@@ -35,6 +35,8 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
+IMPORTS = "import nbvplan.cli, nbvplan.pipeline, nbvplan.scoring.vin, torch, open3d, trimesh, scipy.spatial; import importlib.util as u; u.find_spec('numba') and __import__('numba')"
+"""What a plan imports before it plans (Numba only where the code has it)."""
 
 
 def rock_200k(path: Path) -> Path:
@@ -170,11 +172,16 @@ def main() -> None:
         t = time.perf_counter()
         subprocess.run([sys.executable, "-m", "nbvplan.cli", "--help"], check=True, env=env, capture_output=True)
         wholes[name + "_help"] = time.perf_counter() - t
+        t = time.perf_counter()  # what the first planning command imports before it plans
+        subprocess.run([sys.executable, "-c", IMPORTS], check=True, env=env, capture_output=True)
+        wholes[name + "_imports"] = time.perf_counter() - t
     whole = wholes["this"]
     print(f"\nwhole `nbvplan plan examples/house.obj --max-views 20` (vin): {whole:.1f} s (target <= 8 s: {'met' if whole <= 8 else 'NOT met'}); "
-          f"`nbvplan --help` {wholes['this_help']:.2f} s (target < 0.5 s: {'met' if wholes['this_help'] < 0.5 else 'NOT met'})")
+          f"`nbvplan --help` {wholes['this_help']:.2f} s (target < 0.5 s: {'met' if wholes['this_help'] < 0.5 else 'NOT met'}); "
+          f"a plan's imports (the CLI, torch, Open3D, trimesh, SciPy, Numba) {wholes['this_imports']:.2f} s")
     if a.baseline:
-        print(f"baseline {a.baseline}: whole plan {wholes['baseline']:.1f} s ({whole / wholes['baseline']:.2f}x), `--help` {wholes['baseline_help']:.2f} s")
+        print(f"baseline {a.baseline}: whole plan {wholes['baseline']:.1f} s ({whole / wholes['baseline']:.2f}x), `--help` {wholes['baseline_help']:.2f} s, "
+              f"imports {wholes['baseline_imports']:.2f} s")
         subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(tmp / "baseline")], check=False, capture_output=True)
 
 
