@@ -4,7 +4,8 @@ Estimating a 640 x 480 frame's normals from its depth (:func:`.noise.normals_fro
 about 0.1 s on the 2-core machine, paid again for every frame by every ``next`` call of a survey
 loop. The cache keeps each frame's normals in ``<frames folder>/.nbvplan-cache/normals/``, one
 ``.npy`` per frame named by the SHA-256 of everything they are computed from: the depth image as
-read (float32 metres, after the depth scale), the pose, the intrinsics and the edge threshold. A
+read (float32 metres, after the depth scale), the pose, the intrinsics, the edge threshold and
+nbvplan's version (another version's entries are never read). A
 frame whose file, pose or intrinsics changed is therefore computed again, and the answer is the
 same, bit for bit, as without the cache. New entries are written only once the command succeeded,
 and entries no current frame uses are then deleted, so the cache holds one file per frame (4
@@ -21,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import __version__
 from ..camera import Intrinsics
 from ..io import write_atomic
 from .noise import normals_from_depth
@@ -46,7 +48,7 @@ class NormalCache:
         """Hex SHA-256 of what a frame's normals are computed from."""
         h = hashlib.sha256()
         d = np.ascontiguousarray(depth)
-        h.update(f"{d.dtype.str}{d.shape}|{k.fx!r},{k.fy!r},{k.cx!r},{k.cy!r},{k.width},{k.height}|{jump!r}|".encode())
+        h.update(f"nbvplan {__version__}|{d.dtype.str}{d.shape}|{k.fx!r},{k.fy!r},{k.cx!r},{k.cy!r},{k.width},{k.height}|{jump!r}|".encode())
         h.update(d.tobytes())
         h.update(np.ascontiguousarray(pose, dtype=np.float64).tobytes())
         return h.hexdigest()
