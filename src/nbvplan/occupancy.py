@@ -45,6 +45,7 @@ CLAMP = (-2.0, 3.5)
 """Log-odds clamping bounds (OctoMap's defaults: p 0.12 and 0.97)."""
 
 POOL_RADII = (0, 1, 2, 3, 4, 6, 8, 11, 16, 22, 32, 45, 64)
+"""Half-widths, pixels, of the pooled depth images a voxel's rays are looked up in."""
 
 TIGHT_COST = 4.0
 """Cost per metre of a route step through a voxel that keeps the margin with less than a voxel
@@ -52,7 +53,6 @@ diagonal to spare (a wider corridor costs 1)."""
 
 STRICT_SHARE = 0.5
 """The strict rule frees a voxel only where at least this share of the pixels of its image measured a depth."""
-"""Half-widths, pixels, of the pooled depth images a voxel's rays are looked up in."""
 
 
 def map_voxel_size(lo: np.ndarray, hi: np.ndarray, finest: float, max_voxels: int = 3_000_000) -> float:
