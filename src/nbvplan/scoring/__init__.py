@@ -33,7 +33,7 @@ def policy_names(ground_truth: bool = True) -> tuple[str, ...]:
 
 def make_scorer(name: str, **options) -> Scorer:
     """The scorer called ``name`` (a key of :data:`SCORERS`); ``options`` go to its constructor
-    (VIN takes ``weights`` and ``device``; a scorer that takes none ignores them)."""
+    (VIN takes ``weights``; a scorer that takes none ignores them)."""
     cls = SCORERS.get(name)
     if cls is None:
         raise InputError(f"unknown policy '{name}'; choose one of: {', '.join(SCORERS)}")

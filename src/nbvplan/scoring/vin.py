@@ -7,7 +7,8 @@ from pathlib import Path
 import numpy as np
 
 from ..features import candidate_features
-from ..model import check_weights, default_device, load_weights, score_features
+from ..inference import NumpyVIN
+from ..model import check_weights
 from .base import Scorer
 
 
@@ -23,32 +24,26 @@ def default_weights() -> Path:
 class VINScorer(Scorer):
     """Expected rank of VIN's CORAL output for every candidate (higher: larger predicted improvement).
 
-    ``weights``: a ``.safetensors`` file with its ``.json`` beside it (default: the shipped ones);
-    ``device``: where the network runs (default: CUDA when torch sees it); the features are computed on the CPU.
+    ``weights``: a ``.safetensors`` file with its ``.json`` beside it (default: the shipped ones).
+    The features are computed with the compiled kernels and the network runs in NumPy
+    (:class:`~nbvplan.inference.NumpyVIN`): a step's few hundred candidates are milliseconds of
+    arithmetic, and planning never imports torch. Training runs the same network in torch.
     """
 
     name = "vin"
 
-    def __init__(self, weights: str | Path | None = None, device=None) -> None:
+    def __init__(self, weights: str | Path | None = None) -> None:
         self.weights = Path(weights) if weights is not None else default_weights()
-        check_weights(self.weights)  # a missing or mismatched file is refused here, before torch is imported
-        self._device = device
+        check_weights(self.weights)  # a missing or mismatched file is refused here, before any heavy work
         self._bundle = None
 
     @property
-    def device(self):
-        """Where the network runs (CUDA when torch sees it, unless given)."""
-        if self._device is None:
-            self._device = default_device()
-        return self._device
-
-    @property
-    def bundle(self):
-        """The network, loaded (with torch) on first use."""
+    def bundle(self) -> NumpyVIN:
+        """The network, loaded on first use."""
         if self._bundle is None:
-            self._bundle = load_weights(self.weights, self.device)
+            self._bundle = NumpyVIN(self.weights)
         return self._bundle
 
     def score(self, state) -> np.ndarray:
         feats = candidate_features(state, self.bundle.features)
-        return score_features(self.bundle, feats.grid, feats.empty, feats.base, self.device)
+        return self.bundle.expected_rank(feats.grid, feats.empty, feats.base)
