@@ -15,8 +15,9 @@ installed CLI as a pipeline would call it, start-up included:
 4. ``next --json --no-cache``: the same call without it, timed.
 
 It prints both wall-clock times and their ratio, and checks that the two JSON answers are equal
-byte for byte. The target on the 2-core machine: the cached call at most 3 s. The cache holds the
-frames' estimated normals (:mod:`nbvplan.capture.normal_cache`).
+byte for byte, and what the cached call reused. The target on the 2-core machine: the cached call at most
+3 s. The cache holds the frames' estimated normals (:mod:`nbvplan.capture.normal_cache`) and the
+fused state of the frames of the last call (:mod:`nbvplan.fusion_cache`).
 """
 
 from __future__ import annotations
@@ -75,14 +76,15 @@ def build(folder: Path, frames: int) -> list[tuple[str, str]]:
     return [(depth_lines[-1], pose_lines[-1])]
 
 
-def call(folder: Path, args: list[str]) -> tuple[float, bytes]:
+def call(folder: Path, args: list[str]) -> tuple[float, bytes, str]:
     cmd = [sys.executable, "-m", "nbvplan.cli", "next", str(folder), "--json", *args]
     t = time.perf_counter()
     res = subprocess.run(cmd, capture_output=True)
     wall = time.perf_counter() - t
     if res.returncode != 0:
         sys.exit(f"{' '.join(cmd)} failed ({res.returncode}):\n{res.stderr.decode()}")
-    return wall, res.stdout
+    said = [ln for ln in res.stderr.decode().splitlines() + res.stdout.decode().splitlines() if ln.startswith("cache:")]
+    return wall, res.stdout, said[0] if said else "cache: nothing reused"
 
 
 def main() -> None:
@@ -100,20 +102,20 @@ def main() -> None:
     held = build(folder, a.frames)
     print(f"folder: {a.frames} frames of 640 x 480 (TUM RGB-D layout), built in {time.perf_counter() - t:.1f} s")
     opts = ["--intrinsics", "freiburg1", "--policy", a.policy, "--up", a.up]
-    first, _ = call(folder, opts)
+    first, _, _ = call(folder, opts)
     for (depth_line, pose_line) in held:
         with open(folder / "depth.txt", "a") as f:
             f.write(depth_line + "\n")
         with open(folder / "groundtruth.txt", "a") as f:
             f.write(pose_line + "\n")
-    cached, out_cached = call(folder, opts)
-    uncached, out_plain = call(folder, [*opts, "--no-cache"])
+    cached, out_cached, reused = call(folder, opts)
+    uncached, out_plain, _ = call(folder, [*opts, "--no-cache"])
     same = out_cached == out_plain
     print(f"first call ({a.frames - 1} frames, fills the cache): {first:.2f} s")
     print(f"after one new frame, with the cache:    {cached:.2f} s")
     print(f"the same call with --no-cache:          {uncached:.2f} s")
     print(f"ratio cached / uncached:                {cached / uncached:.2f}x  (target: cached <= 3 s)")
-    print(f"answers equal byte for byte: {same}")
+    print(f"answers equal byte for byte: {same}; the cached call's {reused}")
     doc = json.loads(out_cached)
     nxt = doc.get("next") or {}
     print(f"scene {doc['scene']['kind']}, next view: candidate {nxt.get('candidate')}, up ({', '.join(f'{x:.3f}' for x in doc['world_frame']['up'])})")

@@ -294,3 +294,40 @@ def test_next_keeps_the_frames_normals_in_a_cache_that_never_changes_the_answer(
     r = runner.invoke(app, ["next", str(tmp_path), "--poses", "poses.txt", "--intrinsics", _intr(), "--policy", "coverage", "--top", "0"])
     assert r.exit_code == 2
     assert sorted(p.name for p in cache.glob("*.npy")) == before
+
+
+def test_next_fuses_only_new_frames_from_the_cached_state_and_gives_the_same_answer(frames, tmp_path):
+    from nbvplan.capture.normal_cache import CACHE_DIR
+
+    fused = tmp_path / CACHE_DIR / "fused"
+    lines = [_tum_line(f.pose) for f in frames]
+    _plain(tmp_path, frames[:-1], lines[:-1], names=[f"{i + 1}.png" for i in range(N - 1)])
+
+    def call(*extra):  # the default flight rule for recorded frames: through known-free space (the map is cached too)
+        r = runner.invoke(app, ["next", str(tmp_path), "--poses", "poses.txt", "--intrinsics", _intr(), "--policy", "vin", "--clearance", "0.3", "--json", *extra])
+        assert r.exit_code in (0, 3), r.output
+        out = r.output.strip().splitlines()
+        return out[-1], [ln for ln in out if ln.startswith("cache:")]
+
+    plain, said = call("--no-cache")
+    assert not fused.exists() and not said  # --no-cache writes nothing
+    assert call() == (plain, [])  # nothing to reuse yet: the state is kept
+    assert len(list(fused.glob("*.npz"))) == 1
+    # One new frame: the first N - 1 come from the cache, and the answer is the no-cache one to the byte.
+    _write_depth(tmp_path / "depth" / f"{N}.png", frames[-1].depth, 1000.0)
+    (tmp_path / "poses.txt").write_text("\n".join(lines) + "\n")
+    cached, said = call()
+    assert said == [f"cache: the fused state of the first {N - 1} of {N} frames reused"]
+    assert cached == call("--no-cache")[0]
+    assert json.loads(cached)["frames"] == N and json.loads(cached)["occupancy"] is not None
+    assert call() == (cached, [f"cache: the fused state of the first {N} of {N} frames reused"])
+    assert len(list(fused.glob("*.npz"))) == 1
+    # An earlier frame changed: nothing is reused, and the answer is again the no-cache one.
+    _write_depth(tmp_path / "depth" / "3.png", frames[3].depth, 1000.0)
+    changed, said = call()
+    assert not said and changed == call("--no-cache")[0] and changed != cached
+    # A damaged entry is not read: the call fuses everything and replaces it.
+    for p in fused.glob("*.npz"):
+        p.write_bytes(b"not an npz")
+    assert call() == (changed, [])
+    assert call()[1] == [f"cache: the fused state of the first {N} of {N} frames reused"]

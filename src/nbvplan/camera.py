@@ -159,7 +159,7 @@ def pixel_directions(intrinsics: Intrinsics) -> np.ndarray:
     return np.stack([x, y, np.ones_like(x)], axis=-1)
 
 
-def backproject(depth: np.ndarray, pose: np.ndarray, intrinsics: Intrinsics) -> tuple[np.ndarray, np.ndarray]:
+def backproject(depth: np.ndarray, pose: np.ndarray, intrinsics: Intrinsics, stride: int = 1) -> tuple[np.ndarray, np.ndarray]:
     """Back-project a depth image into world points.
 
     Parameters
@@ -168,6 +168,8 @@ def backproject(depth: np.ndarray, pose: np.ndarray, intrinsics: Intrinsics) -> 
         Depth (camera z) in metres; non-finite or non-positive values mean no return.
     pose : (4, 4) float
         Camera-to-world matrix (OpenCV axes).
+    stride : int
+        Only every ``stride``-th pixel row and column (from the first).
 
     Returns
     -------
@@ -176,13 +178,15 @@ def backproject(depth: np.ndarray, pose: np.ndarray, intrinsics: Intrinsics) -> 
     pixels : (N, 2) int64
         Their ``(i, j)`` = (column, row) pixel indices.
     """
-    depth = np.asarray(depth, dtype=np.float64)
-    valid = np.isfinite(depth) & (depth > 0)
-    jj, ii = np.nonzero(valid)
-    d = depth[jj, ii]
-    cam = np.stack(
-        [(ii - intrinsics.cx) / intrinsics.fx * d, (jj - intrinsics.cy) / intrinsics.fy * d, d], axis=-1
-    )
+    depth = np.asarray(depth)[::stride, ::stride]
+    jj, ii = np.nonzero(np.isfinite(depth) & (depth > 0))
+    d = depth[jj, ii].astype(np.float64)
+    if stride != 1:
+        jj, ii = jj * stride, ii * stride
+    cam = np.empty((len(d), 3))
+    cam[:, 0] = (ii - intrinsics.cx) / intrinsics.fx * d
+    cam[:, 1] = (jj - intrinsics.cy) / intrinsics.fy * d
+    cam[:, 2] = d
     points = cam @ pose[:3, :3].T + pose[:3, 3]
     return points, np.stack([ii, jj], axis=-1)
 

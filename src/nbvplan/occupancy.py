@@ -241,6 +241,14 @@ class OccupancyMap:
         out[near[d <= reach]] = True
         return out
 
+    FRAMES_RULE = "strict, 2x2 min-pooled depth, body pad 1"
+    """How :meth:`add_frame` carves (part of the key of a cached map, :mod:`nbvplan.fusion_cache`)."""
+
+    @classmethod
+    def for_frames(cls, lo: np.ndarray, hi: np.ndarray, voxel: float, body_radius: float | None = None) -> "OccupancyMap":
+        """An empty map of the box ``lo``..``hi`` for recorded frames (:meth:`add_frame`)."""
+        return cls(lo, hi, voxel, body_radius, strict=True, body_pad=1.0)
+
     @classmethod
     def from_frames(cls, frames, lo: np.ndarray, hi: np.ndarray, voxel: float, body_radius: float | None = None) -> "OccupancyMap":
         """A map of the box ``lo``..``hi`` from recorded frames (each a
@@ -248,11 +256,24 @@ class OccupancyMap:
         depth pixel is a hit, the depth min-pooled 2 x 2 carves the free space; a pixel without a
         return frees nothing. ``body_radius``: the ball about each camera (plus one voxel) taken as
         free where no surface was measured in it, the space the camera stood in."""
-        occ = cls(lo, hi, voxel, body_radius, strict=True, body_pad=1.0)
+        occ = cls.for_frames(lo, hi, voxel, body_radius)
         for f in frames:
-            depth, k = pooled_depth(np.where(f.depth > 0, f.depth, 0.0), f.intrinsics)
-            occ.integrate(depth, f.pose, k, backproject(f.depth, f.pose, f.intrinsics)[0])
+            occ.add_frame(f)
         return occ
+
+    def add_frame(self, frame) -> None:
+        """Integrate one recorded :class:`~nbvplan.capture.frame.Frame` (level frame) as :meth:`from_frames` does."""
+        depth, k = pooled_depth(np.where(frame.depth > 0, frame.depth, 0.0), frame.intrinsics)
+        self.integrate(depth, frame.pose, k, frame.world_points[0])
+
+    def restore(self, logodds: np.ndarray, updated: np.ndarray, images: int) -> None:
+        """Take the state ``logodds`` ``(X, Y, Z) float32`` and ``updated`` ``(X, Y, Z) bool`` of a map
+        of the same box after ``images`` images; :class:`ValueError` if the shapes differ."""
+        if logodds.shape != self.shape or updated.shape != self.shape or logodds.dtype != np.float32 or updated.dtype != bool:
+            raise ValueError(f"a map state of shape {logodds.shape} does not fit a map of shape {self.shape}")
+        self.logodds, self.updated, self.images = logodds.copy(), updated.copy(), int(images)
+        self._free = None
+        self._border = None
 
     def counts(self) -> dict:
         """How many voxels are ``free``, ``occupied`` and ``unknown``."""

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .camera import Intrinsics, backproject, project
+from .camera import Intrinsics, project
 from .capture.frame import Frame, ScanCloud
 from .open3d_loader import import_open3d
 
@@ -75,7 +75,7 @@ def _reduce(keys: np.ndarray, normals: np.ndarray, depths: np.ndarray):
 
 
 def _frame_samples(frame: Frame) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]:
-    points, pix = backproject(frame.depth, frame.pose, frame.intrinsics)
+    points, pix = frame.world_points
     normals = frame.normals[pix[:, 1], pix[:, 0]].astype(np.float64)
     depths = frame.depth[pix[:, 1], pix[:, 0]].astype(np.float64)
     colors = None if frame.color is None else frame.color[pix[:, 1], pix[:, 0]].astype(np.float64)

@@ -17,21 +17,23 @@ Where the frames came from nbvplan's simulator (``plan --save-frames``, ``captur
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from .budget import Budget
-from .camera import CONVENTIONS, backproject
+from .camera import CONVENTIONS
 from .candidates import CandidateSet, FreeSpaceConfig, ShellConfig, free_space_candidates, hemisphere_shells
 from .capture.frame import FrameSet
 from .errors import InputError, PlanningError
+from .fusion_cache import FusionCache, MapBox
 from .interest import Interest, object_of_interest, seen_from_inside
 from .io import json_safe
 from .occupancy import OccupancyMap, map_voxel_size
 from .policy import eligible as eligible_candidates
 from .policy import leg_record
-from .reconstruction import Reconstruction, VoxelGrid, grid_pair, observe_grids
+from .reconstruction import Reconstruction, VoxelGrid, grid_pair
 from .scene import SceneConfig
 from .scoring import make_scorer
 from .state import PlanState
@@ -39,6 +41,14 @@ from .world_frame import WorldFrame, surface_samples, world_frame
 
 DEFAULT_VOXEL_REL = SceneConfig.voxel_rel
 DEFAULT_SCORE_VOXEL_REL = SceneConfig.score_voxel_rel
+SIZE_STEPS = 16
+"""Recorded frames: the default voxel edges (reconstruction, planning cloud, occupancy map) are
+rounded up to a power of ``2 ** (1 / SIZE_STEPS)`` (steps of 4.4 %) and the grids' corners and the
+map's box to whole voxels and :data:`MAP_BLOCK` blocks of them, so that a survey's grids stay the
+same, to the bit, while new frames change its extent a little, and the fused state of the earlier
+frames can be reused (:mod:`nbvplan.fusion_cache`)."""
+MAP_BLOCK = 8
+"""The occupancy map's box is grown to whole blocks of this many voxels along each axis."""
 CAMERA_BODY_M = 0.2
 """Recorded frames: the space the camera stood in is free, a ball of this radius (plus one map
 voxel) about each camera centre, except where a surface was measured (the sensor was there)."""
@@ -188,10 +198,16 @@ def _grids(interest: Interest, config: NextConfig) -> tuple[np.ndarray, float, V
     center, radius = interest.center, interest.radius
     if not np.isfinite(radius) or radius <= 0:
         raise InputError(f"radius {radius} is not a positive length; give --radius in metres")
-    voxel = config.voxel if config.voxel is not None else 2.0 * radius * DEFAULT_VOXEL_REL
-    score = config.score_voxel if config.score_voxel is not None else 2.0 * radius * DEFAULT_SCORE_VOXEL_REL
-    grid, score_grid = grid_pair(center - radius, voxel, score)
+    voxel = config.voxel if config.voxel is not None else snap_size(2.0 * radius * DEFAULT_VOXEL_REL)
+    score = config.score_voxel if config.score_voxel is not None else snap_size(2.0 * radius * DEFAULT_SCORE_VOXEL_REL)
+    step = max(voxel, score)
+    grid, score_grid = grid_pair(np.floor((center - radius) / step) * step, voxel, score)
     return center, radius, grid, score_grid
+
+
+def snap_size(length: float) -> float:
+    """``length`` (metres, positive) rounded up to a power of ``2 ** (1 / SIZE_STEPS)``."""
+    return float(2.0 ** (math.ceil(math.log2(length) * SIZE_STEPS) / SIZE_STEPS))
 
 
 def _cloud_box(fs: FrameSet) -> tuple[np.ndarray, np.ndarray]:
@@ -209,7 +225,7 @@ def cloud_center(fs: FrameSet) -> np.ndarray:
 
 
 def _points(frame) -> np.ndarray:
-    return backproject(frame.depth, frame.pose, frame.intrinsics)[0]
+    return frame.world_points[0]
 
 
 def _matches(frames_pos: np.ndarray, frames_rot: np.ndarray, cands: CandidateSet, tol: float) -> list[int]:
@@ -223,8 +239,11 @@ def _matches(frames_pos: np.ndarray, frames_rot: np.ndarray, cands: CandidateSet
     return out
 
 
-def next_view(fs: FrameSet, config: NextConfig = NextConfig(), scorer=None) -> NextView:
-    """Reconstruct from ``fs``, score the candidates and pick the next view within the budget."""
+def next_view(fs: FrameSet, config: NextConfig = NextConfig(), scorer=None, cache: FusionCache | None = None) -> NextView:
+    """Reconstruct from ``fs``, score the candidates and pick the next view within the budget.
+
+    ``cache``: where the fused state of earlier calls is read from and kept for its
+    :meth:`~nbvplan.fusion_cache.FusionCache.save` (None: everything is fused here)."""
     scorer = scorer or make_scorer(config.policy, weights=config.weights)
     if scorer.needs_ground_truth:
         raise InputError(f"policy '{scorer.name}' needs the true mesh, which next does not have; use vin, coverage, random or uniform")
@@ -246,9 +265,17 @@ def next_view(fs: FrameSet, config: NextConfig = NextConfig(), scorer=None) -> N
     if kind == "interior" and fs.cloud is not None:
         raise InputError("--scene interior places candidates in the space the depth shows free; a partial scan has no depth: give --scene object")
     margin = config.budget.margin_m
-    occ = None
+    box = None
     if fly == "known-free" or kind == "interior" or scorer.needs_occupancy:
-        occ = _map(fs, center, radius, kind, shells, k, config)
+        box = _map_box(fs, center, radius, kind, shells, k, config)
+    if fs.cloud is not None:  # a partial scan: the cloud is the reconstruction
+        occ = None if box is None else OccupancyMap.from_frames(fs.frames, np.asarray(box.lo), np.asarray(box.hi), box.voxel, box.body_radius)
+        poses = np.stack([f.pose for f in fs.frames])
+        recon = Reconstruction.from_cloud(fs.cloud, poses, k, grid)
+        score_recon = recon if score_grid is grid else Reconstruction.from_cloud(fs.cloud, poses, k, score_grid)
+    else:
+        fused = (cache or FusionCache(None)).fuse(fs.frames, grid, score_grid, box)
+        recon, score_recon, occ = fused.recon, fused.score_recon, fused.occupancy
     if config.candidates is not None:
         given = config.candidates
         cands = CandidateSet(np.einsum("ij,njk->nik", wf.matrix, given.poses), given.intrinsics, wf.to_level(given.targets), given.shell)
@@ -258,18 +285,6 @@ def next_view(fs: FrameSet, config: NextConfig = NextConfig(), scorer=None) -> N
     else:
         cands = hemisphere_shells(center, radius, k, shells)
     scene = FrameScene(cands, grid.size, grid, center, radius, cands.intrinsics, score_grid.size, score_grid)
-    if fs.cloud is not None:  # a partial scan: the cloud is the reconstruction
-        poses = np.stack([f.pose for f in fs.frames])
-        recon = Reconstruction.from_cloud(fs.cloud, poses, k, grid)
-        score_recon = recon if score_grid is grid else Reconstruction.from_cloud(fs.cloud, poses, k, score_grid)
-    else:
-        recon = Reconstruction(grid)
-        score_recon = recon if score_grid is grid else Reconstruction(score_grid)
-        for f in fs.frames:
-            fine, coarse = observe_grids(f, [grid, score_grid])
-            recon.fuse(fine)
-            if score_recon is not recon:
-                score_recon.fuse(coarse)
     if len(recon) == 0:
         raise PlanningError(f"the frames of '{fs.source}' hold no valid depth; check the depth files and --depth-scale")
     pos = fs.positions
@@ -337,8 +352,8 @@ def _scene_kind(fs: FrameSet, interest: Interest | None, config: NextConfig, rec
     return ("interior" if inside else "object"), f"auto: {why}"
 
 
-def _map(fs: FrameSet, center: np.ndarray, radius: float, kind: str, shells: ShellConfig, k, config: NextConfig) -> OccupancyMap:
-    """The occupancy map of the frames (level frame) over the box of the scan, the cameras and (an
+def _map_box(fs: FrameSet, center: np.ndarray, radius: float, kind: str, shells: ShellConfig, k, config: NextConfig) -> MapBox:
+    """The occupancy map of the frames (level frame): over the box of the scan, the cameras and (an
     object's) shells; the space each camera stood in is free (:data:`CAMERA_BODY_M`)."""
     points, _ = surface_samples(fs, stride=4)
     boxes = [points, fs.positions]
@@ -347,8 +362,10 @@ def _map(fs: FrameSet, center: np.ndarray, radius: float, kind: str, shells: She
     lo = np.min([b.min(axis=0) for b in boxes], axis=0)
     hi = np.max([b.max(axis=0) for b in boxes], axis=0)
     voxel = map_voxel_size(lo, hi, config.map_voxel if config.map_voxel is not None else 2.0 * radius / 150.0)
-    lo, hi = lo - 2.0 * voxel, hi + 2.0 * voxel
-    return OccupancyMap.from_frames(fs.frames, lo, hi, map_voxel_size(lo, hi, voxel), body_radius=CAMERA_BODY_M)
+    voxel = snap_size(map_voxel_size(lo - 2.0 * voxel, hi + 2.0 * voxel, voxel))
+    block = MAP_BLOCK * voxel
+    lo, hi = np.floor((lo - 2.0 * voxel) / block) * block, np.ceil((hi + 2.0 * voxel) / block) * block
+    return MapBox(tuple(map(float, lo)), tuple(map(float, hi)), voxel, CAMERA_BODY_M)
 
 
 def _free_positions(occ: OccupancyMap, wf: WorldFrame, standoff: float) -> np.ndarray:

@@ -14,6 +14,9 @@ that axis onto +Z, the same as ``plan --up y`` for ``y``) or ``auto``, which est
    estimate, RANSAC (seeded: the same capture gives the same plane) finds the dominant plane; when it holds enough of the samples, its normal (turned to agree with
    the cameras) is the up vector, and the plane below the cameras is the ground.
 3. Where neither works (one frame and no plane; cameras that disagree) it says so and asks for ``--up``.
+4. The estimate is rounded to :data:`UP_STEP_DEG` in the first camera's axes (:func:`snap_up`), so
+   that a survey's level frame stays the same, to the bit, while frames that add nothing new to
+   it arrive, and the state of the earlier frames can be reused (:mod:`nbvplan.fusion_cache`).
 
 With ``auto`` the level frame's heading (its +X) is the first camera's viewing direction projected
 on the horizontal, so the level frame, and every candidate placed in it, turns with the capture:
@@ -41,6 +44,8 @@ MAX_PLANE_SAMPLES = 8000
 """RANSAC runs on at most this many near-horizontal surface samples (evenly picked)."""
 MIN_CAMERA_AGREEMENT = 0.5
 """Without a plane, the cameras' mean down axis must be at least this long (1: all agree)."""
+UP_STEP_DEG = 0.25
+"""An estimated up vector is rounded to this step of tilt about each of two axes of the first camera."""
 
 _AXES = {
     "z": np.eye(3),
@@ -184,9 +189,7 @@ def surface_samples(fs: FrameSet, stride: int = 4) -> tuple[np.ndarray, np.ndarr
         return fs.cloud.points[:: stride * stride], fs.cloud.normals[:: stride * stride]
     pts, nrm = [], []
     for f in fs.frames:
-        sub = np.zeros_like(f.depth)
-        sub[::stride, ::stride] = f.depth[::stride, ::stride]
-        p, pix = backproject(sub, f.pose, f.intrinsics)
+        p, pix = backproject(f.depth, f.pose, f.intrinsics, stride)
         pts.append(p)
         nrm.append(f.normals[pix[:, 1], pix[:, 0]].astype(np.float64))
     return np.concatenate(pts), np.concatenate(nrm)
@@ -238,8 +241,27 @@ def estimate_up(fs: FrameSet) -> WorldFrame:
             raise InputError(f"--up auto: no floor or ground plane found and {why}; give --up x|-x|y|-y|z|-z")
         up, method = cam_up, "cameras"
         notes.append(f"up from the cameras alone (no floor plane found; agreement {agreement:.2f}): check it, or give --up")
+    up = snap_up(up, fs.frames[0].pose[:3, :3])
     rot = _heading_rotation(up, fs.frames[0].pose[:3, 2])
     return WorldFrame(up, rot, method, _ground(planes, up, fs.positions), notes)
+
+
+def snap_up(up: np.ndarray, camera: np.ndarray, step_deg: float = UP_STEP_DEG) -> np.ndarray:
+    """``(3,) float64`` unit ``up`` rounded to ``step_deg`` in the frame of ``camera`` ``(3, 3)``
+    (a camera-to-world rotation): seen from the camera's axis nearest to it, its tilt towards
+    each of the two other axes is rounded to a multiple of the step. The rounding turns with the
+    camera, so the same capture in another world frame gives the same rounded vector, turned."""
+    local = camera.T @ np.asarray(up, dtype=np.float64)
+    axis = int(np.argmax(np.abs(local)))
+    other = [a for a in range(3) if a != axis]
+    d = abs(local[axis])
+    step = np.radians(step_deg)
+    out = np.zeros(3)
+    out[axis] = np.sign(local[axis])
+    for a in other:
+        out[a] = np.tan(np.round(np.arctan2(local[a], d) / step) * step)
+    out = camera @ out
+    return out / np.linalg.norm(out)
 
 
 def world_frame(fs: FrameSet, up: str) -> WorldFrame:

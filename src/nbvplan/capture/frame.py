@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
 
-from ..camera import Intrinsics, pixel_directions
+from ..camera import Intrinsics, backproject, pixel_directions
 
 CameraAxes = Literal["opencv", "opengl"]
 """The camera axes of recorded poses: OpenCV (x right, y down, z forward) or OpenGL (x right, y up, z back)."""
@@ -52,6 +53,14 @@ class Frame:
     """The camera's intrinsics."""
     color: np.ndarray | None = None
     """(H, W, 3) uint8 colour image, when the frame has one (read from files; never required)."""
+
+    @cached_property
+    def world_points(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(N, 3) float64`` world points of the pixels with a return and ``(N, 2) int64`` their
+        ``(column, row)``, row-major (:func:`~nbvplan.camera.backproject`), computed once: fusion,
+        the occupancy map and the world-frame estimate all read them. A frame's depth and pose are
+        never changed in place (a changed frame is a new :class:`Frame`)."""
+        return backproject(self.depth, self.pose, self.intrinsics)
 
     def shaded(self) -> np.ndarray:
         """``(H, W, 3) uint8`` grey image shaded by the normals (headlight at the camera).

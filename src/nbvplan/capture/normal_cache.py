@@ -38,6 +38,8 @@ class NormalCache:
     """
 
     def __init__(self, folder: Path | None) -> None:
+        self.folder = None if folder is None else Path(folder)
+        """The frames' folder the cache is kept in (None: no cache)."""
         self.dir = None if folder is None else Path(folder) / CACHE_DIR / "normals"
         self.used: set[str] = set()
         self.pending: dict[str, np.ndarray] = {}

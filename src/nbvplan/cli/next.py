@@ -14,6 +14,7 @@ from ..candidates import FreeSpaceConfig, ShellConfig, load_candidates
 from ..capture.formats import read_frames
 from ..capture.frame import ReadOptions
 from ..errors import InputError, OutputExistsError
+from ..fusion_cache import FusionCache
 from ..io import check_creatable, write_atomic
 from ..scoring import make_scorer, policy_names
 from ..survey import NextConfig, cloud_center, next_document, next_view
@@ -59,7 +60,7 @@ def next_cmd(
     scene: Annotated[Optional[NextSceneChoice], typer.Option("--scene", help="object: candidate shells around the object of interest; interior: candidates in the space the frames show free, looking around; auto: interior when most cameras stand inside the scanned scene's box [default: object for frames nbvplan wrote, else auto].")] = None,
     standoff: Annotated[float, typer.Option("--standoff", help="Least distance of an interior's candidates from anything not known free, metres.")] = FreeSpaceConfig().standoff_m,
     weights: WeightsOpt = None,
-    no_cache: Annotated[bool, typer.Option("--no-cache", help="Neither read nor write the cache of estimated normals kept in .nbvplan-cache/ beside the frames.")] = False,
+    no_cache: Annotated[bool, typer.Option("--no-cache", help="Neither read nor write the cache kept in .nbvplan-cache/ beside the frames (estimated normals, the fused state of the frames of the last call).")] = False,
     *,
     read_options: ReadOptions,
     shell_config: Optional[ShellConfig],
@@ -104,14 +105,18 @@ def next_cmd(
         up=None if up is None else up.value, roi=box, scene=None if scene is None else scene.value,
         free_space=FreeSpaceConfig(standoff_m=standoff),
     )
-    nv = next_view(fs, cfg, scorer)
+    fusion = FusionCache(None if fs.normal_cache is None else fs.normal_cache.folder)
+    nv = next_view(fs, cfg, scorer, fusion)
     doc = next_document(nv, fs, cfg)
     if cloud is not None:
         rotation = None if nv.frame is None else nv.frame.rotation.T
         write_atomic(cloud, lambda p: nv.recon.write_ply(p, rotation))
     if fs.normal_cache is not None:
         fs.normal_cache.save()
+    fusion.save()
     con = console()
+    if fusion.reused:
+        con.print(f"cache: the fused state of the first {fusion.reused} of {len(fs)} frames reused")
     for note in doc["notes"]:
         con.print(f"warning: {note}" if not note.startswith("up from") else note)
     wf, obj = doc["world_frame"], doc["object"]
