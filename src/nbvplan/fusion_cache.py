@@ -29,7 +29,7 @@ from . import __version__
 from .capture.frame import Frame
 from .capture.normal_cache import CACHE_DIR
 from .io import write_atomic
-from .occupancy import OccupancyMap
+from .occupancy import OccupancyMap, frame_extent, frame_region
 from .reconstruction import Reconstruction, VoxelGrid, observe_grids
 
 _RECON = ("keys", "count", "normal_sum", "depth_sum", "visibility", "color_sum", "color_count")
@@ -52,12 +52,20 @@ def frame_digest(frame: Frame) -> str:
 
 @dataclass(frozen=True)
 class MapBox:
-    """The occupancy map a survey builds: box, voxel and the space taken as the camera's body."""
+    """The occupancy map a survey builds: its box on the lattice, voxel and the camera's body."""
 
-    lo: tuple[float, float, float]
-    hi: tuple[float, float, float]
+    lo_index: tuple[int, int, int]
+    hi_index: tuple[int, int, int]
+    """Lattice index range of the box (:meth:`~nbvplan.occupancy.OccupancyMap.on_lattice`), ``hi`` exclusive."""
     voxel: float
     body_radius: float | None
+
+    def empty(self) -> OccupancyMap:
+        return OccupancyMap.on_lattice(np.asarray(self.lo_index), np.asarray(self.hi_index), self.voxel, self.body_radius)
+
+    def region(self, extent: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The lattice region a frame with box ``extent`` ``(2, 3)`` updates (:func:`~nbvplan.occupancy.frame_region`)."""
+        return frame_region(extent, self.voxel, self.body_radius)
 
 
 @dataclass
@@ -72,16 +80,16 @@ class Fused:
     occupancy: OccupancyMap | None
 
 
-def fuse_frames(frames: list[Frame], start: Fused) -> Fused:
-    """``start`` with ``frames[start.frames:]`` fused in, in order (in place)."""
+def fuse_frames(frames: list[Frame], extents: np.ndarray, start: Fused, box: MapBox | None) -> Fused:
+    """``start`` with ``frames[start.frames:]`` (boxes ``extents`` ``(F, 2, 3)``) fused in, in order (in place)."""
     grids = [start.recon.grid, start.score_recon.grid]
-    for f in frames[start.frames:]:
+    for f, extent in zip(frames[start.frames:], extents[start.frames:]):
         fine, coarse = observe_grids(f, grids)
         start.recon.fuse(fine)
         if start.score_recon is not start.recon:
             start.score_recon.fuse(coarse)
-        if start.occupancy is not None:
-            start.occupancy.add_frame(f)
+        if start.occupancy is not None and box is not None:
+            start.occupancy.add_frame(f, box.region(extent))
     start.frames = len(frames)
     return start
 
@@ -90,85 +98,109 @@ def empty_state(grid: VoxelGrid, score_grid: VoxelGrid, box: MapBox | None) -> F
     """The state before any frame."""
     recon = Reconstruction(grid)
     score = recon if score_grid is grid else Reconstruction(score_grid)
-    occ = None if box is None else OccupancyMap.for_frames(np.asarray(box.lo), np.asarray(box.hi), box.voxel, box.body_radius)
-    return Fused(0, recon, score, occ)
+    return Fused(0, recon, score, None if box is None else box.empty())
 
 
 class FusionCache:
     """The fused state of one folder's frames (module docstring); ``folder`` None: no cache."""
 
     def __init__(self, folder: Path | None) -> None:
-        self.dir = None if folder is None else Path(folder) / CACHE_DIR / "fused"
+        self.path = None if folder is None else Path(folder) / CACHE_DIR / "fused" / "state.npz"
         self.reused = 0
         """Frames the last :meth:`fuse` took from the cache."""
-        self._pending: tuple[str, list[str], Fused] | None = None
+        self._held: dict | None = None
+        self._digests: list[str] = []
+        self._pending: dict | None = None
 
     @staticmethod
     def settings_key(grid: VoxelGrid, score_grid: VoxelGrid, box: MapBox | None) -> str:
-        """Hex SHA-256 of the settings a fused state depends on."""
+        """What a fused state depends on besides its frames (the map's box aside: a state fits any box holding its own)."""
         desc = {
             "version": __version__,
-            "grids": [[list(map(float.hex, map(float, g.origin))), float(g.size).hex()] for g in (grid, score_grid)],
+            "grids": [[[float(x).hex() for x in g.origin], float(g.size).hex()] for g in (grid, score_grid)],
             "one_grid": score_grid is grid,
             "map": None if box is None else {
-                "lo": [float(x).hex() for x in box.lo], "hi": [float(x).hex() for x in box.hi], "voxel": float(box.voxel).hex(),
-                "body": None if box.body_radius is None else float(box.body_radius).hex(), "rule": OccupancyMap.FRAMES_RULE,
+                "voxel": float(box.voxel).hex(), "body": None if box.body_radius is None else float(box.body_radius).hex(),
+                "rule": OccupancyMap.FRAMES_RULE,
             },
         }
-        return hashlib.sha256(json.dumps(desc, sort_keys=True).encode()).hexdigest()
+        return json.dumps(desc, sort_keys=True)
 
-    def fuse(self, frames: list[Frame], grid: VoxelGrid, score_grid: VoxelGrid, box: MapBox | None) -> Fused:
-        """The state after all ``frames``: the cached state of their first frames, if it is there,
-        with the others fused in; kept for :meth:`save`."""
-        digests = [frame_digest(f) for f in frames] if self.dir is not None else []
+    def extents(self, frames: list[Frame]) -> np.ndarray:
+        """``(F, 2, 3) float64`` box of each frame's points and camera
+        (:func:`~nbvplan.occupancy.frame_extent`), from the cache for the frames it holds."""
+        self._read(frames)
+        held = 0 if self._held is None else self._held["frames"]
+        known = [] if self._held is None else list(self._held["extents"][:held])
+        return np.asarray(known + [frame_extent(f) for f in frames[held:]], dtype=np.float64).reshape(len(frames), 2, 3)
+
+    def _read(self, frames: list[Frame]) -> None:
+        """Load the kept state's header, if its frames begin the current ones."""
+        if self.path is None or self._digests:
+            return
+        self._digests = [frame_digest(f) for f in frames]
+        try:
+            z = np.load(self.path, allow_pickle=False)
+            held = [str(d) for d in z["frames"]]
+            if held and held == self._digests[: len(held)]:
+                self._held = {"npz": z, "frames": len(held), "extents": z["extents"], "settings": str(z["settings"])}
+            else:
+                z.close()
+        except (OSError, ValueError, KeyError):
+            self._held = None
+
+    def fuse(self, frames: list[Frame], extents: np.ndarray, grid: VoxelGrid, score_grid: VoxelGrid, box: MapBox | None) -> Fused:
+        """The state after all ``frames`` (boxes ``extents``): the kept state of their first frames,
+        if it has the same settings and its map fits ``box``, with the others fused in; kept for :meth:`save`."""
+        self._read(frames)
         key = self.settings_key(grid, score_grid, box)
-        state = self._load(key, digests, grid, score_grid, box) or empty_state(grid, score_grid, box)
+        state = self._restore(key, grid, score_grid, box) or empty_state(grid, score_grid, box)
         self.reused = state.frames
-        fuse_frames(frames, state)
-        if self.dir is not None and self.reused < len(frames):
-            self._pending = (key, digests, state)
+        fuse_frames(frames, extents, state, box)
+        if self.path is not None and self.reused < len(frames):
+            self._pending = {"settings": key, "digests": self._digests, "extents": extents, "state": state}
         return state
 
-    def _load(self, key: str, digests: list[str], grid: VoxelGrid, score_grid: VoxelGrid, box: MapBox | None) -> Fused | None:
-        if self.dir is None:
+    def _restore(self, key: str, grid: VoxelGrid, score_grid: VoxelGrid, box: MapBox | None) -> Fused | None:
+        held = self._held
+        if held is None or held["settings"] != key:
             return None
+        z = held["npz"]
         try:
-            with np.load(self.dir / f"{key}.npz", allow_pickle=False) as z:
-                held = [str(d) for d in z["frames"]]
-                if not held or held != digests[: len(held)]:
-                    return None
-                state = empty_state(grid, score_grid, box)
-                for prefix, recon in (("recon_", state.recon), ("score_", state.score_recon)):
-                    if prefix == "score_" and state.score_recon is state.recon:
-                        continue
-                    for name in _RECON:
-                        setattr(recon, name, z[prefix + name])
-                    recon.views = len(held)
-                if state.occupancy is not None:
-                    state.occupancy.restore(z["map_logodds"], z["map_updated"], len(held))
-                state.frames = len(held)
-                return state
+            state = empty_state(grid, score_grid, box)
+            for prefix, recon in (("recon_", state.recon), ("score_", state.score_recon)):
+                if prefix == "score_" and state.score_recon is state.recon:
+                    continue
+                for name in _RECON:
+                    setattr(recon, name, z[prefix + name])
+                recon.views = held["frames"]
+            if box is not None:
+                kept = OccupancyMap.on_lattice(z["map_lo"], z["map_hi"], box.voxel, box.body_radius)
+                kept.logodds, kept.updated, kept.images = z["map_logodds"], z["map_updated"], held["frames"]
+                state.occupancy.embed(kept)  # ValueError where the box no longer holds it
+            state.frames = held["frames"]
+            return state
         except (OSError, ValueError, KeyError):
             return None
 
     def save(self) -> None:
-        """Write the state of the last :meth:`fuse` and delete every other entry. Called once the
+        """Write the state of the last :meth:`fuse` (replacing the kept one). Called once the
         command succeeded; a folder that cannot be written is left without a cache."""
-        if self.dir is None or self._pending is None:
+        if self.path is None or self._pending is None:
             return
-        key, digests, state = self._pending
-        arrays = {"frames": np.asarray(digests)}
+        pending, state = self._pending, self._pending["state"]
+        arrays = {"settings": np.asarray(pending["settings"]), "frames": np.asarray(pending["digests"]), "extents": pending["extents"]}
         for prefix, recon in (("recon_", state.recon), ("score_", state.score_recon)):
             if prefix == "score_" and state.score_recon is state.recon:
                 continue
             arrays.update({prefix + name: getattr(recon, name) for name in _RECON})
-        if state.occupancy is not None:
-            arrays["map_logodds"], arrays["map_updated"] = state.occupancy.logodds, state.occupancy.updated
+        occ = state.occupancy
+        if occ is not None:
+            arrays.update(map_lo=occ.lattice, map_hi=occ.lattice + np.asarray(occ.shape), map_logodds=occ.logodds, map_updated=occ.updated)
+        if self._held is not None:
+            self._held["npz"].close()
         try:
-            write_atomic(self.dir / f"{key}.npz", lambda tmp: _save(tmp, arrays))
-            for p in self.dir.glob("*.npz"):
-                if p.stem != key:
-                    p.unlink(missing_ok=True)
+            write_atomic(self.path, lambda tmp: _save(tmp, arrays))
         except OSError:
             pass
         self._pending = None

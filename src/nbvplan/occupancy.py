@@ -72,6 +72,25 @@ def pooled_depth(depth: np.ndarray, k: Intrinsics) -> tuple[np.ndarray, Intrinsi
     return pooled, Intrinsics(k.fx / 2, k.fy / 2, (k.cx - 0.5) / 2, (k.cy - 0.5) / 2, w // 2, h // 2)
 
 
+def frame_extent(frame) -> np.ndarray:
+    """``(2, 3) float64`` box (min, max) of a recorded frame's measured points and its camera centre."""
+    pts = np.concatenate([frame.world_points[0], frame.pose[None, :3, 3]])
+    return np.stack([pts.min(axis=0), pts.max(axis=0)])
+
+
+def frame_region(extent: np.ndarray, voxel: float, body_radius: float | None) -> tuple[np.ndarray, np.ndarray]:
+    """The lattice index range ``lo``, ``hi`` (exclusive) ``(3,) int64`` a frame with box
+    ``extent`` ``(2, 3)`` may update: the box grown by :data:`REGION_PAD` voxels and the camera's
+    body, which holds every voxel its rays can carve or hit."""
+    pad = REGION_PAD + (0 if body_radius is None else int(math.ceil(body_radius / voxel)))
+    return np.floor(extent[0] / voxel).astype(np.int64) - pad, np.floor(extent[1] / voxel).astype(np.int64) + 1 + pad
+
+
+REGION_PAD = 3
+"""Voxels by which a frame's region exceeds the box of its points and camera (its carve windows
+reach a fraction of a voxel past its rays; the body ball one voxel past its radius)."""
+
+
 class OccupancyMap:
     """A dense occupancy grid.
 
@@ -106,6 +125,9 @@ class OccupancyMap:
         """(X, Y, Z) bool: some image updated the voxel (else it is unknown)."""
         self.images = 0
         """Depth images integrated so far."""
+        self.lattice: np.ndarray | None = None
+        """(3,) int64 lattice index of voxel (0, 0, 0) for a map on the level frame's lattice
+        (:meth:`on_lattice`); None: the voxels are placed from ``lo``."""
         self._centres: np.ndarray | None = None
         self._free: np.ndarray | None = None
         self._border = None
@@ -118,14 +140,20 @@ class OccupancyMap:
     def centres(self) -> np.ndarray:
         """``(X*Y*Z, 3) float32`` voxel centres, C order, metres (made once)."""
         if self._centres is None:
-            axes = [self.origin[a] + (np.arange(self.shape[a]) + 0.5) * self.voxel for a in range(3)]
+            if self.lattice is not None:  # from the lattice index alone: the same value in a map of any box
+                axes = [(self.lattice[a] + np.arange(self.shape[a]) + 0.5) * self.voxel for a in range(3)]
+            else:
+                axes = [self.origin[a] + (np.arange(self.shape[a]) + 0.5) * self.voxel for a in range(3)]
             g = np.meshgrid(*axes, indexing="ij")
             self._centres = np.stack([x.ravel() for x in g], axis=1).astype(np.float32)
         return self._centres
 
     def index(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``(N, 3) int64`` voxel index of each point ``(N, 3)`` and ``(N,) bool`` whether it is inside the box."""
-        idx = np.floor((np.asarray(points, dtype=np.float64) - self.origin) / self.voxel).astype(np.int64)
+        if self.lattice is not None:
+            idx = np.floor(np.asarray(points, dtype=np.float64) / self.voxel).astype(np.int64) - self.lattice
+        else:
+            idx = np.floor((np.asarray(points, dtype=np.float64) - self.origin) / self.voxel).astype(np.int64)
         inside = np.all((idx >= 0) & (idx < np.asarray(self.shape)), axis=1)
         return idx, inside
 
@@ -145,7 +173,8 @@ class OccupancyMap:
         return out
 
     # ------------------------------------------------------------------------------ integration
-    def integrate(self, depth: np.ndarray, pose: np.ndarray, intrinsics: Intrinsics, hits: np.ndarray | None = None) -> None:
+    def integrate(self, depth: np.ndarray, pose: np.ndarray, intrinsics: Intrinsics, hits: np.ndarray | None = None,
+                  region: tuple[np.ndarray, np.ndarray] | None = None) -> None:
         """Add one depth image.
 
         Parameters
@@ -159,6 +188,9 @@ class OccupancyMap:
             Of ``depth``.
         hits : (M, 3) float, optional
             The measured surface points (default: ``depth`` back-projected).
+        region : ((3,), (3,)) int, optional
+            Voxel index range ``lo`` (inclusive) to ``hi`` (exclusive), inside the map: only
+            these voxels are carved, hit or freed (default: the whole map).
         """
         depth = np.where(depth > 0, depth, 0.0).astype(np.float32)  # nan -> 0
         if hits is None:
@@ -166,9 +198,20 @@ class OccupancyMap:
         hit = np.zeros(self.size, dtype=bool)
         idx, inside = self.index(hits)
         hit[np.ravel_multi_index(tuple(idx[inside].T), self.shape)] = True
-        free = self._carve(depth, pose, intrinsics)
-        if self.body_radius is not None:
-            free |= self._body(pose[:3, 3])
+        if region is None:
+            free = self._carve(depth, pose, intrinsics, self.centres())
+            if self.body_radius is not None:
+                free |= self._body(pose[:3, 3])
+        else:
+            sub = np.ravel_multi_index(np.ix_(*(np.arange(a, b) for a, b in zip(*region))), self.shape).ravel()
+            free = np.zeros(self.size, dtype=bool)
+            free[sub] = self._carve(depth, pose, intrinsics, self.centres()[sub])
+            if self.body_radius is not None:
+                free |= self._body(pose[:3, 3])
+            keep = np.zeros(self.size, dtype=bool)
+            keep[sub] = True
+            free &= keep
+            hit &= keep
         free &= ~hit
         lo = self.logodds.reshape(-1)
         lo[free] += MISS
@@ -180,11 +223,11 @@ class OccupancyMap:
         self._free = None
         self._border = None
 
-    def _carve(self, depth: np.ndarray, pose: np.ndarray, k: Intrinsics) -> np.ndarray:
-        """``(X*Y*Z,) bool``: voxels this image shows free (OctoMap's rule, or the strict one)."""
+    def _carve(self, depth: np.ndarray, pose: np.ndarray, k: Intrinsics, c: np.ndarray) -> np.ndarray:
+        """``(M,) bool``: which of the voxels with centres ``c`` ``(M, 3) float32`` this image shows
+        free (OctoMap's rule, or the strict one)."""
         from scipy.ndimage import maximum_filter, minimum_filter, uniform_filter
 
-        c = self.centres()
         rot = pose[:3, :3].astype(np.float32)
         cam = (c - pose[:3, 3].astype(np.float32)) @ rot
         z = cam[:, 2]
@@ -241,37 +284,47 @@ class OccupancyMap:
         out[near[d <= reach]] = True
         return out
 
-    FRAMES_RULE = "strict, 2x2 min-pooled depth, body pad 1"
+    FRAMES_RULE = "strict, 2x2 min-pooled depth, body pad 1, lattice, frame regions"
     """How :meth:`add_frame` carves (part of the key of a cached map, :mod:`nbvplan.fusion_cache`)."""
 
     @classmethod
-    def for_frames(cls, lo: np.ndarray, hi: np.ndarray, voxel: float, body_radius: float | None = None) -> "OccupancyMap":
-        """An empty map of the box ``lo``..``hi`` for recorded frames (:meth:`add_frame`)."""
-        return cls(lo, hi, voxel, body_radius, strict=True, body_pad=1.0)
-
-    @classmethod
-    def from_frames(cls, frames, lo: np.ndarray, hi: np.ndarray, voxel: float, body_radius: float | None = None) -> "OccupancyMap":
-        """A map of the box ``lo``..``hi`` from recorded frames (each a
-        :class:`~nbvplan.capture.frame.Frame`, level frame), carved by the strict rule: every valid
-        depth pixel is a hit, the depth min-pooled 2 x 2 carves the free space; a pixel without a
-        return frees nothing. ``body_radius``: the ball about each camera (plus one voxel) taken as
-        free where no surface was measured in it, the space the camera stood in."""
-        occ = cls.for_frames(lo, hi, voxel, body_radius)
-        for f in frames:
-            occ.add_frame(f)
+    def on_lattice(cls, lo_index: np.ndarray, hi_index: np.ndarray, voxel: float, body_radius: float | None = None) -> "OccupancyMap":
+        """An empty map for recorded frames (:meth:`add_frame`) whose voxel ``(i, j, k)`` is voxel
+        ``lo_index + (i, j, k)`` ``(3,) int`` of the lattice of edge ``voxel`` anchored at the origin,
+        up to ``hi_index`` (exclusive). Voxel centres and the voxel of each point depend on the
+        lattice only, and each frame updates only the voxels of its own region
+        (:func:`frame_region`), so the state after some frames is the same in a map of any box
+        that holds their regions: a bigger box holds a smaller one's state as it is (:meth:`embed`)."""
+        lo_index, hi_index = np.asarray(lo_index, dtype=np.int64), np.asarray(hi_index, dtype=np.int64)
+        occ = cls(lo_index * voxel, hi_index * voxel, voxel, body_radius, strict=True, body_pad=1.0)
+        occ.lattice = lo_index
+        occ.shape = tuple(int(n) for n in np.maximum(hi_index - lo_index, 1))
+        occ.logodds = np.zeros(occ.shape, dtype=np.float32)
+        occ.updated = np.zeros(occ.shape, dtype=bool)
         return occ
 
-    def add_frame(self, frame) -> None:
-        """Integrate one recorded :class:`~nbvplan.capture.frame.Frame` (level frame) as :meth:`from_frames` does."""
+    def add_frame(self, frame, region: tuple[np.ndarray, np.ndarray]) -> None:
+        """Integrate one recorded :class:`~nbvplan.capture.frame.Frame` (level frame) within its
+        ``region`` (:func:`frame_region`, lattice indices, inside the map's box) by the strict rule."""
+        lo, hi = np.asarray(region[0]) - self.lattice, np.asarray(region[1]) - self.lattice
+        if np.any(lo < 0) or np.any(hi > np.asarray(self.shape)):
+            raise PlanningError(f"a frame's region {region} is not inside the map's box")
         depth, k = pooled_depth(np.where(frame.depth > 0, frame.depth, 0.0), frame.intrinsics)
-        self.integrate(depth, frame.pose, k, frame.world_points[0])
+        self.integrate(depth, frame.pose, k, frame.world_points[0], (lo, hi))
 
-    def restore(self, logodds: np.ndarray, updated: np.ndarray, images: int) -> None:
-        """Take the state ``logodds`` ``(X, Y, Z) float32`` and ``updated`` ``(X, Y, Z) bool`` of a map
-        of the same box after ``images`` images; :class:`ValueError` if the shapes differ."""
-        if logodds.shape != self.shape or updated.shape != self.shape or logodds.dtype != np.float32 or updated.dtype != bool:
-            raise ValueError(f"a map state of shape {logodds.shape} does not fit a map of shape {self.shape}")
-        self.logodds, self.updated, self.images = logodds.copy(), updated.copy(), int(images)
+    def embed(self, other: "OccupancyMap") -> None:
+        """Take the state of ``other``, a map on the same lattice (same voxel) whose box lies inside
+        this one's; :class:`ValueError` otherwise."""
+        if self.lattice is None or other.lattice is None or other.voxel != self.voxel:
+            raise ValueError("only maps on the same lattice can be embedded")
+        at = other.lattice - self.lattice
+        end = at + np.asarray(other.shape)
+        if np.any(at < 0) or np.any(end > np.asarray(self.shape)):
+            raise ValueError("the embedded map's box is not inside this one's")
+        box = tuple(slice(int(a), int(b)) for a, b in zip(at, end))
+        self.logodds[box] = other.logodds
+        self.updated[box] = other.updated
+        self.images = other.images
         self._free = None
         self._border = None
 

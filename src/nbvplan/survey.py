@@ -30,7 +30,7 @@ from .errors import InputError, PlanningError
 from .fusion_cache import FusionCache, MapBox
 from .interest import Interest, object_of_interest, seen_from_inside
 from .io import json_safe
-from .occupancy import OccupancyMap, map_voxel_size
+from .occupancy import OccupancyMap, frame_region, map_voxel_size
 from .policy import eligible as eligible_candidates
 from .policy import leg_record
 from .reconstruction import Reconstruction, VoxelGrid, grid_pair
@@ -41,12 +41,12 @@ from .world_frame import WorldFrame, surface_samples, world_frame
 
 DEFAULT_VOXEL_REL = SceneConfig.voxel_rel
 DEFAULT_SCORE_VOXEL_REL = SceneConfig.score_voxel_rel
-SIZE_STEPS = 16
+SIZE_STEPS = 4
 """Recorded frames: the default voxel edges (reconstruction, planning cloud, occupancy map) are
-rounded up to a power of ``2 ** (1 / SIZE_STEPS)`` (steps of 4.4 %) and the grids' corners and the
-map's box to whole voxels and :data:`MAP_BLOCK` blocks of them, so that a survey's grids stay the
-same, to the bit, while new frames change its extent a little, and the fused state of the earlier
-frames can be reused (:mod:`nbvplan.fusion_cache`)."""
+rounded up to a power of ``2 ** (1 / SIZE_STEPS)`` metres (steps of 19 %); the grids lie on the
+level frame's lattice and the map's box is whole :data:`MAP_BLOCK` blocks of it. A survey's grids
+therefore stay the same, to the bit, while new frames move its region of interest and grow its
+extent, and the fused state of the earlier frames can be reused (:mod:`nbvplan.fusion_cache`)."""
 MAP_BLOCK = 8
 """The occupancy map's box is grown to whole blocks of this many voxels along each axis."""
 CAMERA_BODY_M = 0.2
@@ -200,8 +200,7 @@ def _grids(interest: Interest, config: NextConfig) -> tuple[np.ndarray, float, V
         raise InputError(f"radius {radius} is not a positive length; give --radius in metres")
     voxel = config.voxel if config.voxel is not None else snap_size(2.0 * radius * DEFAULT_VOXEL_REL)
     score = config.score_voxel if config.score_voxel is not None else snap_size(2.0 * radius * DEFAULT_SCORE_VOXEL_REL)
-    step = max(voxel, score)
-    grid, score_grid = grid_pair(np.floor((center - radius) / step) * step, voxel, score)
+    grid, score_grid = grid_pair(np.zeros(3), voxel, score)  # on the level frame's lattice: the same grids while the region moves
     return center, radius, grid, score_grid
 
 
@@ -267,14 +266,21 @@ def next_view(fs: FrameSet, config: NextConfig = NextConfig(), scorer=None, cach
     margin = config.budget.margin_m
     box = None
     if fly == "known-free" or kind == "interior" or scorer.needs_occupancy:
-        box = _map_box(fs, center, radius, kind, shells, k, config)
+        extents = _frame_extents(fs, cache)
+        box = _map_box(extents, center, radius, kind, shells, k, config)
     if fs.cloud is not None:  # a partial scan: the cloud is the reconstruction
-        occ = None if box is None else OccupancyMap.from_frames(fs.frames, np.asarray(box.lo), np.asarray(box.hi), box.voxel, box.body_radius)
+        occ = None
+        if box is not None:  # its cameras' depth is empty: only the space they stood in is known free
+            occ = box.empty()
+            for f, extent in zip(fs.frames, extents):
+                occ.add_frame(f, box.region(extent))
         poses = np.stack([f.pose for f in fs.frames])
         recon = Reconstruction.from_cloud(fs.cloud, poses, k, grid)
         score_recon = recon if score_grid is grid else Reconstruction.from_cloud(fs.cloud, poses, k, score_grid)
     else:
-        fused = (cache or FusionCache(None)).fuse(fs.frames, grid, score_grid, box)
+        if box is None:
+            extents = np.zeros((len(fs), 2, 3))  # without a map the regions are not used
+        fused = (cache or FusionCache(None)).fuse(fs.frames, extents, grid, score_grid, box)
         recon, score_recon, occ = fused.recon, fused.score_recon, fused.occupancy
     if config.candidates is not None:
         given = config.candidates
@@ -352,20 +358,32 @@ def _scene_kind(fs: FrameSet, interest: Interest | None, config: NextConfig, rec
     return ("interior" if inside else "object"), f"auto: {why}"
 
 
-def _map_box(fs: FrameSet, center: np.ndarray, radius: float, kind: str, shells: ShellConfig, k, config: NextConfig) -> MapBox:
-    """The occupancy map of the frames (level frame): over the box of the scan, the cameras and (an
-    object's) shells; the space each camera stood in is free (:data:`CAMERA_BODY_M`)."""
-    points, _ = surface_samples(fs, stride=4)
-    boxes = [points, fs.positions]
+def _frame_extents(fs: FrameSet, cache: FusionCache | None) -> np.ndarray:
+    """``(F, 2, 3) float64`` box of each frame's points and camera (a partial scan's frames: of the cloud and the camera)."""
+    if fs.cloud is not None:
+        lo, hi = fs.cloud.points.min(axis=0), fs.cloud.points.max(axis=0)
+        return np.stack([np.stack([np.minimum(lo, p), np.maximum(hi, p)]) for p in fs.positions])
+    return (cache or FusionCache(None)).extents(fs.frames)
+
+
+def _map_box(extents: np.ndarray, center: np.ndarray, radius: float, kind: str, shells: ShellConfig, k, config: NextConfig) -> MapBox:
+    """The occupancy map of the frames (level frame): over every frame's region (the box of its
+    points and camera, the space the camera stood in, :data:`CAMERA_BODY_M`) and an object's
+    shells, grown to whole :data:`MAP_BLOCK` blocks of the lattice."""
+    lo, hi = extents[:, 0].min(axis=0), extents[:, 1].max(axis=0)
+    shell_box = None
     if kind == "object":
-        boxes.append(hemisphere_shells(center, radius, k, shells).positions)
-    lo = np.min([b.min(axis=0) for b in boxes], axis=0)
-    hi = np.max([b.max(axis=0) for b in boxes], axis=0)
+        pos = hemisphere_shells(center, radius, k, shells).positions
+        shell_box = (pos.min(axis=0), pos.max(axis=0))
+        lo, hi = np.minimum(lo, shell_box[0]), np.maximum(hi, shell_box[1])
     voxel = map_voxel_size(lo, hi, config.map_voxel if config.map_voxel is not None else 2.0 * radius / 150.0)
     voxel = snap_size(map_voxel_size(lo - 2.0 * voxel, hi + 2.0 * voxel, voxel))
-    block = MAP_BLOCK * voxel
-    lo, hi = np.floor((lo - 2.0 * voxel) / block) * block, np.ceil((hi + 2.0 * voxel) / block) * block
-    return MapBox(tuple(map(float, lo)), tuple(map(float, hi)), voxel, CAMERA_BODY_M)
+    ranges = [frame_region(e, voxel, CAMERA_BODY_M) for e in extents]
+    if shell_box is not None:
+        ranges.append((np.floor(shell_box[0] / voxel).astype(np.int64) - 2, np.floor(shell_box[1] / voxel).astype(np.int64) + 3))
+    lo_i = np.min([r[0] for r in ranges], axis=0) // MAP_BLOCK * MAP_BLOCK
+    hi_i = -(-np.max([r[1] for r in ranges], axis=0) // MAP_BLOCK) * MAP_BLOCK
+    return MapBox(tuple(int(x) for x in lo_i), tuple(int(x) for x in hi_i), voxel, CAMERA_BODY_M)
 
 
 def _free_positions(occ: OccupancyMap, wf: WorldFrame, standoff: float) -> np.ndarray:
