@@ -49,6 +49,9 @@ therefore stay the same, to the bit, while new frames move its region of interes
 extent, and the fused state of the earlier frames can be reused (:mod:`nbvplan.fusion_cache`)."""
 MAP_BLOCK = 8
 """The occupancy map's box is grown to whole blocks of this many voxels along each axis."""
+PART_ROWS = 120
+"""The object of interest is found among the surface samples of about this many pixel rows of
+each frame (every 4th row and column of a 640 x 480 frame)."""
 CAMERA_BODY_M = 0.2
 """Recorded frames: the space the camera stood in is free, a ball of this radius (plus one map
 voxel) about each camera centre, except where a surface was measured (the sensor was there)."""
@@ -168,7 +171,8 @@ def _meta_geometry(fs: FrameSet, meta: dict, shells: ShellConfig | None) -> tupl
 
 def _interest(level: FrameSet, wf: WorldFrame, config: NextConfig) -> Interest:
     """The object the shells go around, in the level frame (``--roi``, ``--center``/``--radius``, else found)."""
-    points, _ = surface_samples(level, stride=2)
+    k = level.frames[0].intrinsics
+    points, _ = surface_samples(level, stride=max(1, min(k.width, k.height) // PART_ROWS))
     if len(points) == 0:
         raise PlanningError(f"the frames of '{level.source}' hold no valid depth; check the depth files and --depth-scale")
     lo, hi = points.min(axis=0), points.max(axis=0)

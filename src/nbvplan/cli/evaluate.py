@@ -15,7 +15,6 @@ from ..evaluation import evaluate as run_evaluate
 from ..io import check_output_dir
 from ..mesh import MeshOptions
 from ..mesh_files import find_meshes_with_categories
-from ..outputs import evaluate_outputs, write_evaluation
 from ..parallel import check_backend
 from ..policy import check_max_views
 from ..scene import SceneConfig
@@ -73,6 +72,8 @@ def evaluate(
     Each mesh's result is stored in OUT/meshes/ as it finishes; rerunning an interrupted
     evaluation with the same settings picks up where it stopped.
     """
+    from ..outputs import evaluate_outputs, write_evaluation  # deferred: the reports' modules are slow to import
+
     names = parse_policies(policies)
     seed_list = parse_numbers(seeds, "--seeds", int)
     check_max_views(max_views, scene_config.candidate_count)

@@ -10,10 +10,8 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 
 from ..budget import Budget
 from ..errors import InputError
-from ..export import parse_exports
 from ..io import check_output_dir
 from ..mesh import MeshOptions, check_mesh_path, load_mesh, mesh_warnings
-from ..outputs import plan_outputs, write_plan
 from ..pipeline import FRAME_OUTPUTS, PlanConfig, build_scene, run_plan, save_frames
 from ..policy import check_max_views
 from ..scene import SceneConfig
@@ -66,6 +64,9 @@ def plan(
     budget: Budget,
 ) -> None:
     """Plan views over MESH and write poses.json, cloud.ply, report.json and report.md, report.html."""
+    from ..export import parse_exports  # deferred, as the other output modules: every command's start-up stays short
+    from ..outputs import plan_outputs, write_plan
+
     exports = parse_exports(export)
     take_off = None
     if start is not None:
