@@ -10,6 +10,12 @@ sorted order, every k-th one so that ``--count`` of them are spread over the who
 The 0 A.D. assets and CGAL's samples are reserved for independent evaluation and are not used.
 
 Prints one path per line for ``nbvplan evaluate $(cat runs/real_buildings.txt) ...``.
+
+``--table RUN`` instead prints issue 41's table of an evaluate run (finished, or the meshes it has
+finished): per step, each policy's mean Chamfer distance as % of each mesh's bounding-box
+diagonal (so a 30 m farm and a 3 m shed weigh alike), VIN / coverage, VIN / the best baseline
+(the lowest of every policy but VIN and the oracle) and the share of the coverage-to-oracle gap
+VIN closes, ``(coverage - VIN) / (coverage - oracle)``.
 """
 
 from __future__ import annotations
@@ -29,12 +35,47 @@ def real_buildings(root: Path, count: int, seen: set[str]) -> list[Path]:
     return [pool[int(i * step)] for i in range(count)]
 
 
+def table(run: Path, steps=(3, 4, 5, 6, 8, 10, 15, 20)) -> str:
+    """The markdown table of ``run`` (module docstring)."""
+    import numpy as np
+
+    done = run / "evaluate.json"
+    if done.is_file():
+        runs = json.loads(done.read_text())["runs"]
+    else:
+        runs = [r for p in sorted((run / "meshes").glob("*.json")) for r in json.loads(p.read_text())["result"]["runs"]]
+    rel: dict[str, dict[str, list[float]]] = {}
+    for r in runs:
+        rel.setdefault(r["policy"], {})[r["mesh"]] = [100.0 * s["chamfer"] / r["diagonal_m"] for s in r["steps"]]
+    meshes = sorted(set.intersection(*(set(v) for v in rel.values())))
+    policies = [p for p in ("coverage", "volumetric", "uniform", "random", "oracle", "vin") if p in rel]
+    baselines = [p for p in policies if p not in ("vin", "oracle")]
+
+    def mean(p: str, step: int) -> float:
+        return float(np.mean([rel[p][m][min(step, len(rel[p][m])) - 1] for m in meshes]))
+
+    head = ["views", *policies, "VIN / coverage", "VIN / best baseline", "gap closed"]
+    lines = [f"{len(meshes)} meshes, mean Chamfer distance as % of the diagonal", "",
+             "| " + " | ".join(head) + " |", "|" + "---:|" * len(head)]
+    for k in steps:
+        m = {p: mean(p, k) for p in policies}
+        best = min(m[p] for p in baselines)
+        gap = (m["coverage"] - m["vin"]) / (m["coverage"] - m["oracle"]) if m["coverage"] > m["oracle"] else float("nan")
+        lines.append("| " + " | ".join([str(k), *(f"{m[p]:.3f}" for p in policies), f"{m['vin'] / m['coverage']:.2f}",
+                                        f"{m['vin'] / best:.2f}", f"{100 * gap:.0f} %"]) + " |")
+    return "\n".join(lines)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--root", type=Path, default=Path("../shared/meshes"))
     ap.add_argument("--count", type=int, default=48)
     ap.add_argument("--weights", type=Path, default=Path("weights/vin.safetensors"))
+    ap.add_argument("--table", type=Path, help="print the table of this evaluate run instead")
     a = ap.parse_args()
+    if a.table is not None:
+        print(table(a.table))
+        return
     meta = json.loads(a.weights.with_suffix(".json").read_text())
     seen = {str(Path(k).resolve()) for k in meta["data"].get("meshes", {})}
     for p in real_buildings(a.root, a.count, seen):

@@ -12,6 +12,7 @@ from nbvplan.budget import Budget
 from nbvplan.camera import Intrinsics, look_at
 from nbvplan.capture.frame import FrameSet
 from nbvplan.capture.simulated import SimulatedSensor
+from nbvplan.errors import PlanningError
 from nbvplan.mesh import from_arrays
 from nbvplan.occupancy import FREE, OCCUPIED, UNKNOWN, OccupancyMap
 from nbvplan.policy import plan
@@ -228,6 +229,7 @@ def test_next_inside_a_room_plans_over_the_room_and_around_a_table_the_cameras_l
 
     from nbvplan.camera import Intrinsics, look_at
     from nbvplan.capture.simulated import SimulatedSensor
+from nbvplan.errors import PlanningError
     from nbvplan.mesh import from_arrays
     from nbvplan.primitives import solid_box
 
@@ -253,3 +255,32 @@ def test_next_inside_a_room_plans_over_the_room_and_around_a_table_the_cameras_l
     assert nt.scene_kind == "object" and nt.interest.method == "look-at part"
     lo, hi = nt.interest.box
     assert np.all(hi[:2] - lo[:2] < 1.5)  # the table
+
+
+def test_a_lattice_map_of_recorded_frames_is_the_same_in_any_box_that_holds_their_regions():
+    from nbvplan.occupancy import frame_extent, frame_region
+
+    sensor = SimulatedSensor(_room(pillar=True))
+    frames = _look_around(sensor, np.array([2.0, 1.0, 1.4]), yaws=3) + _look_around(sensor, np.array([-2.0, -1.0, 1.2]), yaws=2)
+    voxel, body = 0.15, 0.2
+    regions = [frame_region(frame_extent(f), voxel, body) for f in frames]
+    lo, hi = np.min([r[0] for r in regions], axis=0), np.max([r[1] for r in regions], axis=0)
+    assert all(np.all(frame_extent(f)[0] >= lo * voxel) and np.all(frame_extent(f)[1] <= hi * voxel) for f in frames)
+    fitted = OccupancyMap.on_lattice(lo, hi, voxel, body)
+    bigger = OccupancyMap.on_lattice(lo - [8, 0, 3], hi + [5, 11, 0], voxel, body)
+    for f, r in zip(frames, regions):
+        fitted.add_frame(f, r)
+        bigger.add_frame(f, r)
+    assert fitted.counts()["free"] > 1000 and fitted.counts()["occupied"] > 500
+    # The same voxels the same, to the bit, and nothing outside the frames' regions touched.
+    inner = tuple(slice(a, b) for a, b in zip([8, 0, 3], np.array([8, 0, 3]) + np.asarray(fitted.shape)))
+    assert np.array_equal(bigger.logodds[inner], fitted.logodds) and np.array_equal(bigger.updated[inner], fitted.updated)
+    assert bigger.updated.sum() == fitted.updated.sum()
+    # So the smaller map's state, embedded, is the bigger map's; a map that does not fit is refused.
+    embedded = OccupancyMap.on_lattice(lo - [8, 0, 3], hi + [5, 11, 0], voxel, body)
+    embedded.embed(fitted)
+    assert np.array_equal(embedded.logodds, bigger.logodds) and np.array_equal(embedded.updated, bigger.updated)
+    with pytest.raises(ValueError, match="not inside"):
+        fitted.embed(bigger)
+    with pytest.raises(PlanningError, match="not inside the map"):
+        OccupancyMap.on_lattice(regions[0][0] + 2, regions[0][1], voxel, body).add_frame(frames[0], regions[0])

@@ -1,19 +1,25 @@
 """The fused state of a survey's frames, kept beside them so that ``next`` fuses only new frames.
 
 A ``next`` call fuses every frame into the reconstruction and the planning cloud
-(:class:`~nbvplan.reconstruction.Reconstruction`) and carves them into the occupancy map
+(:class:`~nbvplan.reconstruction.Reconstruction`) and carves it into the occupancy map
 (:class:`~nbvplan.occupancy.OccupancyMap`), one frame after another. Both are sequential: the state
-after frames 1..n plus frame n+1 is the state after frames 1..n+1, to the bit. So the cache keeps
-the state after the frames of the last call in ``<frames folder>/.nbvplan-cache/fused/``, one
-``.npz`` named by the SHA-256 of the settings it depends on (nbvplan's version, both grids, the
-map's box, voxel and rules), holding the digests of the frames fused into it, in order. A call whose
-frames begin with those frames (same depth, pose, intrinsics, normals and colour, in the level
-frame) starts from that state and fuses only the rest; anything else (a changed setting, a changed
-or removed frame, another level frame) starts from scratch. The answer is the same either way.
+after frames 1..n, with frame n+1 fused in, is the state after frames 1..n+1, to the bit. So the
+cache keeps the state after the last call's frames in ``<frames folder>/.nbvplan-cache/fused/state.npz``
+with the SHA-256 of each frame fused into it (depth, pose, intrinsics, normals and colour, in the
+level frame), each frame's box (:func:`~nbvplan.occupancy.frame_extent`) and the settings it
+depends on (nbvplan's version, both grids, the map's voxel and rules). A call whose frames begin
+with those frames, with the same settings, starts from that state and fuses only the others.
 
-Entries are written only once the command succeeded (:meth:`FusionCache.save`), atomically, and
-the entry a call did not use is then deleted, so the cache holds one state (about 90 bytes per
-reconstruction voxel and 5 per map voxel: some 25 MB for a room at 640 x 480).
+The map's box may have grown since: each frame updates only the voxels of its own region
+(:func:`~nbvplan.occupancy.frame_region`) of a lattice fixed to the level frame
+(:meth:`~nbvplan.occupancy.OccupancyMap.on_lattice`), so the kept map is the same inside any box
+that holds it, and is embedded as it is. Anything else (a changed setting, a changed or removed
+frame, a box that no longer holds the kept one) starts from scratch. The answer is the same
+either way.
+
+The state is written only once the command succeeded (:meth:`FusionCache.save`), atomically, over
+the one before (about 90 bytes per reconstruction voxel and 5 per map voxel: some 25 MB for 20
+frames of a room at 640 x 480).
 """
 
 from __future__ import annotations
