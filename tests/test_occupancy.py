@@ -229,7 +229,6 @@ def test_next_inside_a_room_plans_over_the_room_and_around_a_table_the_cameras_l
 
     from nbvplan.camera import Intrinsics, look_at
     from nbvplan.capture.simulated import SimulatedSensor
-from nbvplan.errors import PlanningError
     from nbvplan.mesh import from_arrays
     from nbvplan.primitives import solid_box
 
