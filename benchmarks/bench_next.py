@@ -15,15 +15,18 @@ installed CLI as a pipeline would call it, start-up included:
 4. ``next --json --no-cache``: the same call without it, timed.
 
 It prints both wall-clock times and their ratio, and checks that the two JSON answers are equal
-byte for byte, and what the cached call reused. The target on the 2-core machine: the cached call at most
-3 s. The cache holds the frames' estimated normals (:mod:`nbvplan.capture.normal_cache`) and the
-fused state of the frames of the last call (:mod:`nbvplan.fusion_cache`).
+byte for byte, and what the cached call reused. The calls run from bytecode, as an installed
+package does (``PYTHONDONTWRITEBYTECODE`` is dropped for them; the first call writes it). The
+target on the 2-core machine: the cached call at most 3 s. The cache holds the frames' estimated
+normals (:mod:`nbvplan.capture.normal_cache`) and the fused state of the frames of the last call
+(:mod:`nbvplan.fusion_cache`).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import shutil
 import subprocess
 import sys
@@ -78,8 +81,9 @@ def build(folder: Path, frames: int) -> list[tuple[str, str]]:
 
 def call(folder: Path, args: list[str]) -> tuple[float, bytes, str]:
     cmd = [sys.executable, "-m", "nbvplan.cli", "next", str(folder), "--json", *args]
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}  # as an installed package runs: from bytecode
     t = time.perf_counter()
-    res = subprocess.run(cmd, capture_output=True)
+    res = subprocess.run(cmd, capture_output=True, env=env)
     wall = time.perf_counter() - t
     if res.returncode != 0:
         sys.exit(f"{' '.join(cmd)} failed ({res.returncode}):\n{res.stderr.decode()}")

@@ -119,11 +119,12 @@ def main() -> None:
         return
     tmp = Path(tempfile.mkdtemp(prefix="nbvbench"))
     meshes = [ROOT / "examples" / "house.obj", rock_200k(tmp / "rock200k.ply")]
-    envs = {"this": os.environ.copy()}
+    plain = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}  # as an installed package runs: from bytecode
+    envs = {"this": plain}
     if a.baseline:
         tree = tmp / "baseline"
         subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", str(tree), a.baseline], check=True, capture_output=True)
-        envs["baseline"] = {**os.environ, "PYTHONPATH": str(tree / "src")}
+        envs["baseline"] = {**plain, "PYTHONPATH": str(tree / "src")}
     rows, base_rows = [], []
     for m in meshes:
         for name, env in envs.items():
