@@ -35,8 +35,11 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-IMPORTS = "import nbvplan.cli, nbvplan.pipeline, nbvplan.scoring.vin, torch, open3d, trimesh, scipy.spatial; import importlib.util as u; u.find_spec('numba') and __import__('numba')"
-"""What a plan imports before it plans (Numba only where the code has it)."""
+IMPORTS = (
+    "import nbvplan.cli, nbvplan.pipeline, nbvplan.scoring.vin, open3d, trimesh, scipy.spatial; import importlib.util as u; "
+    "u.find_spec('numba') and __import__('numba'); u.find_spec('nbvplan.inference') or __import__('torch')"
+)
+"""What a plan imports before it plans (Numba only where the code has it; torch only where VIN scores with it)."""
 
 
 def rock_200k(path: Path) -> Path:
@@ -179,7 +182,7 @@ def main() -> None:
     whole = wholes["this"]
     print(f"\nwhole `nbvplan plan examples/house.obj --max-views 20` (vin): {whole:.1f} s (target <= 8 s: {'met' if whole <= 8 else 'NOT met'}); "
           f"`nbvplan --help` {wholes['this_help']:.2f} s (target < 0.5 s: {'met' if wholes['this_help'] < 0.5 else 'NOT met'}); "
-          f"a plan's imports (the CLI, torch, Open3D, trimesh, SciPy, Numba) {wholes['this_imports']:.2f} s")
+          f"a plan's imports (the CLI, Open3D, trimesh, SciPy, Numba; torch where VIN scores with it) {wholes['this_imports']:.2f} s")
     if a.baseline:
         print(f"baseline {a.baseline}: whole plan {wholes['baseline']:.1f} s ({whole / wholes['baseline']:.2f}x), `--help` {wholes['baseline_help']:.2f} s, "
               f"imports {wholes['baseline_imports']:.2f} s")
