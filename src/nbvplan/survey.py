@@ -49,6 +49,9 @@ therefore stay the same, to the bit, while new frames move its region of interes
 extent, and the fused state of the earlier frames can be reused (:mod:`nbvplan.fusion_cache`)."""
 MAP_BLOCK = 8
 """The occupancy map's box is grown to whole blocks of this many voxels along each axis."""
+GRID_BLOCK = 1024
+"""The grids' corner is a multiple of this many planning voxels (41 m at 4 cm), near the region of
+interest: voxel keys stay small wherever the recorder's world frame has its origin."""
 PART_ROWS = 120
 """The object of interest is found among the surface samples of about this many pixel rows of
 each frame (every 4th row and column of a 640 x 480 frame)."""
@@ -204,7 +207,8 @@ def _grids(interest: Interest, config: NextConfig) -> tuple[np.ndarray, float, V
         raise InputError(f"radius {radius} is not a positive length; give --radius in metres")
     voxel = config.voxel if config.voxel is not None else snap_size(2.0 * radius * DEFAULT_VOXEL_REL)
     score = config.score_voxel if config.score_voxel is not None else snap_size(2.0 * radius * DEFAULT_SCORE_VOXEL_REL)
-    grid, score_grid = grid_pair(np.zeros(3), voxel, score)  # on the level frame's lattice: the same grids while the region moves
+    block = GRID_BLOCK * max(voxel, score)  # the grids' corner: a whole block of the lattice, the same while the region moves within it
+    grid, score_grid = grid_pair(np.floor(center / block) * block, voxel, score)
     return center, radius, grid, score_grid
 
 
