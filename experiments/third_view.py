@@ -2,6 +2,8 @@
 
 Usage: python experiments/third_view.py runs/real_buildings [--out runs/third_view.json] [--limit N]
 
+Resumes: the meshes already in ``--out`` are kept, so it can run beside an evaluation still going.
+
 For each mesh of an ``nbvplan evaluate`` run (default settings, so the scene is rebuilt as the
 run built it), the state after the run's two base views is rebuilt, and every unvisited
 candidate gets: the oracle's gain (its true Relative Reconstruction Improvement), VIN's score,
@@ -99,13 +101,16 @@ def main() -> None:
     for r in runs:
         if r["policy"] == "vin" and r["seed"] == 0:
             bases[r["mesh"]] = (r["steps"][0]["candidate"], r["steps"][1]["candidate"])
-    rows = []
+    rows = json.loads(a.out.read_text()) if a.out.is_file() else []  # resumes: meshes already in --out are kept
+    done = {r["mesh"] for r in rows}
     for i, (mesh, base) in enumerate(sorted(bases.items())):
         if a.limit and i >= a.limit:
             break
+        if mesh in done:
+            continue
         rows.append(one_mesh(mesh, base))
+        a.out.write_text(json.dumps(rows, indent=1))
         print(f"{Path(mesh).stem}: share of the best gain " + ", ".join(f"{n} {rows[-1]['share'][n]:.2f}" for n in POLICIES[:3]), flush=True)
-    a.out.write_text(json.dumps(rows, indent=1))
     n = len(rows)
     print(f"\n{n} meshes, the third view (after the two base views)")
     for name in POLICIES[:3]:

@@ -42,8 +42,9 @@ from .world_frame import WorldFrame, surface_samples, world_frame
 DEFAULT_VOXEL_REL = SceneConfig.voxel_rel
 DEFAULT_SCORE_VOXEL_REL = SceneConfig.score_voxel_rel
 SIZE_STEPS = 4
-"""Recorded frames: the default voxel edges (reconstruction, planning cloud, occupancy map) are
-rounded up to a power of ``2 ** (1 / SIZE_STEPS)`` metres (steps of 19 %); the grids lie on the
+"""Recorded frames: the default voxel edges are rounded to a power of ``2 ** (1 / SIZE_STEPS)``
+metres (steps of 19 %: up for the reconstruction and the planning cloud, down for the occupancy
+map, whose known-free space a coarser voxel would shrink); the grids lie on the
 level frame's lattice and the map's box is whole :data:`MAP_BLOCK` blocks of it. A survey's grids
 therefore stay the same, to the bit, while new frames move its region of interest and grow its
 extent, and the fused state of the earlier frames can be reused (:mod:`nbvplan.fusion_cache`)."""
@@ -52,9 +53,10 @@ MAP_BLOCK = 8
 GRID_BLOCK = 1024
 """The grids' corner is a multiple of this many planning voxels (41 m at 4 cm), near the region of
 interest: voxel keys stay small wherever the recorder's world frame has its origin."""
-PART_ROWS = 120
+PART_ROWS = 240
 """The object of interest is found among the surface samples of about this many pixel rows of
-each frame (every 4th row and column of a 640 x 480 frame)."""
+each frame (every 2nd row and column of a 640 x 480 frame; sparser samples split a real room's
+walls and ceiling into parts)."""
 CAMERA_BODY_M = 0.2
 """Recorded frames: the space the camera stood in is free, a ball of this radius (plus one map
 voxel) about each camera centre, except where a surface was measured (the sensor was there)."""
@@ -212,9 +214,10 @@ def _grids(interest: Interest, config: NextConfig) -> tuple[np.ndarray, float, V
     return center, radius, grid, score_grid
 
 
-def snap_size(length: float) -> float:
-    """``length`` (metres, positive) rounded up to a power of ``2 ** (1 / SIZE_STEPS)``."""
-    return float(2.0 ** (math.ceil(math.log2(length) * SIZE_STEPS) / SIZE_STEPS))
+def snap_size(length: float, down: bool = False) -> float:
+    """``length`` (metres, positive) rounded up (or ``down``) to a power of ``2 ** (1 / SIZE_STEPS)``."""
+    rung = math.log2(length) * SIZE_STEPS
+    return float(2.0 ** ((math.floor(rung) if down else math.ceil(rung)) / SIZE_STEPS))
 
 
 def _cloud_box(fs: FrameSet) -> tuple[np.ndarray, np.ndarray]:
@@ -385,7 +388,7 @@ def _map_box(extents: np.ndarray, center: np.ndarray, radius: float, kind: str, 
         shell_box = (pos.min(axis=0), pos.max(axis=0))
         lo, hi = np.minimum(lo, shell_box[0]), np.maximum(hi, shell_box[1])
     voxel = map_voxel_size(lo, hi, config.map_voxel if config.map_voxel is not None else 2.0 * radius / 150.0)
-    voxel = snap_size(map_voxel_size(lo - 2.0 * voxel, hi + 2.0 * voxel, voxel))
+    voxel = snap_size(map_voxel_size(lo - 2.0 * voxel, hi + 2.0 * voxel, voxel), down=True)  # finer, never coarser: known-free space is not lost
     ranges = [frame_region(e, voxel, CAMERA_BODY_M) for e in extents]
     if shell_box is not None:
         ranges.append((np.floor(shell_box[0] / voxel).astype(np.int64) - 2, np.floor(shell_box[1] / voxel).astype(np.int64) + 3))
