@@ -26,6 +26,7 @@ import numpy as np
 
 
 def run(seed: int, views: int, policy: str) -> dict:
+    from nbvplan.budget import Budget
     from nbvplan.capture.frame import FrameSet, ScanCloud
     from nbvplan.capture.point_files import cloud_frames
     from nbvplan.houses import generate_house
@@ -35,9 +36,9 @@ def run(seed: int, views: int, policy: str) -> dict:
     from nbvplan.survey import NextConfig, next_view
 
     scene = Scene(generate_house(seed), SceneConfig(width=256, height=256))
-    cfg = NextConfig(
+    cfg = NextConfig(  # legs through the reconstruction, as a plan flies: the comparison is of the views chosen
         policy=policy, up="z", candidates=scene.candidates, center=tuple(scene.center), radius=scene.radius,
-        voxel=scene.voxel_size, score_voxel=scene.score_voxel_size,
+        voxel=scene.voxel_size, score_voxel=scene.score_voxel_size, budget=Budget(fly="recon"),
     )
     k = scene.candidates.intrinsics
 

@@ -91,7 +91,11 @@ def main() -> None:
     ap.add_argument("run", type=Path)
     ap.add_argument("--out", type=Path, default=Path("runs/third_view.json"))
     ap.add_argument("--limit", type=int, default=0)
+    ap.add_argument("--summary", action="store_true", help="only print the summary of the meshes already in --out")
     a = ap.parse_args()
+    if a.summary:
+        summarise(json.loads(a.out.read_text()))
+        return
     done = a.run / "evaluate.json"
     if done.is_file():
         runs = json.loads(done.read_text())["runs"]
@@ -111,6 +115,10 @@ def main() -> None:
         rows.append(one_mesh(mesh, base))
         a.out.write_text(json.dumps(rows, indent=1))
         print(f"{Path(mesh).stem}: share of the best gain " + ", ".join(f"{n} {rows[-1]['share'][n]:.2f}" for n in POLICIES[:3]), flush=True)
+    summarise(rows)
+
+
+def summarise(rows: list[dict]) -> None:
     n = len(rows)
     print(f"\n{n} meshes, the third view (after the two base views)")
     for name in POLICIES[:3]:

@@ -283,3 +283,22 @@ def test_a_lattice_map_of_recorded_frames_is_the_same_in_any_box_that_holds_thei
         fitted.embed(bigger)
     with pytest.raises(PlanningError, match="not inside the map"):
         OccupancyMap.on_lattice(regions[0][0] + 2, regions[0][1], voxel, body).add_frame(frames[0], regions[0])
+
+
+def test_a_recorded_frame_updates_nothing_outside_its_region_even_where_its_rays_miss():
+    from dataclasses import replace as dc_replace
+
+    from nbvplan.occupancy import frame_extent, frame_region
+
+    f = _look_around(SimulatedSensor(_room()), np.array([0.0, 0.0, 1.5]), yaws=1)[0]
+    depth = f.depth.copy()
+    depth[: depth.shape[0] // 2] = np.inf  # the upper half sees nothing at any range: frees nothing by the strict rule
+    for frame in (f, dc_replace(f, depth=depth)):
+        voxel = 0.2
+        lo, hi = frame_region(frame_extent(frame), voxel, 0.2)
+        whole = OccupancyMap.on_lattice(lo - 20, hi + 20, voxel, 0.2)
+        whole.add_frame(frame, None)
+        clipped = OccupancyMap.on_lattice(lo - 20, hi + 20, voxel, 0.2)
+        clipped.add_frame(frame, (lo, hi))
+        assert whole.counts()["free"] > 100
+        assert np.array_equal(whole.logodds, clipped.logodds) and np.array_equal(whole.updated, clipped.updated)

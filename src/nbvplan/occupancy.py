@@ -81,7 +81,8 @@ def frame_extent(frame) -> np.ndarray:
 def frame_region(extent: np.ndarray, voxel: float, body_radius: float | None) -> tuple[np.ndarray, np.ndarray]:
     """The lattice index range ``lo``, ``hi`` (exclusive) ``(3,) int64`` a frame with box
     ``extent`` ``(2, 3)`` may update: the box grown by :data:`REGION_PAD` voxels and the camera's
-    body, which holds every voxel its rays can carve or hit."""
+    body, which holds every voxel its rays can carve or hit (the strict rule frees only what lies
+    before a finite measured depth: a pixel with ``inf`` frees nothing)."""
     pad = REGION_PAD + (0 if body_radius is None else int(math.ceil(body_radius / voxel)))
     return np.floor(extent[0] / voxel).astype(np.int64) - pad, np.floor(extent[1] / voxel).astype(np.int64) + 1 + pad
 
@@ -303,10 +304,14 @@ class OccupancyMap:
         occ.updated = np.zeros(occ.shape, dtype=bool)
         return occ
 
-    def add_frame(self, frame, region: tuple[np.ndarray, np.ndarray]) -> None:
+    def add_frame(self, frame, region: tuple[np.ndarray, np.ndarray] | None) -> None:
         """Integrate one recorded :class:`~nbvplan.capture.frame.Frame` (level frame) within its
-        ``region`` (:func:`frame_region`, lattice indices, inside the map's box) by the strict rule."""
-        lo, hi = np.asarray(region[0]) - self.lattice, np.asarray(region[1]) - self.lattice
+        ``region`` (:func:`frame_region`, lattice indices, inside the map's box; None: the whole
+        map) by the strict rule."""
+        if region is None:
+            lo, hi = np.zeros(3, dtype=np.int64), np.asarray(self.shape)
+        else:
+            lo, hi = np.asarray(region[0]) - self.lattice, np.asarray(region[1]) - self.lattice
         if np.any(lo < 0) or np.any(hi > np.asarray(self.shape)):
             raise PlanningError(f"a frame's region {region} is not inside the map's box")
         depth, k = pooled_depth(np.where(frame.depth > 0, frame.depth, 0.0), frame.intrinsics)
