@@ -11,7 +11,7 @@ The 0 A.D. assets and CGAL's samples are reserved for independent evaluation and
 
 Prints one path per line for ``nbvplan evaluate $(cat runs/real_buildings.txt) ...``.
 
-``--table RUN`` instead prints issue 41's table of an evaluate run (finished, or the meshes it has
+``--table RUN`` instead prints the table of an evaluate run (finished, or the meshes it has
 finished): per step, each policy's mean Chamfer distance as % of each mesh's bounding-box
 diagonal (so a 30 m farm and a 3 m shed weigh alike), VIN / coverage, VIN / the best baseline
 (the lowest of every policy but VIN and the oracle) and the share of the coverage-to-oracle gap
