@@ -331,3 +331,7 @@ def test_next_fuses_only_new_frames_from_the_cached_state_and_gives_the_same_ans
         p.write_bytes(b"not an npz")
     assert call() == (changed, [])
     assert call()[1] == [f"cache: the fused state of the first {N} of {N} frames reused"]
+    # A call without a map (legs through the reconstruction) keeps the frames' boxes too, so a
+    # later call that maps places them as without the cache.
+    assert call("--fly", "recon")[0] == call("--fly", "recon", "--no-cache")[0]
+    assert call()[0] == changed

@@ -86,18 +86,24 @@ class Fused:
     occupancy: OccupancyMap | None
 
 
-def fuse_frames(frames: list[Frame], extents: np.ndarray, start: Fused, box: MapBox | None) -> Fused:
-    """``start`` with ``frames[start.frames:]`` (boxes ``extents`` ``(F, 2, 3)``) fused in, in order (in place)."""
+def fuse_frames(frames: list[Frame], extents: np.ndarray | None, start: Fused, box: MapBox | None) -> Fused:
+    """``start`` with ``frames[start.frames:]`` fused in, in order (in place); ``extents``
+    ``(F, 2, 3)``: the frames' boxes, which place them in the map (None where there is no map)."""
     grids = [start.recon.grid, start.score_recon.grid]
-    for f, extent in zip(frames[start.frames:], extents[start.frames:]):
-        fine, coarse = observe_grids(f, grids)
+    for i in range(start.frames, len(frames)):
+        fine, coarse = observe_grids(frames[i], grids)
         start.recon.fuse(fine)
         if start.score_recon is not start.recon:
             start.score_recon.fuse(coarse)
         if start.occupancy is not None and box is not None:
-            start.occupancy.add_frame(f, box.region(extent))
+            start.occupancy.add_frame(frames[i], box.region(extents[i]))
     start.frames = len(frames)
     return start
+
+
+def _recons(state: Fused) -> list[tuple[str, Reconstruction]]:
+    """The state's clouds under the prefixes their arrays are kept with (the planning cloud only where it is its own)."""
+    return [("recon_", state.recon)] + ([] if state.score_recon is state.recon else [("score_", state.score_recon)])
 
 
 def empty_state(grid: VoxelGrid, score_grid: VoxelGrid, box: MapBox | None) -> Fused:
@@ -155,8 +161,8 @@ class FusionCache:
         except (OSError, ValueError, KeyError):
             self._held = None
 
-    def fuse(self, frames: list[Frame], extents: np.ndarray, grid: VoxelGrid, score_grid: VoxelGrid, box: MapBox | None) -> Fused:
-        """The state after all ``frames`` (boxes ``extents``): the kept state of their first frames,
+    def fuse(self, frames: list[Frame], extents: np.ndarray | None, grid: VoxelGrid, score_grid: VoxelGrid, box: MapBox | None) -> Fused:
+        """The state after all ``frames`` (boxes ``extents``, None without a map): the kept state of their first frames,
         if it has the same settings and its map fits ``box``, with the others fused in; kept for :meth:`save`."""
         self._read(frames)
         key = self.settings_key(grid, score_grid, box)
@@ -164,7 +170,7 @@ class FusionCache:
         self.reused = state.frames
         fuse_frames(frames, extents, state, box)
         if self.path is not None and self.reused < len(frames):
-            self._pending = {"settings": key, "digests": self._digests, "extents": extents, "state": state}
+            self._pending = {"settings": key, "digests": self._digests, "extents": self.extents(frames) if extents is None else extents, "state": state}
         return state
 
     def _restore(self, key: str, grid: VoxelGrid, score_grid: VoxelGrid, box: MapBox | None) -> Fused | None:
@@ -174,9 +180,7 @@ class FusionCache:
         z = held["npz"]
         try:
             state = empty_state(grid, score_grid, box)
-            for prefix, recon in (("recon_", state.recon), ("score_", state.score_recon)):
-                if prefix == "score_" and state.score_recon is state.recon:
-                    continue
+            for prefix, recon in _recons(state):
                 for name in _RECON:
                     setattr(recon, name, z[prefix + name])
                 recon.views = held["frames"]
@@ -196,9 +200,7 @@ class FusionCache:
             return
         pending, state = self._pending, self._pending["state"]
         arrays = {"settings": np.asarray(pending["settings"]), "frames": np.asarray(pending["digests"]), "extents": pending["extents"]}
-        for prefix, recon in (("recon_", state.recon), ("score_", state.score_recon)):
-            if prefix == "score_" and state.score_recon is state.recon:
-                continue
+        for prefix, recon in _recons(state):
             arrays.update({prefix + name: getattr(recon, name) for name in _RECON})
         occ = state.occupancy
         if occ is not None:

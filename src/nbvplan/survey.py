@@ -275,7 +275,7 @@ def next_view(fs: FrameSet, config: NextConfig = NextConfig(), scorer=None, cach
     if kind == "interior" and fs.cloud is not None:
         raise InputError("--scene interior places candidates in the space the depth shows free; a partial scan has no depth: give --scene object")
     margin = config.budget.margin_m
-    box = None
+    box, extents = None, None
     if fly == "known-free" or kind == "interior" or scorer.needs_occupancy:
         extents = _frame_extents(fs, cache)
         box = _map_box(extents, center, radius, kind, shells, k, config)
@@ -289,8 +289,6 @@ def next_view(fs: FrameSet, config: NextConfig = NextConfig(), scorer=None, cach
         recon = Reconstruction.from_cloud(fs.cloud, poses, k, grid)
         score_recon = recon if score_grid is grid else Reconstruction.from_cloud(fs.cloud, poses, k, score_grid)
     else:
-        if box is None:
-            extents = np.zeros((len(fs), 2, 3))  # without a map the regions are not used
         fused = (cache or FusionCache(None)).fuse(fs.frames, extents, grid, score_grid, box)
         recon, score_recon, occ = fused.recon, fused.score_recon, fused.occupancy
     if config.candidates is not None:
