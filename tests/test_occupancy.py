@@ -83,6 +83,26 @@ def test_clearance_is_a_lower_bound_on_the_distance_to_space_not_known_free():
             assert c < 0
 
 
+def test_the_distance_transform_is_scipys_and_voxel_centres_are_cleared_as_clearance_says():
+    from scipy.ndimage import distance_transform_edt
+
+    from nbvplan.grid_kernels import distance_transform
+
+    rng = np.random.default_rng(1)
+    for shape, share in [((9, 7, 5), 0.9), ((1, 12, 3), 0.6), ((20, 16, 11), 0.995)]:
+        mask = rng.random(shape) < share
+        assert np.allclose(distance_transform(mask, 0.3), distance_transform_edt(mask, sampling=0.3), rtol=1e-12, atol=0)
+    assert np.isinf(distance_transform(np.ones((3, 4, 2), dtype=bool), 0.1)).all()  # nothing to be near
+    occ, _ = _map(_room(pillar=True), [(-3.0, 0.0, 1.5)], voxel=0.2)
+    free = np.argwhere(occ.free_mask())
+    centres = occ.origin + (free + 0.5) * occ.voxel
+    for margin in (0.0, 0.25, 0.5, 0.9):
+        want = occ.clearance(centres) >= margin
+        assert 0 < want.sum() < len(want) or margin == 0.0
+        assert (occ.centres_clear(free, margin) == want).all()
+    assert not occ.centres_clear(np.argwhere(~occ.free_mask())[:50], 0.0).any()  # not free: never clear
+
+
 def test_a_leg_blocked_by_the_pillar_is_routed_around_it_with_its_true_length():
     occ, sensor = _map(_room(pillar=True), [(-3.0, 0.0, 1.5), (0.0, -2.2, 1.5), (3.0, 0.0, 1.5)], voxel=0.1)
     start, goal, margin = np.array([-3.0, 0.0, 1.5]), np.array([3.0, 0.0, 1.5]), 0.3
@@ -95,6 +115,24 @@ def test_a_leg_blocked_by_the_pillar_is_routed_around_it_with_its_true_length():
     samples = np.concatenate([a + np.linspace(0, 1, 200)[:, None] * (b - a) for a, b in zip(way[:-1], way[1:])])
     assert sensor.distance(samples).min() >= margin  # against the true mesh
     assert (occ.state_at(samples) == FREE).all()
+
+
+def test_routes_reach_the_same_goals_with_the_same_lengths_however_much_unknown_surrounds_the_free_space():
+    """The search runs in the box of the passable cells: padding the map with unknown changes nothing."""
+    occ, _ = _map(_room(pillar=True), [(-3.0, 0.0, 1.5), (0.0, -2.2, 1.5), (3.0, 0.0, 1.5)], voxel=0.2)
+    big = OccupancyMap(occ.origin - 2.0, occ.origin + np.asarray(occ.shape) * occ.voxel + 2.0, occ.voxel, occ.body_radius)
+    shift = np.rint((occ.origin - big.origin) / occ.voxel).astype(int)
+    box = tuple(slice(a, a + n) for a, n in zip(shift, occ.shape))
+    big.logodds[box], big.updated[box] = occ.logodds, occ.updated
+    def centre(p):  # the centre of the voxel holding p, where both maps place it alike
+        return occ.origin + (np.floor((np.asarray(p) - occ.origin) / occ.voxel) + 0.5) * occ.voxel
+
+    start = centre([-3.0, 0.0, 1.5])
+    goals = np.array([centre(p) for p in ([3.0, 0.0, 1.5], [0.0, 2.0, 1.0], [2.5, -2.0, 2.0])] + [[9.0, 9.0, 9.0]])
+    a, b = occ.routes(start, 0.3), big.routes(start, 0.3)
+    assert np.allclose(a.lengths(goals), b.lengths(goals), rtol=1e-12, equal_nan=True)
+    assert np.isfinite(a.lengths(goals)[:3]).all() and np.isinf(a.lengths(goals)[3])
+    assert np.allclose(a.path(goals[0]), b.path(goals[0]), atol=1e-9)
 
 
 def test_unknown_gain_matches_a_ray_by_ray_count():

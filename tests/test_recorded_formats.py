@@ -335,3 +335,26 @@ def test_next_fuses_only_new_frames_from_the_cached_state_and_gives_the_same_ans
     # later call that maps places them as without the cache.
     assert call("--fly", "recon")[0] == call("--fly", "recon", "--no-cache")[0]
     assert call()[0] == changed
+
+
+def test_the_grids_of_recorded_frames_stay_put_while_the_region_moves_about_the_world_origin():
+    """A SLAM system's first camera is the world origin, inside the scene: a survey's region of
+    interest wanders across it from one call to the next, and the grids must not move with it
+    (else the fused state of the earlier frames could never be reused)."""
+    from nbvplan.interest import Interest
+    from nbvplan.survey import NextConfig, _grids
+
+    def grids(center):
+        _, _, grid, score = _grids(Interest(np.asarray(center, dtype=np.float64), 3.9, "look-at part"), NextConfig())
+        return grid, score
+
+    def same(a, b):
+        return all(x.origin.tolist() == y.origin.tolist() and x.size == y.size for x, y in zip(a, b))
+
+    first = grids([-0.01, 0.02, -0.3])
+    assert all(same(grids(c), first) for c in ([0.01, -0.02, 0.3], [-0.62, 0.99, -1.5], [40.0, -40.0, 12.0]))
+    utm = np.array([3.0e5 + 0.1, 4.2e6 - 0.1, 80.0])  # UTM-sized coordinates: the same voxels, keys in range
+    for grid in grids(utm):
+        assert grid.size == first[0].size or grid.size == first[1].size
+        pts = utm + np.random.default_rng(0).uniform(-8.0, 8.0, size=(100, 3))
+        assert np.abs(grid.centers(grid.keys(pts)) - pts).max() <= 0.5 * grid.size * (1 + 1e-9)

@@ -52,7 +52,7 @@ def frame_digest(frame: Frame) -> str:
             continue
         a = np.ascontiguousarray(a)
         h.update(f"{a.dtype.str}{a.shape}|".encode())
-        h.update(a.tobytes())
+        h.update(a.reshape(-1).view(np.uint8).data)  # no copy
     return h.hexdigest()
 
 

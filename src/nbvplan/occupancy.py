@@ -132,6 +132,7 @@ class OccupancyMap:
         self._centres: np.ndarray | None = None
         self._free: np.ndarray | None = None
         self._border = None
+        self._distance: np.ndarray | None = None
 
     # ----------------------------------------------------------------------------------- layout
     @property
@@ -223,6 +224,7 @@ class OccupancyMap:
         self.images += 1
         self._free = None
         self._border = None
+        self._distance = None
 
     def _carve(self, depth: np.ndarray, pose: np.ndarray, k: Intrinsics, c: np.ndarray) -> np.ndarray:
         """``(M,) bool``: which of the voxels with centres ``c`` ``(M, 3) float32`` this image shows
@@ -332,6 +334,7 @@ class OccupancyMap:
         self.images = other.images
         self._free = None
         self._border = None
+        self._distance = None
 
     def counts(self) -> dict:
         """How many voxels are ``free``, ``occupied`` and ``unknown``."""
@@ -344,6 +347,33 @@ class OccupancyMap:
         if self._free is None:
             self._free = self.updated & (self.logodds < 0)
         return self._free
+
+    def free_distance(self) -> np.ndarray:
+        """``(X, Y, Z) float64``: distance from each voxel's centre to the nearest centre of a voxel
+        not known free (the layer just outside the box counts as one), metres; 0 where the voxel is
+        not free. A Euclidean distance transform, made once per update."""
+        if self._distance is None:
+            from .grid_kernels import distance_transform  # deferred: Numba's import is slow
+
+            padded = np.pad(self.free_mask(), 1, constant_values=False)
+            self._distance = distance_transform(padded, self.voxel)[1:-1, 1:-1, 1:-1]
+        return self._distance
+
+    def centres_clear(self, index: np.ndarray, margin: float) -> np.ndarray:
+        """``(N,) bool``: ``clearance(c) >= margin`` for the centre ``c`` of each voxel ``index``
+        ``(N, 3)`` (inside the box), the same answer as :meth:`clearance` gives, faster.
+
+        The nearest voxel not known free has its centre at :meth:`free_distance` ``d`` from ``c``;
+        the distance to its cube lies between ``d`` less half a voxel diagonal and ``d`` less half
+        a voxel, so only voxels with the margin between those two bounds need :meth:`clearance`."""
+        index = np.asarray(index, dtype=np.int64).reshape(-1, 3)
+        d = self.free_distance()[tuple(index.T)]
+        half, slack = 0.5 * self.voxel, 1e-9 * max(1.0, abs(margin))
+        out = self.free_mask()[tuple(index.T)] & (d - math.sqrt(3.0) * half >= margin + slack)
+        unsure = ~out & self.free_mask()[tuple(index.T)] & (d - half >= margin - slack)
+        if unsure.any():
+            out[unsure] = self.clearance(self.origin + (index[unsure] + 0.5) * self.voxel) >= margin
+        return out
 
     def _border_tree(self):
         """A KD-tree of the centres of the voxels not known free that touch a free one (26-neighbours),
@@ -439,13 +469,12 @@ class Routes:
     """
 
     def __init__(self, occ: OccupancyMap, start: np.ndarray, margin: float, max_length: float) -> None:
-        from scipy.ndimage import distance_transform_edt
         from skimage.graph import MCP_Geometric
 
         self.occ, self.start, self.margin, self.max_length = occ, start, float(margin), float(max_length)
         self.cell = occ.voxel
         free = occ.free_mask()
-        d = distance_transform_edt(np.pad(free, 1, constant_values=False), sampling=self.cell)[1:-1, 1:-1, 1:-1]
+        d = occ.free_distance()
         # Safe cells keep margin + a quarter voxel + half a diagonal at their centre, so every straight step
         # between neighbours passes segment_clear; tight cells keep only the margin (and half a voxel) at their
         # centre and cost TIGHT_COST per step, so that routes use them only where nothing wider leads on
@@ -468,16 +497,33 @@ class Routes:
             near = np.linalg.norm((idx + 0.5) * self.cell + occ.origin - start, axis=-1) <= margin
             ok[box] |= near & free[box] & (clear[box] >= max(here - 0.25 * self.cell, 0.5 * self.cell))
         ok[self.s_cell] = safe[self.s_cell] = True  # the vehicle is where it is
-        self.mcp = MCP_Geometric(np.where(safe, 1.0, np.where(ok, TIGHT_COST, np.inf)), fully_connected=True)
+        # The search runs in the box of the passable cells: everything outside it is impassable anyway.
+        lo = np.array([np.flatnonzero(ok.any(axis=tuple(b for b in range(3) if b != a)))[0] for a in range(3)])
+        hi = np.array([np.flatnonzero(ok.any(axis=tuple(b for b in range(3) if b != a)))[-1] + 1 for a in range(3)])
+        self.lo, self.hi = lo, hi
+        crop = tuple(slice(a, b) for a, b in zip(lo, hi))
+        self.mcp = MCP_Geometric(np.where(safe[crop], 1.0, np.where(ok[crop], TIGHT_COST, np.inf)), fully_connected=True)
         kwargs = {"max_cost": max_length / self.cell + 2.0} if np.isfinite(max_length) else {}
         self.costs = None
         self._kwargs = kwargs
 
+    def _local(self, cell: tuple | None) -> tuple | None:
+        """A cell's index in the searched box (None: outside it, so not reachable)."""
+        if cell is None or any(c < a or c >= b for c, a, b in zip(cell, self.lo, self.hi)):
+            return None
+        return tuple(int(c - a) for c, a in zip(cell, self.lo))
+
+    def _cost(self, cell: tuple | None) -> float:
+        """The settled path cost to a cell, in voxel edges (inf: not reached)."""
+        local = self._local(cell)
+        return np.inf if local is None else float(self.costs[local])
+
     def _search(self, cells: list) -> None:
         """Run the Dijkstra until every reachable one of ``cells`` is settled (once)."""
         if self.costs is None:
-            ends = [c for c in cells if c is not None] or [self.s_cell]
-            self.costs, _ = self.mcp.find_costs([self.s_cell], ends, find_all_ends=True, **self._kwargs)
+            start = self._local(self.s_cell)
+            ends = [c for c in map(self._local, cells) if c is not None] or [start]
+            self.costs, _ = self.mcp.find_costs([start], ends, find_all_ends=True, **self._kwargs)
 
     def _cell(self, points: np.ndarray) -> list:
         """The voxel holding each point ``(N, 3)``, as an index tuple (None: outside)."""
@@ -495,10 +541,11 @@ class Routes:
         cells = self._cell(goals)
         self._search(cells)
         for i, (g, c) in enumerate(zip(goals, cells)):
-            if c is None or not np.isfinite(self.costs[c]):
+            cost = self._cost(c)
+            if not np.isfinite(cost):
                 continue
             centre = self.occ.origin + (np.asarray(c) + 0.5) * self.cell
-            out[i] = self.costs[c] * self.cell + float(np.linalg.norm(g - centre)) + np.sqrt(3.0) * self.cell
+            out[i] = cost * self.cell + float(np.linalg.norm(g - centre)) + np.sqrt(3.0) * self.cell
         out[out > self.max_length + 1e-9] = np.inf
         return out
 
@@ -509,9 +556,9 @@ class Routes:
         c = self._cell(goal[None])[0] if self.found else None
         if c is not None:
             self._search([c])
-        if c is None or not np.isfinite(self.costs[c]):
+        if not np.isfinite(self._cost(c)):
             return None
-        cells = np.asarray(self.mcp.traceback(c), dtype=np.float64)
+        cells = np.asarray(self.mcp.traceback(self._local(c)), dtype=np.float64) + self.lo
         way = np.concatenate([self.start[None], self.occ.origin + (cells[1:-1] + 0.5) * self.cell, goal[None]])
         way = self._pull(way)
         if not all(self.occ.segment_clear(a, b[None], self.margin, from_vehicle=(n == 0))[0] for n, (a, b) in enumerate(zip(way[:-1], way[1:]))):

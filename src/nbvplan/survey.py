@@ -50,9 +50,11 @@ therefore stay the same, to the bit, while new frames move its region of interes
 extent, and the fused state of the earlier frames can be reused (:mod:`nbvplan.fusion_cache`)."""
 MAP_BLOCK = 8
 """The occupancy map's box is grown to whole blocks of this many voxels along each axis."""
-GRID_BLOCK = 1024
-"""The grids' corner is a multiple of this many planning voxels (41 m at 4 cm), near the region of
-interest: voxel keys stay small wherever the recorder's world frame has its origin."""
+GRID_BLOCK = 1 << 16
+"""The grids' corner is the multiple of this many reconstruction voxels (1.3 km at 2 cm) nearest the
+region of interest: voxel keys stay in range wherever the recorder's world frame has its origin
+(UTM coordinates included), and the corner moves only where the region crosses a boundary half a
+block from it, never near a world origin that lies in the scene (a SLAM system's first camera)."""
 PART_ROWS = 240
 """The object of interest is found among the surface samples of about this many pixel rows of
 each frame (every 2nd row and column of a 640 x 480 frame; sparser samples split a real room's
@@ -209,8 +211,8 @@ def _grids(interest: Interest, config: NextConfig) -> tuple[np.ndarray, float, V
         raise InputError(f"radius {radius} is not a positive length; give --radius in metres")
     voxel = config.voxel if config.voxel is not None else snap_size(2.0 * radius * DEFAULT_VOXEL_REL)
     score = config.score_voxel if config.score_voxel is not None else snap_size(2.0 * radius * DEFAULT_SCORE_VOXEL_REL)
-    block = GRID_BLOCK * max(voxel, score)  # the grids' corner: a whole block of the lattice, the same while the region moves within it
-    grid, score_grid = grid_pair(np.floor(center / block) * block, voxel, score)
+    block = GRID_BLOCK * min(voxel, score)  # the grids' corner: a whole block of the lattice, the same while the region moves within it
+    grid, score_grid = grid_pair(np.round(center / block) * block, voxel, score)
     return center, radius, grid, score_grid
 
 
@@ -402,8 +404,8 @@ def _free_positions(occ: OccupancyMap, wf: WorldFrame, standoff: float) -> np.nd
     sub = np.zeros_like(free)
     sub[::2, ::2, ::2] = True
     idx = np.argwhere(free & sub)
+    idx = idx[occ.centres_clear(idx, standoff)]
     pts = occ.origin + (idx + 0.5) * occ.voxel
-    pts = pts[occ.clearance(pts) >= standoff]
     if wf.ground is not None:
         ground_z = float(wf.to_level(wf.ground.normal * wf.ground.offset)[2])
         pts = pts[pts[:, 2] >= ground_z + standoff]

@@ -51,7 +51,7 @@ class NormalCache:
         h = hashlib.sha256()
         d = np.ascontiguousarray(depth)
         h.update(f"nbvplan {__version__}|{d.dtype.str}{d.shape}|{k.fx!r},{k.fy!r},{k.cx!r},{k.cy!r},{k.width},{k.height}|{jump!r}|".encode())
-        h.update(d.tobytes())
+        h.update(d.reshape(-1).view(np.uint8).data)  # no copy
         h.update(np.ascontiguousarray(pose, dtype=np.float64).tobytes())
         return h.hexdigest()
 
