@@ -1,6 +1,6 @@
 """`nbvplan next` in a survey loop: a call after one new frame, with and without the frame cache.
 
-Usage: python benchmarks/bench_next.py [--frames 20] [--policy vin] [--up auto] [--keep DIR]
+Usage: python benchmarks/bench_next.py [--frames 20] [--policy vin] [--up auto] [--repeat 5] [--keep DIR]
 
 Builds a TUM RGB-D folder (``rgb.txt``, ``depth.txt``, ``groundtruth.txt``, 16-bit PNG depth at
 5000 per metre, 640 x 480, the freiburg1 intrinsics) of ``--frames`` simulated frames of a
@@ -11,11 +11,13 @@ installed CLI as a pipeline would call it, start-up included:
 
 1. ``next --json`` on the first ``frames - 1`` frames, which fills the cache (beside the frames);
 2. the last frame is added (its lines appended to ``depth.txt`` and ``groundtruth.txt``);
-3. ``next --json`` again: the timed call with the cache;
-4. ``next --json --no-cache``: the same call without it, timed.
+3. ``next --json`` again: the timed call with the cache (``--repeat`` times, each from the cache
+   the first call left);
+4. ``next --json --no-cache``: the same call without it, timed (``--repeat`` times).
 
-It prints both wall-clock times and their ratio, and checks that the two JSON answers are equal
-byte for byte, and what the cached call reused. The calls run from bytecode, as an installed
+It prints the median and the least wall-clock time of each and the ratio of the medians, and
+checks that every answer is equal to the first uncached one byte for byte, and what the cached
+call reused. The calls run from bytecode, as an installed
 package does (``PYTHONDONTWRITEBYTECODE`` is dropped for them; the first call writes it). The
 target on the 2-core machine: the cached call at most 3 s. The cache holds the frames' estimated
 normals (:mod:`nbvplan.capture.normal_cache`) and the fused state of the frames of the last call
@@ -96,6 +98,7 @@ def main() -> None:
     ap.add_argument("--frames", type=int, default=20)
     ap.add_argument("--policy", default="vin")
     ap.add_argument("--up", default="auto")
+    ap.add_argument("--repeat", type=int, default=5, help="timed calls of each kind (the median is reported)")
     ap.add_argument("--keep", type=Path, help="build the folder here and keep it")
     a = ap.parse_args()
     tmp = Path(tempfile.mkdtemp())
@@ -112,13 +115,25 @@ def main() -> None:
             f.write(depth_line + "\n")
         with open(folder / "groundtruth.txt", "a") as f:
             f.write(pose_line + "\n")
-    cached, out_cached, reused = call(folder, opts)
-    uncached, out_plain, _ = call(folder, [*opts, "--no-cache"])
-    same = out_cached == out_plain
+    kept = tmp / "kept-cache"
+    shutil.copytree(folder / ".nbvplan-cache", kept)
+    cached, plain, answers, reused = [], [], [], ""
+    for _ in range(max(1, a.repeat)):
+        shutil.rmtree(folder / ".nbvplan-cache")
+        shutil.copytree(kept, folder / ".nbvplan-cache")  # the cache as the first call left it
+        wall, out_cached, reused = call(folder, opts)
+        cached.append(wall)
+        answers.append(out_cached)
+    for _ in range(max(1, a.repeat)):
+        wall, out_plain, _ = call(folder, [*opts, "--no-cache"])
+        plain.append(wall)
+        answers.append(out_plain)
+    same = all(x == answers[-1] for x in answers)
+    med_c, med_u = float(np.median(cached)), float(np.median(plain))
     print(f"first call ({a.frames - 1} frames, fills the cache): {first:.2f} s")
-    print(f"after one new frame, with the cache:    {cached:.2f} s")
-    print(f"the same call with --no-cache:          {uncached:.2f} s")
-    print(f"ratio cached / uncached:                {cached / uncached:.2f}x  (target: cached <= 3 s)")
+    print(f"after one new frame, with the cache:    median {med_c:.2f} s, least {min(cached):.2f} s ({len(cached)} calls)")
+    print(f"the same call with --no-cache:          median {med_u:.2f} s, least {min(plain):.2f} s ({len(plain)} calls)")
+    print(f"ratio cached / uncached (medians):      {med_c / med_u:.2f}x  (target: cached <= 3 s)")
     print(f"answers equal byte for byte: {same}; the cached call's {reused}")
     doc = json.loads(out_cached)
     nxt = doc.get("next") or {}

@@ -146,15 +146,16 @@ def segment_clearance(start: np.ndarray, ends: np.ndarray, points: np.ndarray, r
     clearance : (C,) float64
         Exact point-to-segment minimum over the points within ``radius`` of the leg, else inf.
     """
-    from scipy.spatial import cKDTree
-
     start = np.asarray(start, dtype=np.float64)
     ends = np.asarray(ends, dtype=np.float64)
     out = np.full(len(ends), np.inf)
     if len(points) == 0:
         return out
     if np.isfinite(radius):
-        tree = tree or cKDTree(points)
+        if tree is None:
+            from scipy.spatial import cKDTree  # deferred: SciPy's import is slow
+
+            tree = cKDTree(points)
         mids = 0.5 * (start + ends)
         half = 0.5 * np.linalg.norm(ends - start, axis=1)
         near = tree.query_ball_point(mids, half + radius)

@@ -82,13 +82,13 @@ def look_at_point(fs: FrameSet, points: np.ndarray) -> np.ndarray:
 
 def _components(points: np.ndarray, voxel: float) -> np.ndarray:
     """``(N,) int64`` 26-connected component label of each point's voxel."""
-    from scipy import ndimage  # deferred: SciPy's import is slow
+    from .grid_kernels import label_components  # deferred: Numba's import is slow
 
     lo = points.min(axis=0)
     ijk = np.floor((points - lo) / voxel).astype(np.int64)
     grid = np.zeros(tuple(ijk.max(axis=0) + 1), dtype=bool)
     grid[tuple(ijk.T)] = True
-    labels, _ = ndimage.label(grid, structure=np.ones((3, 3, 3), dtype=bool))
+    labels, _ = label_components(grid)
     return labels[tuple(ijk.T)].astype(np.int64)
 
 

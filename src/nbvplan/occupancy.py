@@ -72,6 +72,27 @@ def pooled_depth(depth: np.ndarray, k: Intrinsics) -> tuple[np.ndarray, Intrinsi
     return pooled, Intrinsics(k.fx / 2, k.fy / 2, (k.cx - 0.5) / 2, (k.cy - 0.5) / 2, w // 2, h // 2)
 
 
+def _dilate_box(mask: np.ndarray) -> np.ndarray:
+    """``(X, Y, Z) bool``: ``mask`` grown by its 26 neighbours (a 3 x 3 x 3 box, axis by axis)."""
+    out = mask.copy()
+    for axis in range(3):
+        cur = out.copy()
+        lo = tuple(slice(1, None) if a == axis else slice(None) for a in range(3))
+        hi = tuple(slice(None, -1) if a == axis else slice(None) for a in range(3))
+        out[lo] |= cur[hi]
+        out[hi] |= cur[lo]
+    return out
+
+
+def window_count(mask: np.ndarray, radius: int) -> np.ndarray:
+    """``(H, W) int64``: how many pixels of each ``(2 radius + 1)``-square window of ``mask``
+    ``(H, W) bool`` are True (none beyond the border), from a summed-area table."""
+    size = 2 * radius + 1
+    table = np.zeros((mask.shape[0] + size, mask.shape[1] + size), dtype=np.int64)
+    table[1:, 1:] = np.pad(mask, radius).astype(np.int64).cumsum(axis=0).cumsum(axis=1)
+    return table[size:, size:] - table[:-size, size:] - table[size:, :-size] + table[:-size, :-size]
+
+
 def frame_extent(frame) -> np.ndarray:
     """``(2, 3) float64`` box (min, max) of a recorded frame's measured points and its camera centre."""
     pts = np.concatenate([frame.world_points[0], frame.pose[None, :3, 3]])
@@ -229,7 +250,7 @@ class OccupancyMap:
     def _carve(self, depth: np.ndarray, pose: np.ndarray, k: Intrinsics, c: np.ndarray) -> np.ndarray:
         """``(M,) bool``: which of the voxels with centres ``c`` ``(M, 3) float32`` this image shows
         free (OctoMap's rule, or the strict one)."""
-        from scipy.ndimage import maximum_filter, minimum_filter, uniform_filter
+        from .grid_kernels import window_max, window_min  # deferred: Numba's import is slow
 
         rot = pose[:3, :3].astype(np.float32)
         cam = (c - pose[:3, 3].astype(np.float32)) @ rot
@@ -259,15 +280,14 @@ class OccupancyMap:
             if not m.any():
                 continue
             if not self.strict:
-                pooled = depth if radius == 0 else maximum_filter(depth, size=2 * radius + 1, mode="constant", cval=0.0)
+                pooled = depth if radius == 0 else window_max(depth, radius, 0.0)
                 d = pooled[vi[m], ui[m]]
                 out[sel[m]] = (d > 0) & (zs[m] + half < d)
                 continue
-            size = 2 * radius + 1
-            pooled = measured if radius == 0 else minimum_filter(measured, size=size, mode="constant", cval=0.0)
-            share = valid.astype(np.float32) if radius == 0 else uniform_filter(valid.astype(np.float32), size=size, mode="constant")
+            pooled = measured if radius == 0 else window_min(measured, radius, 0.0)
+            enough = valid if radius == 0 else window_count(valid, radius) >= STRICT_SHARE * (2 * radius + 1) ** 2
             d = pooled[vi[m], ui[m]]
-            out[sel[m]] = (share[vi[m], ui[m]] >= STRICT_SHARE) & np.isfinite(d) & (zs[m] + half < d)
+            out[sel[m]] = enough[vi[m], ui[m]] & np.isfinite(d) & (zs[m] + half < d)
         return out
 
     def _body(self, position: np.ndarray) -> np.ndarray:
@@ -379,13 +399,12 @@ class OccupancyMap:
         """A KD-tree of the centres of the voxels not known free that touch a free one (26-neighbours),
         the box's outer layer included: the nearest space not known free to any free point is in one."""
         if self._border is None:
-            from scipy.ndimage import binary_dilation
-            from scipy.spatial import cKDTree
+            from pykdtree.kdtree import KDTree  # a k-d tree that imports in milliseconds (SciPy's takes 0.5 s)
 
             free = np.pad(self.free_mask(), 1, constant_values=False)
-            border = binary_dilation(free, structure=np.ones((3, 3, 3), dtype=bool)) & ~free
+            border = _dilate_box(free) & ~free
             centres = self.origin + (np.argwhere(border) - 1 + 0.5) * self.voxel  # padded layer: outside the box
-            self._border = (cKDTree(centres), centres)
+            self._border = (KDTree(centres) if len(centres) else None, centres)
         return self._border
 
     def clearance(self, points: np.ndarray) -> np.ndarray:

@@ -127,10 +127,13 @@ def edge_mask(depth: np.ndarray, jump: float, width: int) -> np.ndarray:
     for dj, di in ((0, 1), (0, -1), (1, 0), (-1, 0)):
         nb = pad[1 + dj : 1 + dj + depth.shape[0], 1 + di : 1 + di + depth.shape[1]]
         edge |= valid & ((nb <= 0) | (np.abs(nb - depth) > jump * depth))
-    if width > 1:
-        from scipy.ndimage import binary_dilation
-
-        edge = binary_dilation(edge, iterations=width - 1)
+    for _ in range(width - 1):  # grown by its 4-neighbours, once per pixel of width beyond the first
+        grown = edge.copy()
+        grown[1:] |= edge[:-1]
+        grown[:-1] |= edge[1:]
+        grown[:, 1:] |= edge[:, :-1]
+        grown[:, :-1] |= edge[:, 1:]
+        edge = grown
     return edge & valid
 
 
