@@ -179,7 +179,7 @@ def _meta_geometry(fs: FrameSet, meta: dict, shells: ShellConfig | None) -> tupl
 def _interest(level: FrameSet, wf: WorldFrame, config: NextConfig) -> Interest:
     """The object the shells go around, in the level frame (``--roi``, ``--center``/``--radius``, else found)."""
     k = level.frames[0].intrinsics
-    points, _ = surface_samples(level, stride=max(1, min(k.width, k.height) // PART_ROWS))
+    points, _ = surface_samples(level, stride=max(1, min(k.width, k.height) // PART_ROWS), normals=False)
     if len(points) == 0:
         raise PlanningError(f"the frames of '{level.source}' hold no valid depth; check the depth files and --depth-scale")
     lo, hi = points.min(axis=0), points.max(axis=0)

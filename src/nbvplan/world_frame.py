@@ -182,17 +182,19 @@ def _planes(points: np.ndarray, threshold: float, count: int = 3, seed: int = 0,
     return out
 
 
-def surface_samples(fs: FrameSet, stride: int = 4) -> tuple[np.ndarray, np.ndarray]:
+def surface_samples(fs: FrameSet, stride: int = 4, normals: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
     """``(N, 3), (N, 3) float64`` points and normals of every ``stride``-th pixel row and column of
-    each frame (of a partial scan's cloud: every ``stride**2``-th point)."""
+    each frame (of a partial scan's cloud: every ``stride**2``-th point); ``normals`` False: the
+    points alone (None for the normals)."""
     if fs.cloud is not None:
-        return fs.cloud.points[:: stride * stride], fs.cloud.normals[:: stride * stride]
+        return fs.cloud.points[:: stride * stride], fs.cloud.normals[:: stride * stride] if normals else None
     pts, nrm = [], []
     for f in fs.frames:
         p, pix = backproject(f.depth, f.pose, f.intrinsics, stride)
         pts.append(p)
-        nrm.append(f.normals[pix[:, 1], pix[:, 0]].astype(np.float64))
-    return np.concatenate(pts), np.concatenate(nrm)
+        if normals:
+            nrm.append(f.normals[pix[:, 1], pix[:, 0]].astype(np.float64))
+    return np.concatenate(pts), np.concatenate(nrm) if normals else None
 
 
 def _level_planes(points: np.ndarray, normals: np.ndarray, up: np.ndarray) -> list[Plane]:
