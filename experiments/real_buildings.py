@@ -11,8 +11,8 @@ The 0 A.D. assets and CGAL's samples are reserved for independent evaluation and
 
 Prints one path per line for ``nbvplan evaluate $(cat runs/real_buildings.txt) ...``.
 
-``--table RUN`` instead prints the table of an evaluate run (finished, or the meshes it has
-finished): per step, each policy's mean Chamfer distance as % of each mesh's bounding-box
+``--table RUN [--vin-from RUN2]`` instead prints the table of an evaluate run (finished, or the
+meshes it has finished; VIN's plans taken from RUN2, e.g. ``--policies vin`` with other weights): per step, each policy's mean Chamfer distance as % of each mesh's bounding-box
 diagonal (so a 30 m farm and a 3 m shed weigh alike), VIN / coverage, VIN / the best baseline
 (the lowest of every policy but VIN and the oracle) and the share of the coverage-to-oracle gap
 VIN closes, ``(coverage - VIN) / (coverage - oracle)``.
@@ -35,15 +35,22 @@ def real_buildings(root: Path, count: int, seen: set[str]) -> list[Path]:
     return [pool[int(i * step)] for i in range(count)]
 
 
-def table(run: Path, steps=(3, 4, 5, 6, 8, 10, 15, 20)) -> str:
-    """The markdown table of ``run`` (module docstring)."""
-    import numpy as np
-
+def _runs(run: Path) -> list[dict]:
+    """The plans of an evaluate run (finished, or the meshes it has finished)."""
     done = run / "evaluate.json"
     if done.is_file():
-        runs = json.loads(done.read_text())["runs"]
-    else:
-        runs = [r for p in sorted((run / "meshes").glob("*.json")) for r in json.loads(p.read_text())["result"]["runs"]]
+        return json.loads(done.read_text())["runs"]
+    return [r for p in sorted((run / "meshes").glob("*.json")) for r in json.loads(p.read_text())["result"]["runs"]]
+
+
+def table(run: Path, steps=(3, 4, 5, 6, 8, 10, 15, 20), vin_from: Path | None = None) -> str:
+    """The markdown table of ``run`` (module docstring); ``vin_from``: take VIN's plans from this
+    run instead (other weights, the baselines of ``run``), on the meshes both have."""
+    import numpy as np
+
+    runs = _runs(run)
+    if vin_from is not None:
+        runs = [r for r in runs if r["policy"] != "vin"] + [r for r in _runs(vin_from) if r["policy"] == "vin"]
     rel: dict[str, dict[str, list[float]]] = {}
     for r in runs:
         rel.setdefault(r["policy"], {})[r["mesh"]] = [100.0 * s["chamfer"] / r["diagonal_m"] for s in r["steps"]]
@@ -72,9 +79,10 @@ def main() -> None:
     ap.add_argument("--count", type=int, default=48)
     ap.add_argument("--weights", type=Path, default=Path("weights/vin.safetensors"))
     ap.add_argument("--table", type=Path, help="print the table of this evaluate run instead")
+    ap.add_argument("--vin-from", type=Path, help="with --table: VIN's plans from this run (e.g. other weights)")
     a = ap.parse_args()
     if a.table is not None:
-        print(table(a.table))
+        print(table(a.table, vin_from=a.vin_from))
         return
     meta = json.loads(a.weights.with_suffix(".json").read_text())
     seen = {str(Path(k).resolve()) for k in meta["data"].get("meshes", {})}
