@@ -41,6 +41,26 @@ def test_opengl_frame_reads_back_as_the_opencv_pose(tmp_path):
     assert back.color is not None and back.color.shape == (K.height, K.width, 3)
 
 
+def test_a_frames_colour_file_is_decoded_only_where_its_colour_is_read(tmp_path):
+    from PIL import Image
+
+    from nbvplan.fusion_cache import frame_digest
+
+    f = _frame()
+    rgb = np.random.default_rng(0).integers(0, 256, size=(K.height, K.width, 3), dtype=np.uint8)
+    Image.fromarray(rgb).save(tmp_path / "c.png")
+    Image.fromarray(rgb[:-1]).save(tmp_path / "small.png")
+    lazy = Frame(f.depth, f.normals, f.pose, K, tmp_path / "c.png")
+    digest = frame_digest(lazy)
+    assert "color" not in lazy.__dict__  # hashing it decoded nothing
+    assert np.array_equal(lazy.color, rgb) and frame_digest(lazy) == digest  # decoded on use; the same frame
+    Image.fromarray(rgb[::-1].copy()).save(tmp_path / "c.png")
+    assert frame_digest(Frame(f.depth, f.normals, f.pose, K, tmp_path / "c.png")) != digest  # another colour: another frame
+    assert Frame(f.depth, f.normals, f.pose, K, tmp_path / "small.png").color is None  # of another size: no colour
+    assert Frame(f.depth, f.normals, f.pose, K, tmp_path / "missing.png").color is None
+    assert np.array_equal(Frame(f.depth, f.normals, f.pose, K, rgb).color, rgb)
+
+
 def test_hand_written_opengl_pose_gives_the_expected_camera(tmp_path):
     # An OpenGL camera at (0, 0, 5) with the identity rotation looks down -Z, with image up = +Y.
     np.save(tmp_path / "d.npy", np.full((K.height, K.width), 2.0, dtype=np.float32))

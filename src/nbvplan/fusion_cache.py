@@ -5,8 +5,8 @@ A ``next`` call fuses every frame into the reconstruction and the planning cloud
 (:class:`~nbvplan.occupancy.OccupancyMap`), one frame after another. Both are sequential: the state
 after frames 1..n, with frame n+1 fused in, is the state after frames 1..n+1, to the bit. So the
 cache keeps the state after the last call's frames in ``<frames folder>/.nbvplan-cache/fused/state.npz``
-with the SHA-256 of each frame fused into it (depth, pose, intrinsics, normals and colour, in the
-level frame), each frame's box (:func:`~nbvplan.occupancy.frame_extent`) and the settings it
+with the SHA-256 of each frame fused into it (depth, pose, intrinsics and normals in the level
+frame, the colour file's bytes), each frame's box (:func:`~nbvplan.occupancy.frame_extent`) and the settings it
 depends on (nbvplan's version, both grids, the map's voxel and rules). A call whose frames begin
 with those frames, with the same settings, starts from that state and fuses only the others.
 
@@ -42,11 +42,20 @@ _RECON = ("keys", "count", "normal_sum", "depth_sum", "visibility", "color_sum",
 
 
 def frame_digest(frame: Frame) -> str:
-    """Hex SHA-256 of everything fusing ``frame`` reads: depth, pose, intrinsics, normals, colour."""
+    """Hex SHA-256 of everything fusing ``frame`` reads: depth, pose, intrinsics, normals, colour
+    (the bytes of its file where the frame has not decoded it: a kept frame never needs to)."""
     h = hashlib.sha256()
     k = frame.intrinsics
     h.update(f"{k.fx!r},{k.fy!r},{k.cx!r},{k.cy!r},{k.width},{k.height}|".encode())
-    for a in (frame.depth, frame.pose, frame.normals, frame.color):
+    if frame.color_source is not None and not isinstance(frame.color_source, np.ndarray):
+        try:  # a colour not decoded yet: its file's bytes say as much (and cost no decoding)
+            h.update(b"colour file|" + Path(frame.color_source).read_bytes())
+        except OSError:
+            h.update(b"colour file unreadable|")
+        arrays = (frame.depth, frame.pose, frame.normals)
+    else:
+        arrays = (frame.depth, frame.pose, frame.normals, frame.color)
+    for a in arrays:
         if a is None:
             h.update(b"none|")
             continue

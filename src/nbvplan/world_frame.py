@@ -117,10 +117,10 @@ class WorldFrame:
             return fs
         m, rot = self.matrix, self.rotation
         if fs.cloud is not None:  # the frames hold no depth: only the cameras turn
-            frames = [Frame(f.depth, f.normals, m @ f.pose, f.intrinsics, f.color) for f in fs.frames]
+            frames = [Frame(f.depth, f.normals, m @ f.pose, f.intrinsics, f.color_source) for f in fs.frames]
             cloud = ScanCloud(fs.cloud.points @ rot.T, fs.cloud.normals @ rot.T, fs.cloud.colors)
         else:
-            frames = [Frame(f.depth, (f.normals.astype(np.float64) @ rot.T).astype(np.float32), m @ f.pose, f.intrinsics, f.color) for f in fs.frames]
+            frames = [Frame(f.depth, (f.normals.astype(np.float64) @ rot.T).astype(np.float32), m @ f.pose, f.intrinsics, f.color_source) for f in fs.frames]
             cloud = None
         return replace(fs, frames=frames, cloud=cloud)
 

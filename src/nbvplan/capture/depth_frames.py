@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
-from .depth_files import read_color, read_depth
+from .depth_files import read_depth
 from .frame import Frame
 from .intrinsics import parse_intrinsics
 from .normal_cache import NormalCache
@@ -39,6 +39,5 @@ def depth_frames(
             k = parse_intrinsics(intrinsics, (depth.shape[1], depth.shape[0]), base)
         if depth.shape != (k.height, k.width):
             raise InputError(f"'{dp}' is {depth.shape[1]}x{depth.shape[0]} but the first depth image and the intrinsics are {k.width}x{k.height}; give depth at one image size")
-        color = read_color(cp, depth.shape) if cp is not None else None
-        frames.append(Frame(depth, normals.normals(depth, pose, k), pose, k, color))
+        frames.append(Frame(depth, normals.normals(depth, pose, k), pose, k, cp))  # the colour decoded where it is read
     return frames

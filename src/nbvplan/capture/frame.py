@@ -51,8 +51,20 @@ class Frame:
     """(4, 4) float64 camera-to-world matrix (OpenCV axes)."""
     intrinsics: Intrinsics
     """The camera's intrinsics."""
-    color: np.ndarray | None = None
-    """(H, W, 3) uint8 colour image, when the frame has one (read from files; never required)."""
+    color_source: np.ndarray | Path | None = None
+    """The colour image (:attr:`color`), or the file it is decoded from on first use (a frame
+    whose colour nothing reads, as the frames a cached ``next`` does not fuse again, never decodes
+    it); None: no colour."""
+
+    @cached_property
+    def color(self) -> np.ndarray | None:
+        """``(H, W, 3) uint8`` colour image, when the frame has one (read from files; never
+        required): None when it has none, or when its file is missing, unreadable or of another size."""
+        if self.color_source is None or isinstance(self.color_source, np.ndarray):
+            return self.color_source
+        from .depth_files import read_color
+
+        return read_color(Path(self.color_source), self.depth.shape)
 
     @cached_property
     def world_points(self) -> tuple[np.ndarray, np.ndarray]:

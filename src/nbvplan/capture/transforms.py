@@ -28,7 +28,7 @@ import numpy as np
 from ..camera import Intrinsics, check_pose, opengl_to_opencv
 from ..errors import InputError
 from ..io import read_json, write_json_atomic
-from .depth_files import DEPTH_FORMATS, read_color, read_depth, write_depth
+from .depth_files import DEPTH_FORMATS, read_depth, write_depth
 from .frame import Frame, FrameSet, ReadOptions
 from .intrinsics import check_intrinsics
 from .normal_cache import NormalCache
@@ -183,8 +183,7 @@ def read_transforms(path: Path, options: ReadOptions | None = None) -> FrameSet:
                 raise InputError(f"{where}.normal_file_path: '{npath}' has shape {normals.shape}, not ({k.height}, {k.width}, 3)")
         if normals is None:
             normals = cache.normals(depth, pose, k)
-        color = read_color(root / str(e["file_path"]), depth.shape) if e.get("file_path") else None
-        frames.append(Frame(depth, normals, pose, k, color))
+        frames.append(Frame(depth, normals, pose, k, root / str(e["file_path"]) if e.get("file_path") else None))  # colour decoded where read
         names.append(str(dpath))
     check_distinct(np.stack([f.pose for f in frames]), names, f"'{path}'")
     meta = doc.get("nbvplan") if isinstance(doc.get("nbvplan"), dict) else {}
