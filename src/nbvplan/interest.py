@@ -27,6 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .arrays import bounds
 from .camera import project
 from .capture.frame import FrameSet
 
@@ -84,9 +85,9 @@ def _components(points: np.ndarray, voxel: float) -> np.ndarray:
     """``(N,) int64`` 26-connected component label of each point's voxel."""
     from .grid_kernels import label_components  # deferred: Numba's import is slow
 
-    lo = points.min(axis=0)
+    lo = bounds(points)[0]
     ijk = np.floor((points - lo) / voxel).astype(np.int64)
-    grid = np.zeros(tuple(ijk.max(axis=0) + 1), dtype=bool)
+    grid = np.zeros(tuple(bounds(ijk)[1] + 1), dtype=bool)
     grid[tuple(ijk.T)] = True
     labels, _ = label_components(grid)
     return labels[tuple(ijk.T)].astype(np.int64)
@@ -98,7 +99,7 @@ def object_of_interest(fs: FrameSet, points: np.ndarray, ground_z: float | None)
     ``ground_z``: height of the ground plane in the level frame, metres, or None. The object
     stands on the ground: its box reaches down to it.
     """
-    lo, hi = points.min(axis=0), points.max(axis=0)
+    lo, hi = bounds(points)
     voxel = max(float(np.linalg.norm(hi - lo)) / PART_VOXELS, 1e-6)
     target = look_at_point(fs, points)
     keep = points if ground_z is None else points[points[:, 2] - ground_z > GROUND_MARGIN * voxel]
@@ -112,7 +113,7 @@ def object_of_interest(fs: FrameSet, points: np.ndarray, ground_z: float | None)
 
     def part_box(label: int) -> tuple[np.ndarray, np.ndarray]:
         part = keep[labels == label]
-        plo, phi = part.min(axis=0), part.max(axis=0)
+        plo, phi = bounds(part)
         if ground_z is not None:
             plo[2] = min(plo[2], ground_z)
         return plo, phi

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .arrays import bounds
 from .open3d_loader import import_open3d
 
 SORT_MIN = 4096
@@ -32,8 +33,8 @@ def morton_order(points: np.ndarray) -> np.ndarray:
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     if len(points) == 0:
         return np.empty(0, dtype=np.int64)
-    lo = points.min(axis=0)
-    span = float((points.max(axis=0) - lo).max())
+    lo, hi = bounds(points)
+    span = float((hi - lo).max())
     cell = np.zeros(points.shape, dtype=np.int64) if span <= 0 or not np.isfinite(span) else np.minimum((points - lo) * (1024.0 / span), 1023).astype(np.int64)
     code = _spread_bits(cell[:, 0]) | (_spread_bits(cell[:, 1]) << 1) | (_spread_bits(cell[:, 2]) << 2)
     return np.argsort(code, kind="stable")

@@ -30,6 +30,7 @@ import math
 
 import numpy as np
 
+from .arrays import bounds
 from .camera import Intrinsics, backproject
 from .errors import PlanningError
 
@@ -96,7 +97,7 @@ def window_count(mask: np.ndarray, radius: int) -> np.ndarray:
 def frame_extent(frame) -> np.ndarray:
     """``(2, 3) float64`` box (min, max) of a recorded frame's measured points and its camera centre."""
     pts = np.concatenate([frame.world_points[0], frame.pose[None, :3, 3]])
-    return np.stack([pts.min(axis=0), pts.max(axis=0)])
+    return np.stack(bounds(pts))
 
 
 def frame_region(extent: np.ndarray, voxel: float, body_radius: float | None) -> tuple[np.ndarray, np.ndarray]:

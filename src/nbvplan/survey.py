@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .arrays import bounds
 from .budget import Budget
 from .camera import CONVENTIONS
 from .candidates import CandidateSet, FreeSpaceConfig, ShellConfig, free_space_candidates, hemisphere_shells
@@ -182,7 +183,7 @@ def _interest(level: FrameSet, wf: WorldFrame, config: NextConfig) -> Interest:
     points, _ = surface_samples(level, stride=max(1, min(k.width, k.height) // PART_ROWS), normals=False)
     if len(points) == 0:
         raise PlanningError(f"the frames of '{level.source}' hold no valid depth; check the depth files and --depth-scale")
-    lo, hi = points.min(axis=0), points.max(axis=0)
+    lo, hi = bounds(points)
     if config.roi is not None:
         box_lo, box_hi = np.asarray(config.roi[:3], dtype=np.float64), np.asarray(config.roi[3:], dtype=np.float64)
         return Interest(wf.to_level(0.5 * (box_lo + box_hi)), 0.5 * float(np.linalg.norm(box_hi - box_lo)), "roi")
@@ -227,7 +228,7 @@ def _cloud_box(fs: FrameSet) -> tuple[np.ndarray, np.ndarray]:
     pts = fs.cloud.points if fs.cloud is not None else np.concatenate([_points(f) for f in fs.frames])
     if len(pts) == 0:
         raise PlanningError(f"the frames of '{fs.source}' hold no valid depth; check the depth files and --depth-scale")
-    return pts.min(axis=0), pts.max(axis=0)
+    return bounds(pts)
 
 
 def cloud_center(fs: FrameSet) -> np.ndarray:
@@ -372,7 +373,7 @@ def _scene_kind(fs: FrameSet, interest: Interest | None, config: NextConfig, rec
 def _frame_extents(fs: FrameSet, cache: FusionCache | None) -> np.ndarray:
     """``(F, 2, 3) float64`` box of each frame's points and camera (a partial scan's frames: of the cloud and the camera)."""
     if fs.cloud is not None:
-        lo, hi = fs.cloud.points.min(axis=0), fs.cloud.points.max(axis=0)
+        lo, hi = bounds(fs.cloud.points)
         return np.stack([np.stack([np.minimum(lo, p), np.maximum(hi, p)]) for p in fs.positions])
     return (cache or FusionCache(None)).extents(fs.frames)
 

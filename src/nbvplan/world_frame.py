@@ -29,6 +29,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from .arrays import bounds
 from .camera import backproject
 from .capture.frame import Frame, FrameSet, ScanCloud
 from .errors import InputError
@@ -207,7 +208,7 @@ def _level_planes(points: np.ndarray, normals: np.ndarray, up: np.ndarray) -> li
     if len(flat) < 50:
         return []
     flat = flat[np.linspace(0, len(flat) - 1, min(len(flat), MAX_PLANE_SAMPLES)).astype(np.int64)]
-    lo, hi = points.min(axis=0), points.max(axis=0)
+    lo, hi = bounds(points)
     threshold = max(float(np.linalg.norm(hi - lo)) / 300.0, 1e-4)
     out = []
     for n, off, mask in _planes(points[flat], threshold):
