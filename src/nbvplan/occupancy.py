@@ -592,9 +592,12 @@ class Routes:
         out = [way[0]]
         i = 0
         while i < len(way) - 1:
-            j = len(way) - 1
-            while j > i + 1 and not self.occ.segment_clear(way[i], way[j][None], self.margin, from_vehicle=(i == 0))[0]:
-                j -= 1
+            j = i + 1  # the farthest waypoint the straight piece from way[i] reaches with the margin, else the next
+            far = np.arange(i + 2, len(way))
+            if len(far):  # every candidate piece checked at once (each one's answer is its own)
+                ok = np.flatnonzero(self.occ.segment_clear(way[i], way[far], self.margin, from_vehicle=(i == 0)))
+                if len(ok):
+                    j = int(far[ok[-1]])
             out.append(way[j])
             i = j
         return np.stack(out)
