@@ -102,3 +102,19 @@ def test_named_axes_turn_that_axis_onto_z():
         wf = world_frame(turned, axis)
         assert np.allclose(wf.rotation @ (q @ [0, 0, 1]), [0, 0, 1])
         assert wf.ground is not None
+
+
+def test_a_level_frames_normals_are_turned_only_where_read_and_hash_alike_either_way():
+    from nbvplan.fusion_cache import frame_digest
+    from nbvplan.world_frame import WorldFrame
+
+    sensor = SimulatedSensor(box_mesh((-1, -1, 0), (1, 1, 1.5)))
+    f = sensor.render(look_at(np.array([3.0, -2.0, 1.5]), np.array([0.0, 0.0, 0.5])), K)
+    rot = _rotation(np.random.default_rng(4))
+    wf = WorldFrame(rot[2].copy(), rot, "given", None)
+    (a,), (b,) = wf.level(FrameSet([f], Path("x"))).frames, wf.level(FrameSet([f], Path("x"))).frames
+    assert "normals" not in a.__dict__  # levelling turned nothing
+    before = frame_digest(a)
+    assert np.array_equal(a.normals, (f.normals.astype(np.float64) @ rot.T).astype(np.float32))
+    assert frame_digest(a) == before == frame_digest(b)  # the same frame, turned or not
+    assert np.array_equal(a.world_points[0], b.world_points[0])

@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
-from .capture.frame import Frame
+from .capture.frame import Frame, TurnedNormals
 from .capture.normal_cache import CACHE_DIR
 from .io import write_atomic
 from .occupancy import OccupancyMap, frame_extent, frame_region
@@ -52,9 +52,9 @@ def frame_digest(frame: Frame) -> str:
             h.update(b"colour file|" + Path(frame.color_source).read_bytes())
         except OSError:
             h.update(b"colour file unreadable|")
-        arrays = (frame.depth, frame.pose, frame.normals)
+        arrays = (frame.depth, frame.pose, *_normals(frame))
     else:
-        arrays = (frame.depth, frame.pose, frame.normals, frame.color)
+        arrays = (frame.depth, frame.pose, *_normals(frame), frame.color)
     for a in arrays:
         if a is None:
             h.update(b"none|")
@@ -63,6 +63,13 @@ def frame_digest(frame: Frame) -> str:
         h.update(f"{a.dtype.str}{a.shape}|".encode())
         h.update(a.reshape(-1).view(np.uint8).data)  # no copy
     return h.hexdigest()
+
+
+def _normals(frame: Frame) -> tuple[np.ndarray, ...]:
+    """What a frame's normals are made of: normals still to be turned are their base and rotation
+    (hashing those turns nothing), whether or not they were turned since."""
+    src = frame.normals_source
+    return (src.base, src.rotation) if isinstance(src, TurnedNormals) else (src,)
 
 
 @dataclass(frozen=True)

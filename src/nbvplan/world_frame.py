@@ -31,7 +31,7 @@ import numpy as np
 
 from .arrays import bounds
 from .camera import backproject
-from .capture.frame import Frame, FrameSet, ScanCloud
+from .capture.frame import Frame, FrameSet, ScanCloud, TurnedNormals
 from .errors import InputError
 
 UP_CHOICES = ("auto", "z", "-z", "y", "-y", "x", "-x")
@@ -121,7 +121,7 @@ class WorldFrame:
             frames = [Frame(f.depth, f.normals, m @ f.pose, f.intrinsics, f.color_source) for f in fs.frames]
             cloud = ScanCloud(fs.cloud.points @ rot.T, fs.cloud.normals @ rot.T, fs.cloud.colors)
         else:
-            frames = [Frame(f.depth, (f.normals.astype(np.float64) @ rot.T).astype(np.float32), m @ f.pose, f.intrinsics, f.color_source) for f in fs.frames]
+            frames = [Frame(f.depth, TurnedNormals(f.normals, rot), m @ f.pose, f.intrinsics, f.color_source) for f in fs.frames]  # turned where read
             cloud = None
         return replace(fs, frames=frames, cloud=cloud)
 

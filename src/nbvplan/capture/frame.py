@@ -37,6 +37,22 @@ class ReadOptions:
     """Keep the frames' estimated normals in a cache beside them (:mod:`.normal_cache`; ``next`` does, unless ``--no-cache``)."""
 
 
+@dataclass(eq=False)
+class TurnedNormals:
+    """A frame's normals in another world frame, turned where they are first read (a frame that
+    nothing reads the normals of, as the frames a cached ``next`` does not fuse again, never
+    turns them)."""
+
+    base: np.ndarray
+    """(H, W, 3) float32 normals in the first world frame."""
+    rotation: np.ndarray
+    """(3, 3) float64 rotation from that frame into the other."""
+
+    def turned(self) -> np.ndarray:
+        """``(H, W, 3) float32``: ``base @ rotation.T``, in float64."""
+        return (self.base.astype(np.float64) @ self.rotation.T).astype(np.float32)
+
+
 @dataclass
 class Frame:
     """One depth capture."""
@@ -44,9 +60,8 @@ class Frame:
     depth: np.ndarray
     """(H, W) float32 depth (camera z) in metres; 0 where the ray hit nothing (everywhere, read-only,
     for the cameras of a partial scan given as a point cloud)."""
-    normals: np.ndarray
-    """(H, W, 3) float32 unit surface normals in the world frame, turned towards the camera;
-    0 where the ray hit nothing."""
+    normals_source: np.ndarray | TurnedNormals
+    """The normals (:attr:`normals`), or normals of another world frame to be turned into this one on first use."""
     pose: np.ndarray
     """(4, 4) float64 camera-to-world matrix (OpenCV axes)."""
     intrinsics: Intrinsics
@@ -55,6 +70,13 @@ class Frame:
     """The colour image (:attr:`color`), or the file it is decoded from on first use (a frame
     whose colour nothing reads, as the frames a cached ``next`` does not fuse again, never decodes
     it); None: no colour."""
+
+    @cached_property
+    def normals(self) -> np.ndarray:
+        """``(H, W, 3) float32`` unit surface normals in the world frame, turned towards the camera;
+        0 where the ray hit nothing."""
+        src = self.normals_source
+        return src.turned() if isinstance(src, TurnedNormals) else src
 
     @cached_property
     def color(self) -> np.ndarray | None:

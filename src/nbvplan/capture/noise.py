@@ -220,4 +220,4 @@ def apply_noise(model: NoiseModel, frame, seed: int):
     z = z + rng.standard_normal((h, w)) * model.sigma_z(z, th)
     keep = src_valid & ~drop & (th <= math.radians(model.max_incidence_deg)) & (z >= model.min_depth) & (z <= model.max_depth)
     z = np.where(keep, z, 0.0).astype(np.float32)
-    return replace(frame, depth=z, normals=normals_from_depth(z, frame.pose, k))
+    return replace(frame, depth=z, normals_source=normals_from_depth(z, frame.pose, k))
