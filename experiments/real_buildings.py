@@ -80,9 +80,10 @@ def main() -> None:
     ap.add_argument("--weights", type=Path, default=Path("weights/vin.safetensors"))
     ap.add_argument("--table", type=Path, help="print the table of this evaluate run instead")
     ap.add_argument("--vin-from", type=Path, help="with --table: VIN's plans from this run (e.g. other weights)")
+    ap.add_argument("--steps", default="3,4,5,6,8,10,15,20", help="with --table: the numbers of views to list (no more than every run planned)")
     a = ap.parse_args()
     if a.table is not None:
-        print(table(a.table, vin_from=a.vin_from))
+        print(table(a.table, steps=tuple(int(k) for k in a.steps.split(",")), vin_from=a.vin_from))
         return
     meta = json.loads(a.weights.with_suffix(".json").read_text())
     seen = {str(Path(k).resolve()) for k in meta["data"].get("meshes", {})}
