@@ -47,15 +47,16 @@ def frame_digest(frame: Frame) -> str:
     h = hashlib.sha256()
     k = frame.intrinsics
     h.update(f"{k.fx!r},{k.fy!r},{k.cx!r},{k.cy!r},{k.width},{k.height}|".encode())
-    if frame.color_source is not None and not isinstance(frame.color_source, np.ndarray):
+    colour = frame.color_source
+    if colour is not None and not isinstance(colour, np.ndarray):
         try:  # a colour not decoded yet: its file's bytes say as much (and cost no decoding)
-            h.update(b"colour file|" + Path(frame.color_source).read_bytes())
+            h.update(b"colour file|" + Path(colour).read_bytes())
         except OSError:
             h.update(b"colour file unreadable|")
-        arrays = (frame.depth, frame.pose, *_normals(frame))
+        colour = ()
     else:
-        arrays = (frame.depth, frame.pose, *_normals(frame), frame.color)
-    for a in arrays:
+        colour = (colour,)
+    for a in (frame.depth, frame.pose, *_normals(frame), *colour):
         if a is None:
             h.update(b"none|")
             continue

@@ -75,30 +75,20 @@ def _envelope(f, n, out, v, z):
 
 
 @numba.njit(cache=True)
-def _axis(d2, axis):
-    """One envelope pass of the squared distances ``d2`` along ``axis`` (1 or 2), in place."""
-    nx, ny, nz = d2.shape
-    n = ny if axis == 1 else nz
+def _last_axis(d2):
+    """One envelope pass of the squared distances ``d2`` along its last axis, in place (any strides)."""
+    nx, ny, n = d2.shape
     f = np.empty(n)
     out = np.empty(n)
     v = np.empty(n, np.int64)
     z = np.empty(n + 1)
-    if axis == 1:
-        for i in range(nx):
-            for k in range(nz):
-                for q in range(n):
-                    f[q] = d2[i, q, k]
-                _envelope(f, n, out, v, z)
-                for q in range(n):
-                    d2[i, q, k] = out[q]
-    else:
-        for i in range(nx):
-            for j in range(ny):
-                for q in range(n):
-                    f[q] = d2[i, j, q]
-                _envelope(f, n, out, v, z)
-                for q in range(n):
-                    d2[i, j, q] = out[q]
+    for i in range(nx):
+        for j in range(ny):
+            for q in range(n):
+                f[q] = d2[i, j, q]
+            _envelope(f, n, out, v, z)
+            for q in range(n):
+                d2[i, j, q] = out[q]
 
 
 def distance_transform(mask: np.ndarray, spacing: float) -> np.ndarray:
@@ -112,8 +102,8 @@ def distance_transform(mask: np.ndarray, spacing: float) -> np.ndarray:
     if mask.size == 0:
         return d2
     _first_axis(mask, d2)
-    _axis(d2, 1)
-    _axis(d2, 2)
+    _last_axis(np.swapaxes(d2, 1, 2))  # the second axis, through a view
+    _last_axis(d2)
     far = d2 >= _FAR
     out = np.sqrt(d2) * float(spacing)
     out[far] = np.inf

@@ -388,10 +388,11 @@ class OccupancyMap:
         the distance to its cube lies between ``d`` less half a voxel diagonal and ``d`` less half
         a voxel, so only voxels with the margin between those two bounds need :meth:`clearance`."""
         index = np.asarray(index, dtype=np.int64).reshape(-1, 3)
-        d = self.free_distance()[tuple(index.T)]
+        at = tuple(index.T)
+        d, free = self.free_distance()[at], self.free_mask()[at]
         half, slack = 0.5 * self.voxel, 1e-9 * max(1.0, abs(margin))
-        out = self.free_mask()[tuple(index.T)] & (d - math.sqrt(3.0) * half >= margin + slack)
-        unsure = ~out & self.free_mask()[tuple(index.T)] & (d - half >= margin - slack)
+        out = free & (d - math.sqrt(3.0) * half >= margin + slack)
+        unsure = ~out & free & (d - half >= margin - slack)
         if unsure.any():
             out[unsure] = self.clearance(self.origin + (index[unsure] + 0.5) * self.voxel) >= margin
         return out
@@ -518,10 +519,9 @@ class Routes:
             ok[box] |= near & free[box] & (clear[box] >= max(here - 0.25 * self.cell, 0.5 * self.cell))
         ok[self.s_cell] = safe[self.s_cell] = True  # the vehicle is where it is
         # The search runs in the box of the passable cells: everything outside it is impassable anyway.
-        lo = np.array([np.flatnonzero(ok.any(axis=tuple(b for b in range(3) if b != a)))[0] for a in range(3)])
-        hi = np.array([np.flatnonzero(ok.any(axis=tuple(b for b in range(3) if b != a)))[-1] + 1 for a in range(3)])
-        self.lo, self.hi = lo, hi
-        crop = tuple(slice(a, b) for a, b in zip(lo, hi))
+        lo, last = bounds(np.argwhere(ok))
+        self.lo, self.hi = lo, last + 1
+        crop = tuple(slice(a, b) for a, b in zip(self.lo, self.hi))
         self.mcp = MCP_Geometric(np.where(safe[crop], 1.0, np.where(ok[crop], TIGHT_COST, np.inf)), fully_connected=True)
         kwargs = {"max_cost": max_length / self.cell + 2.0} if np.isfinite(max_length) else {}
         self.costs = None

@@ -401,10 +401,7 @@ def _map_box(extents: np.ndarray, center: np.ndarray, radius: float, kind: str, 
 def _free_positions(occ: OccupancyMap, wf: WorldFrame, standoff: float) -> np.ndarray:
     """``(N, 3) float64`` centres of free voxels (every other one along each axis) at least
     ``standoff`` from anything not known free, and as high above the ground (level frame)."""
-    free = occ.free_mask().copy()
-    sub = np.zeros_like(free)
-    sub[::2, ::2, ::2] = True
-    idx = np.argwhere(free & sub)
+    idx = 2 * np.argwhere(occ.free_mask()[::2, ::2, ::2])  # every other voxel along each axis, in C order
     idx = idx[occ.centres_clear(idx, standoff)]
     pts = occ.origin + (idx + 0.5) * occ.voxel
     if wf.ground is not None:
