@@ -492,3 +492,44 @@ def test_split_share_matches_the_fit_log_on_the_validation_split(quick, tmp_path
     assert ss.main([str(out / "dataset"), "--weights", str(tmp_path / "none.safetensors")]) == 2
     assert ss.main([str(out / "dataset"), "--stages", "0"]) == 2
     assert len(capsys.readouterr().err.strip().splitlines()) == 3
+
+
+def test_merged_datasets_read_as_the_union_of_their_meshes_and_refuse_overlap_or_other_settings(quick, tmp_path, capsys):
+    """experiments/merge_datasets.py: two datasets of different meshes merge into one whose splits
+    hold every group of both, shard for shard; a mesh in both, other settings or an existing --out
+    without --force is one error line and exit 2."""
+    import json
+
+    from .conftest import benchmark_module
+
+    out, _ = quick
+    source = out / "dataset"
+    mod = benchmark_module("merge_datasets")
+    manifest = read_manifest(source)
+    keys = sorted(manifest["meshes"])
+    halves = []
+    for i, part in enumerate((keys[::2], keys[1::2])):
+        d = tmp_path / f"half{i}"
+        (d / "shards").mkdir(parents=True)
+        for k in part:
+            shard = manifest["meshes"][k]["shard"]
+            (d / shard).symlink_to((source / shard).resolve())
+        (d / "manifest.json").write_text(json.dumps(dict(manifest, meshes={k: manifest["meshes"][k] for k in part})))
+        halves.append(d)
+    assert mod.main([str(halves[0]), str(halves[1]), "--out", str(tmp_path / "m")]) == 0
+    merged = read_manifest(tmp_path / "m")
+    assert sorted(merged["meshes"]) == keys and merged["settings"] == manifest["settings"]
+    for split in ("train", "val"):
+        a, b = load_split(source, manifest, split), load_split(tmp_path / "m", merged, split)
+        assert len(a) == len(b)
+        assert all(np.array_equal(x["rri"], y["rri"]) and np.array_equal(x["grid"], y["grid"]) for x, y in zip(a, b))
+    capsys.readouterr()
+    assert mod.main([str(halves[0]), str(halves[1]), "--out", str(tmp_path / "m")]) == 2  # exists
+    assert mod.main([str(halves[0]), str(halves[0]), "--out", str(tmp_path / "twice")]) == 2
+    other = json.loads((halves[1] / "manifest.json").read_text())
+    other["settings"]["data"]["stages"] += 1
+    (halves[1] / "manifest.json").write_text(json.dumps(other))
+    assert mod.main([str(halves[0]), str(halves[1]), "--out", str(tmp_path / "other")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 3 and all(line.startswith("error: ") for line in err)
+    assert not (tmp_path / "twice" / "manifest.json").exists() and not (tmp_path / "other" / "manifest.json").exists()
