@@ -174,6 +174,7 @@ def test_bad_weights_on_the_command_line(mesh_file, tmp_path):
         (["--stage-weight", "3=3,four=2"], "part 'four=2' is not STAGE=WEIGHT"), (["--stage-weight", "3=-1"], "part '3=-1'"),
         (["--stage-weight", "3=1,3=2"], "names a stage twice"), (["--members", "2", "--workers", "0"], "--workers 0 is not positive"),
         (["--lr", "-1"], "--lr -1.0 is not a positive number"), (["--category-weight", "houses=2"], "No such option: --category-weight"),
+        (["--stage-members", "2=0"], "part '2=0' is not STAGE=COUNT"), (["--stage-members", "2=1,2=2"], "names a stage twice"),
     ):
         r = runner.invoke(app, ["train", "fit", str(tmp_path), "--out", str(tmp_path / "v.safetensors"), *opt])
         assert r.exit_code == 2 and msg in r.stderr and not (tmp_path / "v.safetensors").exists()
@@ -259,3 +260,33 @@ def test_evaluate_time_budget_sweep(mesh_file, tmp_path):
     assert r.exit_code == 2 and "--time-budget" in r.stderr
 
 
+
+
+def test_stage_members_reach_the_recipe_and_decide_their_stage(tmp_path):
+    """train all --stage-members 2=1 adds a member fitted on the decisions at 2 views alone: the
+    JSON records it, train fit with the same options on the recipe's dataset writes the same file,
+    and the planner scores the third view with that member only."""
+    import dataclasses
+
+    import numpy as np
+
+    from nbvplan.inference import NumpyVIN
+
+    w = tmp_path / "all.safetensors"
+    r = runner.invoke(app, ["train", "all", "--quick", "--workers", "1", "--out", str(tmp_path / "t"), "--weights", str(w), "--stage-members", "2=1"])
+    assert r.exit_code == 0, r.output
+    meta = json.loads(w.with_suffix(".json").read_text())
+    assert meta["model"]["members"] == 2 and meta["model"]["member_stages"] == [[], [2]]
+    assert list(meta["member_labels"][1]["stats"]) == ["2"]
+    again = tmp_path / "fit.safetensors"
+    r = runner.invoke(app, ["train", "fit", str(tmp_path / "t" / "dataset"), "--epochs", "1", "--out", str(again), "--stage-members", "2=1"])
+    assert r.exit_code == 0, r.output
+    assert again.read_bytes() == w.read_bytes()
+    vin = NumpyVIN(w)
+    rng = np.random.default_rng(0)
+    grid, empty = rng.gamma(1.5, size=(9, 11, 32, 32)).astype(np.float32), rng.uniform(size=(9, 2)).astype(np.float32)
+    third = vin.expected_rank(grid, empty, 2)  # member 1 alone
+    vin.config = dataclasses.replace(vin.config, member_stages=((2,), ()))
+    other = vin.expected_rank(grid, empty, 2)  # member 0 alone
+    vin.config = dataclasses.replace(vin.config, member_stages=())
+    assert np.allclose(vin.expected_rank(grid, empty, 2), (third + other) / 2) and not np.allclose(third, other)

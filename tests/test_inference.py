@@ -30,9 +30,9 @@ def _randomised(cfg: VINConfig, seed: int):
     return model
 
 
-@pytest.mark.parametrize(("hidden", "members"), [(8, 1), (16, 1), (16, 3)])
-def test_numpy_scores_equal_torch_scores_on_the_same_weights(tmp_path, hidden, members):
-    cfg = VINConfig(hidden=hidden, embed=24, mlp_hidden=20, classes=6, members=members)
+@pytest.mark.parametrize(("hidden", "members", "stages"), [(8, 1, ()), (16, 1, ()), (16, 3, ()), (8, 3, ((), (2,), ()))])
+def test_numpy_scores_equal_torch_scores_on_the_same_weights(tmp_path, hidden, members, stages):
+    cfg = VINConfig(hidden=hidden, embed=24, mlp_hidden=20, classes=6, members=members, member_stages=stages)
     bundle = VINBundle(_randomised(cfg, hidden + members), cfg, FeatureConfig(32, 16), {})
     save_weights(bundle, tmp_path / "vin.safetensors")
     rng = np.random.default_rng(hidden)

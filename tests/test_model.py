@@ -155,3 +155,34 @@ def test_an_ensemble_averages_independent_members(tmp_path):
         load_weights(tmp_path / "one.safetensors")
 
 
+
+
+def test_members_of_their_own_stages_decide_those_stages_and_the_others_every_other(tmp_path):
+    cfg = dataclasses.replace(SMALL, members=4, member_stages=((), [3, 2], (), (2,)))
+    assert cfg.member_stages == ((), (2, 3), (), (2,))
+    assert cfg.members_at(2) == [1, 3] and cfg.members_at(3) == [1] and cfg.members_at(4) == [0, 2] == cfg.members_at(0)
+    assert dataclasses.replace(SMALL, members=3).members_at(2) == [0, 1, 2]
+    with pytest.raises(InputError, match="keep at least one member"):
+        dataclasses.replace(SMALL, members=2, member_stages=((2,), (3,)))
+    with pytest.raises(InputError, match="ensemble of 3"):
+        dataclasses.replace(SMALL, members=3, member_stages=((), (2,)))
+    torch.manual_seed(0)
+    bundle = VINBundle(build_model(cfg).eval(), cfg, FeatureConfig(32, 8), {})
+    grid = np.random.default_rng(1).normal(size=(6, 11, 8, 8)).astype(np.float32)
+    empty = np.random.default_rng(2).uniform(size=(6, 2)).astype(np.float32)
+    with torch.no_grad():
+        for stage in (2, 3, 5):
+            b = torch.full((6,), float(stage))
+            ranks = [expected_rank(m(torch.as_tensor(grid), torch.as_tensor(empty), b)) for m in networks(bundle.model)]
+            want = sum(ranks[k] for k in cfg.members_at(stage)) / len(cfg.members_at(stage))
+            assert np.allclose(score_features(bundle, grid, empty, stage), want.numpy(), atol=1e-6)
+    assert not np.allclose(score_features(bundle, grid, empty, 2), score_features(bundle, grid, empty, 5))
+    save_weights(bundle, tmp_path / "vin.safetensors")
+    back = load_weights(tmp_path / "vin.safetensors")
+    assert back.config == cfg
+    assert np.array_equal(score_features(back, grid, empty, 2), score_features(bundle, grid, empty, 2))
+    meta = json.loads((tmp_path / "vin.json").read_text())
+    meta["model"]["member_stages"] = [[2], [2], [3], [4]]
+    (tmp_path / "vin.json").write_text(json.dumps(meta))
+    with pytest.raises(InputError, match="vin.json.*keep at least one member"):
+        load_weights(tmp_path / "vin.safetensors")

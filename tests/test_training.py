@@ -102,6 +102,44 @@ def test_stage_weights_weight_only_the_stages_named(quick):
     assert heavy.meta["fit"]["stage_weights"] == ((stages[0], 3.0),)
 
 
+def test_a_member_of_its_own_stage_is_the_fit_of_that_stage_alone(quick, tmp_path):
+    """FitConfig.stages fits the decisions of those stages only, as a fit of a dataset cut to them
+    would (bit for bit: labels' bins, input statistics, weights); an ensemble member with stages of
+    its own is that fit with its seed, and the ensemble's validation scores each stage by the
+    members that decide it."""
+    import torch
+
+    from nbvplan.io import write_json_atomic, write_npz_atomic
+    from nbvplan.model import VINConfig, networks
+    from nbvplan.training import FitConfig
+
+    out, _ = quick
+    manifest = read_manifest(out / "dataset")
+    cut = tmp_path / "cut"
+    for entry in manifest["meshes"].values():
+        with np.load(out / "dataset" / entry["shard"]) as d:
+            keep = d["base"] == 2
+            write_npz_atomic(cut / entry["shard"], {k: d[k][keep] for k in d.files})
+    write_json_atomic(cut / "manifest.json", manifest)
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        alone = fit(out / "dataset", config=FitConfig(epochs=1, seed=6, stages=(2,), stage_weights=((2, 3.0),)))
+        on_cut = fit(cut, config=FitConfig(epochs=1, seed=6))
+    finally:
+        torch.set_num_threads(threads)
+    assert alone.meta["labels"] == on_cut.meta["labels"] and list(alone.meta["labels"]["stats"]) == ["2"]
+    assert all(torch.equal(v, on_cut.model.state_dict()[k]) for k, v in alone.model.state_dict().items())
+    assert list(alone.meta["validation"]["spearman_by_stage"]) == ["2"] and alone.meta["fit"]["stage_weights"] == ()
+    cfg = VINConfig(members=2, member_stages=((), (2,)))
+    two = fit(out / "dataset", cfg, FitConfig(epochs=1, seed=5), workers=2)
+    assert all(torch.equal(v, networks(two.model)[1].state_dict()[k]) for k, v in alone.model.state_dict().items())
+    assert two.meta["fit"]["member_stages"] == [[], [2]] and two.meta["member_labels"][1] == alone.meta["labels"]
+    assert two.meta["validation"]["top1_rri_share_by_stage"]["2"] == alone.meta["validation"]["top1_rri_share_by_stage"]["2"]
+    with pytest.raises(InputError, match="no training decisions at stages"):
+        fit(out / "dataset", config=FitConfig(epochs=1, stages=(40,)))
+
+
 def test_dataset_resumes_without_redoing_meshes(quick):
     out, _ = quick
     manifest = read_manifest(out / "dataset")

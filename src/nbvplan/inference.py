@@ -115,19 +115,28 @@ class NumpyVIN:
             self.members = [_Member(state, p, self.config) for p in prefixes]
         except KeyError as exc:
             raise InputError(f"VIN weights '{path}' do not match their config (no tensor {exc}); retrain or restore both files") from None
-        groups: dict[bytes, list[_Member]] = {}
-        for m in self.members:  # members trained on the same data share the input statistics
-            groups.setdefault(m.mean.tobytes() + m.std.tobytes(), []).append(m)
-        self._first_layer = [(group, np.concatenate([m.convs[0][0] for m in group], axis=1)) for group in groups.values()]
-        """Members sharing the input statistics, and their first convolutions' weights side by side."""
+        self._first_layers: dict[tuple[int, ...], list] = {}
         self.meta = {k: v for k, v in meta.items() if k not in ("format", "model", "features")}
 
+    def _first_layer(self, chosen: tuple[int, ...]) -> list[tuple[list[_Member], np.ndarray]]:
+        """The ``chosen`` members grouped by their input statistics (members fitted on the same
+        data share them, and so the patch matrix), with each group's first convolutions' weights
+        side by side; made once per choice of members."""
+        if chosen not in self._first_layers:
+            groups: dict[bytes, list[_Member]] = {}
+            for m in (self.members[k] for k in chosen):
+                groups.setdefault(m.mean.tobytes() + m.std.tobytes(), []).append(m)
+            self._first_layers[chosen] = [(group, np.concatenate([m.convs[0][0] for m in group], axis=1)) for group in groups.values()]
+        return self._first_layers[chosen]
+
     def expected_rank(self, grid: np.ndarray, empty: np.ndarray, base: float, batch: int = 64) -> np.ndarray:
-        """``(C,) float64`` expected CORAL rank of each candidate (the mean over an ensemble's members).
+        """``(C,) float64`` expected CORAL rank of each candidate (the mean over the ensemble's
+        members that decide at ``base`` views, :meth:`nbvplan.model.VINConfig.members_at`).
 
         grid (C, 11, G, G) float32, empty (C, 2) float32, base: views captured so far (F_base).
         Candidates go through in batches of ``batch``, which keeps the patch matrices small.
         """
+        first_layer = self._first_layer(tuple(self.config.members_at(int(base))))
         grid = np.asarray(grid, dtype=np.float32)
         empty = np.asarray(empty, dtype=np.float32)
         side_base = np.float32(np.log1p(np.float32(base)) / np.float32(3.0))
@@ -136,7 +145,7 @@ class NumpyVIN:
             g, e = grid[start:start + batch], empty[start:start + batch]
             side = np.concatenate([e * np.float32(4.0) - np.float32(1.0), np.full((len(g), 1), side_base, dtype=np.float32)], axis=1)
             ranks = []
-            for group, weights in self._first_layer:  # members with the same input statistics share the patches
+            for group, weights in first_layer:  # members with the same input statistics share the patches
                 x = group[0].normalise(g)
                 first = _patches(x, 1) @ weights
                 width = len(group[0].convs[0][1])

@@ -52,6 +52,26 @@ class VINConfig:
     in_channels: int = CHANNELS
     members: int = 1
     """Networks in the ensemble; the score is the mean of their expected ranks (1: one VIN, as the paper)."""
+    member_stages: tuple[tuple[int, ...], ...] = ()
+    """Per member, the capture stages (views captured before the decision) it alone decides, each
+    fitted on those stages' decisions only; a member with none decides every other stage. Empty
+    (the paper's and the default): every member decides every stage."""
+
+    def __post_init__(self) -> None:
+        stages = tuple(tuple(sorted({int(s) for s in m})) for m in self.member_stages)
+        object.__setattr__(self, "member_stages", stages)
+        if stages and len(stages) != self.members:
+            raise InputError(f"{len(stages)} members' stages given for an ensemble of {self.members}; give one (possibly empty) per member")
+        if stages and all(stages):
+            raise InputError("every member is fitted for its own stages, so no member decides the others; keep at least one member for all stages")
+
+    def members_at(self, stage: int) -> list[int]:
+        """The members whose mean expected rank scores a decision with ``stage`` views captured:
+        those fitted for that stage, else those for every stage."""
+        if not self.member_stages:
+            return list(range(self.members))
+        own = [k for k, m in enumerate(self.member_stages) if int(stage) in m]
+        return own or [k for k, m in enumerate(self.member_stages) if not m]
 
 
 def build_model(cfg: VINConfig):
@@ -139,13 +159,17 @@ def coral_loss(logits, labels):
     return -per.sum(dim=1).mean()
 
 
-def expected_rank(logits):
+def expected_rank(logits, cfg: VINConfig | None = None, stage: int | None = None):
     """Expected ordinal rank, ``sum_k sigmoid(logit_k)``, in 0..K-1; the policy's score.
 
-    logits (B, K-1) -> (B,); an ensemble's (M, B, K-1) -> (B,), the mean over its members.
+    logits (B, K-1) -> (B,); an ensemble's (M, B, K-1) -> (B,), the mean over its members, or
+    with ``cfg`` and ``stage`` (views captured) over the members that decide that stage
+    (:meth:`VINConfig.members_at`).
     """
     import torch
 
+    if logits.ndim == 3 and cfg is not None and stage is not None:
+        logits = logits[cfg.members_at(stage)]
     rank = torch.sigmoid(logits).sum(dim=-1)
     return rank.mean(dim=0) if logits.ndim == 3 else rank
 
@@ -204,8 +228,10 @@ def check_weights(path: str | Path) -> tuple[VINConfig, FeatureConfig, dict]:
     try:
         cfg = VINConfig(**model_meta)
         feats = FeatureConfig(**meta["features"])
-    except (KeyError, TypeError) as exc:
+    except (KeyError, TypeError, ValueError) as exc:
         raise InputError(f"'{meta_path}' has an incomplete model or feature config ({exc}); retrain or restore it") from None
+    except InputError as exc:
+        raise InputError(f"'{meta_path}': {exc}") from None
     if cfg.members < 1:
         raise InputError(f"'{meta_path}' has {cfg.members} ensemble members; restore it from the weights' source or retrain")
     if cfg.in_channels != CHANNELS:
@@ -251,4 +277,4 @@ def score_features(bundle: VINBundle, grid: np.ndarray, empty: np.ndarray, base:
         g = torch.as_tensor(grid, device=device)
         e = torch.as_tensor(empty, device=device)
         b = torch.full((len(g),), float(base), device=device)
-        return expected_rank(bundle.model(g, e, b)).double().cpu().numpy()
+        return expected_rank(bundle.model(g, e, b), bundle.config, base).double().cpu().numpy()

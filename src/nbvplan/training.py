@@ -47,6 +47,11 @@ class FitConfig:
     the decision) is multiplied by the weight, to put the fit's effort on the decisions of a view
     budget (stages not listed: 1; empty: every batch alike, as the paper). The logged losses are
     unweighted."""
+    stages: tuple[int, ...] = ()
+    """Fit only the decisions taken at these capture stages (views captured before the decision);
+    empty: every stage. The labels' bins and the input statistics are then those stages' own, and
+    ``stage_weights`` do not apply (one stage has nothing to weigh against). An ensemble's members
+    with stages of their own (:attr:`nbvplan.model.VINConfig.member_stages`) are fitted so."""
 
 
 def _sequential_sum(parts, channels: int) -> np.ndarray:
@@ -104,8 +109,10 @@ def fit(
     An ensemble (``model_config.members`` = M > 1) is M independent fits, member k with seed
     ``config.seed + k`` (its own initial weights and batch order), each at one torch thread, so
     member k is bit for bit ``fit`` of that seed run at one thread, whatever ``workers`` is;
-    ``workers`` > 1 fits members side by side in that many processes. Its log holds every member's
-    epochs (``"member"`` in each entry) and its ``validation`` is the ensemble's.
+    ``workers`` > 1 fits members side by side in that many processes. A member with stages of its
+    own (``model_config.member_stages``) is fitted on those stages' decisions alone
+    (:attr:`FitConfig.stages`). Its log holds every member's epochs (``"member"`` in each entry)
+    and its ``validation`` is the ensemble's, each decision scored by the members that decide it.
 
     ``loss``: ``(logits (B, K-1), labels (B,) int64) -> scalar tensor``, the CORAL loss
     (:func:`nbvplan.model.coral_loss`) by default; a top-level function, so that member processes
@@ -116,8 +123,12 @@ def fit(
     manifest = read_manifest(dataset)  # refused here, before any member starts
     if cfg.members == 1:
         return _fit_one(dataset, manifest, cfg, config, on_epoch, loss)
-    single = dataclasses.replace(cfg, members=1)
-    tasks = [(str(dataset), single, dataclasses.replace(config, seed=config.seed + k), loss) for k in range(cfg.members)]
+    single = dataclasses.replace(cfg, members=1, member_stages=())
+    own = cfg.member_stages or ((),) * cfg.members
+    tasks = [
+        (str(dataset), single, dataclasses.replace(config, seed=config.seed + k, stages=own[k] or config.stages), loss)
+        for k in range(cfg.members)
+    ]
     parts: list = [None] * cfg.members
     ddp = int(os.environ.get("WORLD_SIZE", "1")) > 1
     if ddp or workers == 1:  # in this process, one after another, logged live
@@ -145,10 +156,16 @@ def fit(
     meta = dict(first)
     meta["fit"] = first["fit"] | {"seed": config.seed, "member_seeds": [t[2].seed for t in tasks]}
     meta["log"] = [e for _, m in parts for e in m["log"]]
+    if cfg.member_stages:
+        meta["fit"]["member_stages"] = [list(m) for m in cfg.member_stages]
+        meta["member_labels"] = [m["labels"] for _, m in parts]
     if first["data"]["val_samples"]:
         dev = _fit_device(config)
-        val = _labelled(load_split(dataset, manifest, "val"), LabelBinning.from_dict(first["labels"]))
-        meta["validation"] = _validate(model.to(dev), val, dev, loss, 1.0 / cfg.members)
+        binnings = [LabelBinning.from_dict(m["labels"]) for _, m in parts]
+        val = [g for g in load_split(dataset, manifest, "val") if not config.stages or int(g["base"][0]) in config.stages]
+        for g in val:  # each decision labelled with the bins of the members that decide it
+            g["label"] = binnings[cfg.members_at(int(g["base"][0]))[0]].labels(g["rri"], g["base"])
+        meta["validation"] = _validate(model.to(dev), val, dev, loss, cfg)
         model.cpu()
     features = FeatureConfig(**manifest["settings"]["data"]["features"])
     return VINBundle(model, cfg, features, meta)
@@ -195,10 +212,11 @@ def _tensors(g, device):
     )
 
 
-def _validate(model, groups: list[dict], device, loss: Callable, per_member: float = 1.0) -> dict:
+def _validate(model, groups: list[dict], device, loss: Callable, cfg: VINConfig | None = None) -> dict:
     """Held-out metrics of ``model`` on labelled (mesh, stage) ``groups``: loss (per member),
     Spearman of the expected rank against the oracle RRI (per stage too), how often the top choice
-    is in the oracle's top 5, and its RRI over the best (per stage too)."""
+    is in the oracle's top 5, and its RRI over the best (per stage too). With ``cfg``, an
+    ensemble's decision at each stage is scored by the members that decide it."""
     import torch
 
     was_training = model.training
@@ -210,7 +228,9 @@ def _validate(model, groups: list[dict], device, loss: Callable, per_member: flo
         for g in groups:
             grid, empty, base, label = _tensors(g, device)
             logits = model(grid, empty, base)
-            losses.append(float(loss(logits, label)) * per_member)
+            if logits.ndim == 3 and cfg is not None:
+                logits = logits[cfg.members_at(int(g["base"][0]))]
+            losses.append(float(loss(logits, label)) / (len(logits) if logits.ndim == 3 else 1))
             score = expected_rank(logits).cpu().numpy()
             rho = spearman(score, g["rri"])
             rhos.append(rho)
@@ -237,6 +257,12 @@ def _fit_one(dataset, manifest: dict, cfg: VINConfig, config: FitConfig, on_epoc
 
     train = load_split(dataset, manifest, "train")
     val = load_split(dataset, manifest, "val")
+    if config.stages:
+        train = [g for g in train if int(g["base"][0]) in config.stages]
+        val = [g for g in val if int(g["base"][0]) in config.stages]
+        config = dataclasses.replace(config, stage_weights=())
+        if not train:
+            raise InputError(f"dataset '{dataset}' has no training decisions at stages {list(config.stages)}; its stages are the views captured, 2 to {1 + manifest['settings']['data']['stages']}")
     if not train:
         raise InputError(f"dataset '{dataset}' has no training samples; run 'nbvplan train data' on some meshes first")
     channels = int(train[0]["grid"].shape[1])

@@ -24,6 +24,7 @@ ClassesOpt = Annotated[int, typer.Option("--classes", help="Ordinal classes of t
 MembersOpt = Annotated[int, typer.Option("--members", help="An ensemble of this many VINs, member k fitted on its own at one thread with the fit's seed + k (train all: seed 0); the policy averages their scores (1: one VIN, as the paper).")]
 LrOpt = Annotated[float, typer.Option("--lr", help="AdamW learning rate (cosine annealed).")]
 StageWeightOpt = Annotated[str, typer.Option("--stage-weight", help="Loss weights of capture stages, e.g. '3=3,4=3,5=3' (the shipped recipe's; stage = views before the decision; others 1).")]
+StageMembersOpt = Annotated[str, typer.Option("--stage-members", help="More members, each fitted on the decisions of one capture stage alone and deciding it, e.g. '2=2' (the shipped recipe's: two for the third view, the decision with 2 views captured); member k still takes seed + k.")]
 AccuracyOpt = Annotated[AccuracyChoice, typer.Option("--accuracy", help="Accuracy of the labels' metric: distance to the mesh surface, or to the nearest ground-truth sample.")]
 
 
@@ -52,6 +53,33 @@ def parse_stage_weights(text: str) -> tuple[tuple[int, float], ...]:
     if len({k for k, _ in pairs}) < len(pairs):
         raise InputError("--stage-weight names a stage twice; give each once")
     return tuple(sorted(pairs))
+
+
+def parse_stage_members(text: str) -> tuple[tuple[int, ...], ...]:
+    """``'2=2'`` -> ``((2,), (2,))``: the stages of the members ``--stage-members`` adds, in the
+    order they are named; an :class:`InputError` naming the bad part."""
+    added: list[tuple[int, ...]] = []
+    named: set[int] = set()
+    for part in filter(None, (p.strip() for p in text.split(","))):
+        name, _, count = part.partition("=")
+        try:
+            stage, n = int(name.strip()), int(count)
+        except ValueError:
+            stage, n = 0, 0
+        if stage < 1 or n < 1:
+            raise InputError(f"--stage-members part {part!r} is not STAGE=COUNT (both integers >= 1), e.g. '2=2'")
+        if stage in named:
+            raise InputError("--stage-members names a stage twice; give each once")
+        named.add(stage)
+        added += [(stage,)] * n
+    return tuple(added)
+
+
+def _model_config(hidden: int, members: int, classes: int, stage_members: str) -> VINConfig:
+    """The VIN of ``--members`` members for every stage and the ``--stage-members`` after them."""
+    added = parse_stage_members(stage_members)
+    stages = ((),) * members + added if added else ()
+    return VINConfig(hidden=hidden, members=members + len(added), classes=classes, member_stages=stages)
 
 
 def _epoch_printer(con):
@@ -109,6 +137,7 @@ def train_fit(
     classes: ClassesOpt = 15,
     members: MembersOpt = 1,
     stage_weight: StageWeightOpt = "",
+    stage_members: StageMembersOpt = "",
     workers: Annotated[int, typer.Option("--workers", help="Ensemble members fitted side by side in this many processes.")] = 1,
     device: Annotated[str, typer.Option("--device", help="auto, cpu or cuda.")] = "auto",
     seed: Annotated[int, typer.Option("--seed", help="Seeds the initial weights and the batch order.")] = 0,
@@ -123,11 +152,12 @@ def train_fit(
     if out.exists() and not force:
         raise OutputExistsError(f"weights '{out}' exist; pass --force to overwrite them or give another --out")
     _check_fit_settings(epochs, hidden, members, lr, classes)
+    model = _model_config(hidden, members, classes, stage_members)
     check_backend(workers, None)
     con = console()
     show = _epoch_printer(con) if os.environ.get("RANK", "0") == "0" else None
     fit_cfg = FitConfig(epochs=epochs, lr=lr, device=device, seed=seed, stage_weights=parse_stage_weights(stage_weight))
-    bundle = fit(dataset, VINConfig(hidden=hidden, members=members, classes=classes), fit_cfg, show, workers)
+    bundle = fit(dataset, model, fit_cfg, show, workers)
     bundle.meta["command"] = "nbvplan train fit " + " ".join(sys.argv[3:])
     if os.environ.get("RANK", "0") == "0":  # under torchrun, rank 0 writes
         save_weights(bundle, out)
@@ -148,6 +178,7 @@ def train_all_cmd(
     classes: ClassesOpt = 15,
     members: MembersOpt = 1,
     stage_weight: StageWeightOpt = "",
+    stage_members: StageMembersOpt = "",
     lr: LrOpt = 1e-3,
     accuracy: AccuracyOpt = AccuracyChoice.surface,
     seed: Annotated[int, typer.Option("--seed", help="Seeds the rollouts and the fit.")] = 0,
@@ -158,13 +189,13 @@ def train_all_cmd(
     if weights.exists() and not force:
         raise OutputExistsError(f"weights '{weights}' exist; pass --force to overwrite them or give another --weights")
     _check_fit_settings(epochs, hidden, members, lr, classes)
+    model = _model_config(hidden, members, classes, stage_members)
     cfg = TrainAllConfig(
         houses=houses, real_root=str(real) if real else None, real_count=real_count, workers=workers,
         accuracy=accuracy.value, data=DataConfig(seed=seed),
         fit=FitConfig(epochs=epochs, lr=lr, seed=seed, stage_weights=parse_stage_weights(stage_weight)), quick=quick,
     )
     con = console()
-    model = VINConfig(hidden=hidden, members=members, classes=classes)
     bundle = train_all(cfg, out, weights, model, "nbvplan train " + " ".join(sys.argv[2:]), _epoch_printer(con))
     sec = bundle.meta["seconds"]
     con.print(f"-> {weights} (generate {sec['generate']:.0f} s, data {sec['data']:.0f} s, fit {sec['fit']:.0f} s)")
