@@ -24,7 +24,7 @@ ClassesOpt = Annotated[int, typer.Option("--classes", help="Ordinal classes of t
 MembersOpt = Annotated[int, typer.Option("--members", help="An ensemble of this many VINs, member k fitted on its own at one thread with the fit's seed + k (train all: seed 0); the policy averages their scores (1: one VIN, as the paper).")]
 LrOpt = Annotated[float, typer.Option("--lr", help="AdamW learning rate (cosine annealed).")]
 StageWeightOpt = Annotated[str, typer.Option("--stage-weight", help="Loss weights of capture stages, e.g. '3=3,4=3,5=3' (the shipped recipe's; stage = views before the decision; others 1).")]
-StageMembersOpt = Annotated[str, typer.Option("--stage-members", help="More members, each fitted on the decisions of one capture stage alone and deciding it, e.g. '2=2' (the shipped recipe's: two for the third view, the decision with 2 views captured); member k still takes seed + k.")]
+StageMembersOpt = Annotated[str, typer.Option("--stage-members", help="More members, each fitted on the decisions of one capture stage alone and deciding it, e.g. '2=2': two members for the third view, the decision with 2 views captured; member k still takes seed + k.")]
 AccuracyOpt = Annotated[AccuracyChoice, typer.Option("--accuracy", help="Accuracy of the labels' metric: distance to the mesh surface, or to the nearest ground-truth sample.")]
 
 
