@@ -533,3 +533,25 @@ def test_merged_datasets_read_as_the_union_of_their_meshes_and_refuse_overlap_or
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 3 and all(line.startswith("error: ") for line in err)
     assert not (tmp_path / "twice" / "manifest.json").exists() and not (tmp_path / "other" / "manifest.json").exists()
+
+
+def test_stacked_members_decide_the_stages_given_for_their_source(quick, tmp_path, capsys):
+    """experiments/stack_weights.py --stages: each source's members decide the stages given for it
+    (the others every other stage); a part per source is required, and no source may be left to
+    decide every stage alone."""
+    from nbvplan.model import load_weights
+
+    from .conftest import benchmark_module
+
+    out, _ = quick
+    stack = benchmark_module("stack_weights")
+    w = str(out / "vin.safetensors")
+    assert stack.main([w, w, "--stages", ";2", "--out", str(tmp_path / "s.safetensors")]) == 0
+    cfg = load_weights(tmp_path / "s.safetensors").config
+    assert cfg.members == 2 and cfg.member_stages == ((), (2,)) and cfg.members_at(2) == [1] and cfg.members_at(3) == [0]
+    capsys.readouterr()
+    assert stack.main([w, w, "--stages", "2", "--out", str(tmp_path / "one.safetensors")]) == 2
+    assert stack.main([w, w, "--stages", "2;3", "--out", str(tmp_path / "none.safetensors")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 2 and all(line.startswith("error: ") for line in err)
+    assert not (tmp_path / "one.safetensors").exists() and not (tmp_path / "none.safetensors").exists()
