@@ -38,41 +38,36 @@ def _check_fit_settings(epochs: int, hidden: int, members: int, lr: float, class
         raise InputError(f"--lr {lr} is not a positive number; give e.g. --lr 1e-3")
 
 
-def parse_stage_weights(text: str) -> tuple[tuple[int, float], ...]:
-    """``'3=3,4=2'`` -> ``((3, 3.0), (4, 2.0))``, sorted; an :class:`InputError` naming the bad part."""
+def _stage_pairs(text: str, option: str, convert, valid, form: str) -> list[tuple[int, object]]:
+    """``'3=3,4=2'`` -> ``[(3, convert('3')), (4, convert('2'))]`` in the order given: the
+    STAGE=VALUE lists of ``option``; an :class:`InputError` naming a part that is not ``form``
+    (stage an integer >= 1, ``valid(value)``), or a stage named twice."""
     pairs = []
     for part in filter(None, (p.strip() for p in text.split(","))):
-        name, _, weight = part.partition("=")
+        name, _, value = part.partition("=")
         try:
-            stage, value = int(name.strip()), float(weight)
+            stage, v = int(name.strip()), convert(value)
         except ValueError:
-            stage, value = 0, float("nan")
-        if stage < 1 or not (value >= 0 and math.isfinite(value)):
-            raise InputError(f"--stage-weight part {part!r} is not STAGE=WEIGHT (stage an integer >= 1, weight a number >= 0), e.g. '3=3,4=3'")
-        pairs.append((stage, value))
+            stage, v = 0, None
+        if stage < 1 or v is None or not valid(v):
+            raise InputError(f"{option} part {part!r} is not {form}")
+        pairs.append((stage, v))
     if len({k for k, _ in pairs}) < len(pairs):
-        raise InputError("--stage-weight names a stage twice; give each once")
-    return tuple(sorted(pairs))
+        raise InputError(f"{option} names a stage twice; give each once")
+    return pairs
+
+
+def parse_stage_weights(text: str) -> tuple[tuple[int, float], ...]:
+    """``'3=3,4=2'`` -> ``((3, 3.0), (4, 2.0))``, sorted; an :class:`InputError` naming the bad part."""
+    form = "STAGE=WEIGHT (stage an integer >= 1, weight a number >= 0), e.g. '3=3,4=3'"
+    return tuple(sorted(_stage_pairs(text, "--stage-weight", float, lambda w: w >= 0 and math.isfinite(w), form)))
 
 
 def parse_stage_members(text: str) -> tuple[tuple[int, ...], ...]:
     """``'2=2'`` -> ``((2,), (2,))``: the stages of the members ``--stage-members`` adds, in the
     order they are named; an :class:`InputError` naming the bad part."""
-    added: list[tuple[int, ...]] = []
-    named: set[int] = set()
-    for part in filter(None, (p.strip() for p in text.split(","))):
-        name, _, count = part.partition("=")
-        try:
-            stage, n = int(name.strip()), int(count)
-        except ValueError:
-            stage, n = 0, 0
-        if stage < 1 or n < 1:
-            raise InputError(f"--stage-members part {part!r} is not STAGE=COUNT (both integers >= 1), e.g. '2=2'")
-        if stage in named:
-            raise InputError("--stage-members names a stage twice; give each once")
-        named.add(stage)
-        added += [(stage,)] * n
-    return tuple(added)
+    pairs = _stage_pairs(text, "--stage-members", int, lambda n: n >= 1, "STAGE=COUNT (both integers >= 1), e.g. '2=2'")
+    return tuple((stage,) for stage, n in pairs for _ in range(n))
 
 
 def _model_config(hidden: int, members: int, classes: int, stage_members: str) -> VINConfig:
