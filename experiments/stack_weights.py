@@ -9,8 +9,9 @@ expected rank over all its members: a source of two members weighs twice one of 
 the output is the first source's with ``model.members`` set to the total, plus ``stacked_from``
 (each source's path, :func:`lab.weights_sha256` and member count); its validation figures are the first source's, not
 the ensemble's. ``--stages`` gives, per source and separated by ``;``, the capture stages its
-members alone decide (``model.member_stages``; empty: every other stage), e.g. ``';2'`` for a
-general VIN and one fitted on the decisions at 2 views captured. Exit 2 with one line for a missing or mismatched source or an existing output.
+members alone decide (``model.member_stages``; empty: every other stage, or, for a source that
+has member stages of its own, those), e.g. ``';2'`` for a general VIN and one fitted on the
+decisions at 2 views captured. Exit 2 with one line for a missing or mismatched source or an existing output.
 """
 
 from __future__ import annotations
@@ -39,7 +40,10 @@ def stack(sources: list[Path], out: Path, stages: list[tuple[int, ...]] | None =
         if dataclasses.replace(b.config, members=1, member_stages=()) != shape or b.features != first.features:
             raise InputError(f"'{p}' has other network sizes or feature settings than '{sources[0]}'; stack weights of one kind")
     members = [net for b in bundles for net in networks(b.model)]
-    own = [stage for b, stage in zip(bundles, stages or [()] * len(bundles)) for _ in networks(b.model)]
+    own = []
+    for b, part in zip(bundles, stages or [()] * len(bundles)):
+        kept = b.config.member_stages or ((),) * b.config.members
+        own += [part or mine for mine in kept]
     cfg = dataclasses.replace(first.config, members=len(members), member_stages=tuple(own) if any(own) else ())
     model = build_model(cfg)
     for dst, src in zip(networks(model), members):

@@ -537,7 +537,7 @@ def test_merged_datasets_read_as_the_union_of_their_meshes_and_refuse_overlap_or
 
 def test_stacked_members_decide_the_stages_given_for_their_source(quick, tmp_path, capsys):
     """experiments/stack_weights.py --stages: each source's members decide the stages given for it
-    (the others every other stage); a part per source is required, and no source may be left to
+    (the others every other stage; a stacked source keeps its own); a part per source is required, and no source may be left to
     decide every stage alone."""
     from nbvplan.model import load_weights
 
@@ -549,6 +549,12 @@ def test_stacked_members_decide_the_stages_given_for_their_source(quick, tmp_pat
     assert stack.main([w, w, "--stages", ";2", "--out", str(tmp_path / "s.safetensors")]) == 0
     cfg = load_weights(tmp_path / "s.safetensors").config
     assert cfg.members == 2 and cfg.member_stages == ((), (2,)) and cfg.members_at(2) == [1] and cfg.members_at(3) == [0]
+    # a stacked source keeps its own members' stages where its part is empty, and a part overrides them
+    s = str(tmp_path / "s.safetensors")
+    assert stack.main([s, w, "--stages", ";3", "--out", str(tmp_path / "s3.safetensors")]) == 0
+    assert load_weights(tmp_path / "s3.safetensors").config.member_stages == ((), (2,), (3,))
+    assert stack.main([s, w, "--stages", "4;", "--out", str(tmp_path / "s4.safetensors")]) == 0
+    assert load_weights(tmp_path / "s4.safetensors").config.member_stages == ((4,), (4,), ())
     capsys.readouterr()
     assert stack.main([w, w, "--stages", "2", "--out", str(tmp_path / "one.safetensors")]) == 2
     assert stack.main([w, w, "--stages", "2;3", "--out", str(tmp_path / "none.safetensors")]) == 2
