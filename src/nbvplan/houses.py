@@ -199,6 +199,196 @@ def generate_house(seed: int) -> Mesh:
     return from_arrays(np.round(v, 9), np.asarray(merged.faces, dtype=np.int64), name=f"house_{seed:04d}")
 
 
+COMPOUNDS = ("farmstead", "courtyard", "cluster")
+"""Layouts of :func:`generate_compound`: buildings on three sides of a walled yard; four wings
+closed around an inner courtyard with a gate passage; a loose group of turned buildings inside a fence."""
+
+
+def _turned(parts: list, yaw: float | None, x: float, y: float) -> list:
+    """``parts`` (trimesh meshes, built about the origin) turned by ``yaw`` radians about Z, then
+    moved to ``(x, y)``; ``yaw`` None turns a building's front (local -y) to face the origin."""
+    import trimesh
+
+    if yaw is None:
+        yaw = math.atan2(-x, y)
+    m = trimesh.transformations.rotation_matrix(yaw, (0.0, 0.0, 1.0))
+    m[:2, 3] = (x, y)
+    for part in parts:
+        part.apply_transform(m)
+    return parts
+
+
+def _building(rng: np.random.Generator, w: float, d: float, barn: bool) -> list:
+    """One building of a compound about the origin, its front (the door) facing -y: a box of
+    ``w`` by ``d`` metres, sometimes with a rear wing, its own roof, windows and a door frame.
+    A barn is one tall storey with a wide door."""
+    storey_h = rng.uniform(4.0, 6.5) if barn else rng.uniform(2.6, 3.2)
+    storeys = 1 if barn else int(rng.integers(1, 3))
+    h = storeys * storey_h
+    wings = [Wing(-w / 2, w / 2, -d / 2, d / 2)]
+    if rng.random() < 0.35:  # a lower rear wing: an L-shaped footprint
+        ww = rng.uniform(0.3, 0.5) * w
+        x0 = -w / 2 if rng.random() < 0.5 else w / 2 - ww
+        wings.append(Wing(x0, x0 + ww, d / 2 - 0.01, d / 2 + rng.uniform(3.0, 5.0)))
+    roof = ("gable", "hip", "shed")[int(rng.integers(3))] if barn else ROOFS[int(rng.integers(len(ROOFS)))]
+    parts = []
+    for i, wing in enumerate(wings):
+        wing_h = h if i == 0 else max(2.6, h - rng.uniform(0.5, 2.0))
+        parts.append(solid_box((wing.x0, wing.y0, 0.0), (wing.x1, wing.y1, wing_h)))
+        parts.extend(_roof(rng, wing, wing_h, roof))
+        if not barn:
+            parts.extend(_windows(rng, wing, storeys if i == 0 else 1, storey_h))
+    dw, dh = (rng.uniform(1.8, 2.6), min(h - 0.5, rng.uniform(3.5, 4.5))) if barn else (0.6, 2.3)
+    dx = rng.uniform(-w / 2 + dw + 0.5, w / 2 - dw - 0.5)
+    for lo, hi in (
+        ((dx - dw - 0.12, -d / 2 - 0.12, 0.0), (dx - dw, -d / 2, dh)),
+        ((dx + dw, -d / 2 - 0.12, 0.0), (dx + dw + 0.12, -d / 2, dh)),
+        ((dx - dw - 0.12, -d / 2 - 0.12, dh), (dx + dw + 0.12, -d / 2, dh + 0.15)),
+    ):
+        parts.append(solid_box(lo, hi))
+    return parts
+
+
+def _wall(x0: float, y0: float, x1: float, y1: float, height: float, gate: float = 0.0) -> list:
+    """A 0.3 m thick wall from ``(x0, y0)`` to ``(x1, y1)`` on the ground, with a ``gate`` metres wide gap in its middle."""
+    length = math.hypot(x1 - x0, y1 - y0)
+    if length < 0.5:
+        return []
+    spans = [(0.0, length)] if gate <= 0 else [(0.0, (length - gate) / 2), ((length + gate) / 2, length)]
+    parts = []
+    for a, b in spans:
+        if b - a > 0.3:
+            parts.extend(_turned([solid_box((a, -0.15, 0.0), (b, 0.15, height))], math.atan2(y1 - y0, x1 - x0), x0, y0))
+    return parts
+
+
+def _fence(x0: float, y0: float, x1: float, y1: float, height: float) -> list:
+    """A post-and-rail fence from ``(x0, y0)`` to ``(x1, y1)``: posts every 2 m and two rails."""
+    length = math.hypot(x1 - x0, y1 - y0)
+    if length < 1.0:
+        return []
+    parts = [solid_box((t - 0.07, -0.07, 0.0), (t + 0.07, 0.07, height)) for t in np.linspace(0.0, length, max(2, int(length // 2.0) + 1))]
+    parts += [solid_box((0.0, -0.03, z - 0.06), (length, 0.03, z + 0.06)) for z in (0.4 * height, 0.85 * height)]
+    return _turned(parts, math.atan2(y1 - y0, x1 - x0), x0, y0)
+
+
+def _tree(rng: np.random.Generator, x: float, y: float) -> list:
+    import trimesh
+
+    trunk_h = rng.uniform(1.5, 3.5)
+    crown = trimesh.creation.icosphere(subdivisions=1, radius=rng.uniform(1.3, 2.8))
+    crown.apply_translation([x, y, trunk_h + 0.8 * crown.extents[2] / 2])
+    return [solid_cylinder(x, y, 0.0, trunk_h, 0.2, sections=8), crown]
+
+
+def _props(rng: np.random.Generator, x0: float, x1: float, y0: float, y1: float) -> list:
+    """Clutter in the yard ``[x0, x1] x [y0, y1]``: round bales, a stack of square bales, a cart, a well, a woodpile."""
+    parts = []
+    for _ in range(int(rng.integers(2, 6))):
+        x, y = rng.uniform(x0, x1), rng.uniform(y0, y1)
+        kind = int(rng.integers(5))
+        if kind == 0:  # round bales
+            for k in range(int(rng.integers(1, 4))):
+                parts.append(solid_cylinder(x + 1.6 * k, y, 0.0, 1.2, 0.75, sections=10))
+        elif kind == 1:  # square bales, stacked
+            for k in range(int(rng.integers(1, 4))):
+                parts.append(solid_box((x, y, 0.6 * k), (x + 2.4, y + 1.1, 0.6 * (k + 1))))
+        elif kind == 2:  # a cart: a deck on two wheels and a shaft
+            parts.append(solid_box((x, y, 0.7), (x + 3.0, y + 1.6, 0.8)))
+            parts.append(solid_box((x + 1.2, y - 0.1, 0.0), (x + 1.8, y, 1.0)))
+            parts.append(solid_box((x + 1.2, y + 1.6, 0.0), (x + 1.8, y + 1.7, 1.0)))
+            parts.append(solid_box((x + 3.0, y + 0.7, 0.65), (x + 5.0, y + 0.9, 0.75)))
+        elif kind == 3:  # a well with a little roof
+            parts.append(solid_cylinder(x, y, 0.0, 0.9, 0.8, sections=12))
+            parts.append(solid_box((x - 0.8, y - 0.05, 0.9), (x - 0.7, y + 0.05, 2.2)))
+            parts.append(solid_box((x + 0.7, y - 0.05, 0.9), (x + 0.8, y + 0.05, 2.2)))
+            parts.append(convex_hull([(x - 1.0, y - 0.7, 2.2), (x + 1.0, y - 0.7, 2.2), (x + 1.0, y + 0.7, 2.2), (x - 1.0, y + 0.7, 2.2), (x - 1.0, y, 2.7), (x + 1.0, y, 2.7)]))
+        else:  # a woodpile against nothing in particular
+            parts.append(solid_box((x, y, 0.0), (x + rng.uniform(2.0, 4.0), y + 0.9, rng.uniform(0.8, 1.6))))
+    return parts
+
+
+def generate_compound(seed: int, layout: str | None = None) -> Mesh:
+    """A compound of several buildings around a yard, fully determined by ``seed`` (and ``layout``).
+
+    ``layout`` is one of :data:`COMPOUNDS` (None: drawn from the seed). A farmstead has a house on
+    the back of a 14-26 m yard, a barn and often a stable or shed on its sides, and a wall or fence
+    with a gate closing the front; a courtyard farm closes four wings around an inner courtyard
+    that only high views and the gate passage see; a cluster turns 3 to 5 buildings to arbitrary
+    headings inside a fence. Props (bales, carts, a well, woodpiles) stand in the yard and trees
+    around it. Rests on ``z = 0``, centred in x and y, Z up, metres; about 25 to 60 m across.
+    """
+    import trimesh
+
+    rng = np.random.default_rng([seed, 1])  # a stream of its own: compound k is not house k
+    layout = COMPOUNDS[int(rng.integers(len(COMPOUNDS)))] if layout is None else layout
+    if layout not in COMPOUNDS:
+        raise ValueError(f"layout {layout!r} is not one of {COMPOUNDS}")
+    yw, yd = rng.uniform(14.0, 26.0), rng.uniform(12.0, 22.0)  # the yard
+    parts = []
+    if layout == "farmstead":
+        hd = rng.uniform(7.0, 10.0)
+        parts += _turned(_building(rng, rng.uniform(0.5, 0.8) * yw, hd, barn=False), 0.0, rng.uniform(-0.15, 0.15) * yw, yd / 2 + hd / 2)
+        bd = rng.uniform(9.0, 14.0)
+        side = 1.0 if rng.random() < 0.5 else -1.0
+        parts += _turned(_building(rng, rng.uniform(0.7, 1.0) * yd, bd, barn=True), None, side * (yw / 2 + bd / 2), 0.0)
+        if rng.random() < 0.7:
+            sd = rng.uniform(5.0, 8.0)
+            sy = rng.uniform(-0.2, 0.2) * yd
+            parts += _turned(_building(rng, rng.uniform(0.4, 0.8) * yd, sd, barn=rng.random() < 0.5), None, -side * (yw / 2 + sd / 2), sy)
+        else:
+            parts += _wall(-yw / 2, -yd / 2, -yw / 2, yd / 2, rng.uniform(1.6, 2.4)) if side > 0 else _wall(yw / 2, -yd / 2, yw / 2, yd / 2, rng.uniform(1.6, 2.4))
+        if rng.random() < 0.6:
+            parts += _wall(-yw / 2, -yd / 2, yw / 2, -yd / 2, rng.uniform(1.6, 2.6), gate=rng.uniform(3.5, 5.0))
+        else:
+            parts += _fence(-yw / 2, -yd / 2, -2.5, -yd / 2, rng.uniform(1.1, 1.6)) + _fence(2.5, -yd / 2, yw / 2, -yd / 2, rng.uniform(1.1, 1.6))
+    elif layout == "courtyard":
+        d = rng.uniform(7.0, 10.0)
+        ow, od = yw + 2 * d, yd + 2 * d  # outer size: the wings sit around the yard
+        parts += _turned(_building(rng, ow, d, barn=False), 0.0, 0.0, yd / 2 + d / 2)  # back wing, front to the yard
+        for sgn in (-1.0, 1.0):  # side wings, the yard's length
+            parts += _turned(_building(rng, yd + 0.02, d, barn=rng.random() < 0.5), None, sgn * (yw / 2 + d / 2), 0.0)
+        gate = rng.uniform(3.5, 4.5)
+        half = (ow - gate) / 2
+        for sgn in (-1.0, 1.0):  # the front wing in two halves, turned to face the yard
+            parts += _turned(_building(rng, half, d, barn=rng.random() < 0.5), math.pi, sgn * (gate / 2 + half / 2), -yd / 2 - d / 2)
+        arch_z = rng.uniform(3.6, 4.4)
+        parts.append(solid_box((-gate / 2 - 0.05, -yd / 2 - d, arch_z), (gate / 2 + 0.05, -yd / 2, arch_z + rng.uniform(1.5, 2.5))))
+    else:  # a cluster inside a fence
+        placed: list[tuple[float, float, float]] = []
+        for k in range(int(rng.integers(3, 6))):
+            w, d = rng.uniform(6.0, 14.0), rng.uniform(5.0, 10.0)
+            r = 0.5 * math.hypot(w, d)
+            for _ in range(200):
+                x, y = rng.uniform(-yw / 2, yw / 2), rng.uniform(-yd / 2, yd / 2)
+                if all(math.hypot(x - px, y - py) > 0.8 * (r + pr) + 1.0 for px, py, pr in placed):
+                    break
+            else:  # no room left: the group has its buildings
+                continue
+            placed.append((x, y, r))
+            parts += _turned(_building(rng, w, d, barn=k > 0 and rng.random() < 0.4), rng.uniform(0.0, 2 * math.pi), x, y)
+        span = max(abs(px) + pr for px, _, pr in placed) + 3.0, max(abs(py) + pr for _, py, pr in placed) + 3.0
+        corners = [(-span[0], -span[1]), (span[0], -span[1]), (span[0], span[1]), (-span[0], span[1])]
+        fence_h = rng.uniform(1.1, 1.7)
+        for k, (a, b) in enumerate(zip(corners, corners[1:] + corners[:1])):
+            if k == 0:  # the front side with a gap for the drive
+                parts += _fence(a[0], a[1], -2.5, a[1], fence_h) + _fence(2.5, a[1], b[0], b[1], fence_h)
+            else:
+                parts += _fence(a[0], a[1], b[0], b[1], fence_h)
+    parts += _props(rng, -yw / 2 + 1.5, yw / 2 - 5.0, -yd / 2 + 1.5, yd / 2 - 2.0)
+    lo = np.min([p.bounds[0] for p in parts], axis=0)
+    hi = np.max([p.bounds[1] for p in parts], axis=0)
+    for _ in range(int(rng.integers(2, 7))):  # trees around the compound
+        ang = rng.uniform(0, 2 * math.pi)
+        rad = rng.uniform(1.5, 4.0)  # beyond the footprint's edge, on the ellipse through its sides
+        parts += _tree(rng, (0.5 * (hi[0] - lo[0]) + rad) * math.cos(ang), (0.5 * (hi[1] - lo[1]) + rad) * math.sin(ang))
+    merged = trimesh.util.concatenate(parts)
+    v = np.asarray(merged.vertices, dtype=np.float64)
+    v[:, :2] -= 0.5 * (v[:, :2].min(axis=0) + v[:, :2].max(axis=0))
+    v[:, 2] -= v[:, 2].min()
+    return from_arrays(np.round(v, 9), np.asarray(merged.faces, dtype=np.int64), name=f"compound_{seed:04d}")
+
+
 def write_mesh(mesh: Mesh, path) -> None:
     """Write ``mesh`` to ``path`` (format from the suffix: .obj, .ply, .stl, .off, .glb)."""
     mesh.to_trimesh().export(str(path))
