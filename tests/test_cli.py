@@ -147,6 +147,19 @@ def test_generate_houses_is_deterministic(tmp_path):
         assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes()
 
 
+def test_generate_compounds_writes_the_layout_asked_for(tmp_path):
+    from nbvplan.houses import generate_compound
+    from nbvplan.mesh import load_mesh
+
+    r = runner.invoke(app, ["generate", "houses", "--kind", "courtyard", "--count", "2", "--seed", "4", "--format", "ply", "--out", str(tmp_path / "c")])
+    assert r.exit_code == 0, r.output
+    assert sorted(p.name for p in (tmp_path / "c").iterdir()) == ["compound_0004.ply", "compound_0005.ply"]
+    got, want = load_mesh(tmp_path / "c" / "compound_0005.ply"), generate_compound(5, "courtyard")
+    assert got.faces.shape == want.faces.shape and np.allclose(np.sort(got.vertices, axis=0), np.sort(want.vertices, axis=0), atol=1e-5)
+    r = runner.invoke(app, ["generate", "houses", "--kind", "castle", "--out", str(tmp_path / "x")])
+    assert r.exit_code == 2 and "--kind" in r.stderr and not (tmp_path / "x").exists()
+
+
 def test_accuracy_to_the_mesh_surface(mesh_file, tmp_path):
     acc = {}
     for mode in ("samples", "surface"):

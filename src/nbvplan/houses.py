@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .errors import InputError
 from .mesh import Mesh, from_arrays
 from .primitives import convex_hull, solid_box, solid_cylinder
 
@@ -323,7 +324,7 @@ def generate_compound(seed: int, layout: str | None = None) -> Mesh:
     rng = np.random.default_rng([seed, 1])  # a stream of its own: compound k is not house k
     layout = COMPOUNDS[int(rng.integers(len(COMPOUNDS)))] if layout is None else layout
     if layout not in COMPOUNDS:
-        raise ValueError(f"layout {layout!r} is not one of {COMPOUNDS}")
+        raise InputError(f"layout {layout!r} is not a compound layout; choose one of: {', '.join(COMPOUNDS)}")
     yw, yd = rng.uniform(14.0, 26.0), rng.uniform(12.0, 22.0)  # the yard
     parts = []
     if layout == "farmstead":
@@ -344,7 +345,7 @@ def generate_compound(seed: int, layout: str | None = None) -> Mesh:
             parts += _fence(-yw / 2, -yd / 2, -2.5, -yd / 2, rng.uniform(1.1, 1.6)) + _fence(2.5, -yd / 2, yw / 2, -yd / 2, rng.uniform(1.1, 1.6))
     elif layout == "courtyard":
         d = rng.uniform(7.0, 10.0)
-        ow, od = yw + 2 * d, yd + 2 * d  # outer size: the wings sit around the yard
+        ow = yw + 2 * d  # the outer width: the back wing spans the side wings too
         parts += _turned(_building(rng, ow, d, barn=False), 0.0, 0.0, yd / 2 + d / 2)  # back wing, front to the yard
         for sgn in (-1.0, 1.0):  # side wings, the yard's length
             parts += _turned(_building(rng, yd + 0.02, d, barn=rng.random() < 0.5), None, sgn * (yw / 2 + d / 2), 0.0)
