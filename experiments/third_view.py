@@ -1,6 +1,8 @@
 """Why does VIN's third view lose to farthest-point? The decision after the two base views, measured.
 
-Usage: python experiments/third_view.py runs/real_buildings [--out runs/third_view.json] [--limit N]
+Usage: python experiments/third_view.py runs/real_buildings [--out runs/third_view.json] [--limit N] [--weights W]
+
+VIN scores with ``--weights``, else the weights the run names (a finished run's ``settings``), else the shipped ones.
 
 Resumes: the meshes already in ``--out`` are kept, so it can run beside an evaluation still going.
 
@@ -59,13 +61,13 @@ def rho(a: np.ndarray, b: np.ndarray) -> float:
     return float(r) if np.isfinite(r) else 0.0
 
 
-def one_mesh(path: str, base: tuple[int, int]) -> dict:
+def one_mesh(path: str, base: tuple[int, int], weights: str | None = None) -> dict:
     scene = Scene(load_mesh(path), SceneConfig())
     state = PlanState.start(scene, base)
     free = np.flatnonzero(~state.visited)
     scores = {}
     for name in POLICIES:
-        scorer = make_scorer(name)
+        scorer = make_scorer(name, weights=weights) if name == "vin" and weights else make_scorer(name)
         scorer.reset(scene, 0)
         scores[name] = np.asarray(scorer.score(state), dtype=np.float64)[free]
     gain = scores["oracle"]
@@ -92,13 +94,16 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=Path("runs/third_view.json"))
     ap.add_argument("--limit", type=int, default=0)
     ap.add_argument("--summary", action="store_true", help="only print the summary of the meshes already in --out")
+    ap.add_argument("--weights", help="VIN's weights (default: the run's, else the shipped ones)")
     a = ap.parse_args()
     if a.summary:
         summarise(json.loads(a.out.read_text()))
         return
     done = a.run / "evaluate.json"
     if done.is_file():
-        runs = json.loads(done.read_text())["runs"]
+        doc = json.loads(done.read_text())
+        runs = doc["runs"]
+        a.weights = a.weights or doc["settings"].get("weights")
     else:  # a run still going: the meshes it has finished
         runs = [r for p in sorted((a.run / "meshes").glob("*.json")) for r in json.loads(p.read_text())["result"]["runs"]]
     bases = {}
@@ -112,7 +117,7 @@ def main() -> None:
             break
         if mesh in done:
             continue
-        rows.append(one_mesh(mesh, base))
+        rows.append(one_mesh(mesh, base, a.weights))
         a.out.write_text(json.dumps(rows, indent=1))
         print(f"{Path(mesh).stem}: share of the best gain " + ", ".join(f"{n} {rows[-1]['share'][n]:.2f}" for n in POLICIES[:3]), flush=True)
     summarise(rows)
