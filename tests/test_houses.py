@@ -35,6 +35,8 @@ def test_same_seed_same_compound_and_layouts_differ():
     assert np.array_equal(a.vertices, b.vertices) and np.array_equal(a.faces, b.faces)
     shapes = {generate_compound(5, layout).vertices.shape for layout in COMPOUNDS}
     assert len(shapes) == 3
+    # the layout a seed draws, asked for by name, gives the same compound
+    assert any(np.array_equal(a.vertices, generate_compound(5, layout).vertices) for layout in COMPOUNDS)
     assert generate_compound(3).vertices.shape != generate_house(3).vertices.shape
 
 

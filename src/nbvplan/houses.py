@@ -1,10 +1,11 @@
-"""A seeded procedural house generator (our stand-in for Houses3K), with occluders around the house.
+"""Seeded procedural houses (our stand-in for Houses3K) with occluders around them, and farm compounds.
 
 Each house rests on ``z = 0``, centred in x and y, Z up, metres. The same seed gives the same mesh,
 bit for bit. Parts: a footprint (rectangle, L, T or U) of 1 to 3 storeys; a roof per wing (gable,
 hip, flat with parapet, shed or mansard); a chimney; dormers on pitched roofs; window and door
 frames; a porch with columns; a balcony; a garage; front steps; and occluders: fences, garden
 walls, trees and a garden shed, placed so that parts of the walls are hidden from many views.
+:func:`generate_compound` puts several such buildings around a yard (see :data:`COMPOUNDS`).
 """
 
 from __future__ import annotations
@@ -322,7 +323,8 @@ def generate_compound(seed: int, layout: str | None = None) -> Mesh:
     import trimesh
 
     rng = np.random.default_rng([seed, 1])  # a stream of its own: compound k is not house k
-    layout = COMPOUNDS[int(rng.integers(len(COMPOUNDS)))] if layout is None else layout
+    drawn = COMPOUNDS[int(rng.integers(len(COMPOUNDS)))]  # drawn either way: a layout asked for is the compound drawn with it
+    layout = drawn if layout is None else layout
     if layout not in COMPOUNDS:
         raise InputError(f"layout {layout!r} is not a compound layout; choose one of: {', '.join(COMPOUNDS)}")
     yw, yd = rng.uniform(14.0, 26.0), rng.uniform(12.0, 22.0)  # the yard
