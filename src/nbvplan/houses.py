@@ -275,6 +275,7 @@ def _fence(x0: float, y0: float, x1: float, y1: float, height: float) -> list:
 
 
 def _tree(rng: np.random.Generator, x: float, y: float) -> list:
+    """A tree at ``(x, y)`` on the ground: a trunk and a crown 1.3 to 2.8 m in radius."""
     import trimesh
 
     trunk_h = rng.uniform(1.5, 3.5)
