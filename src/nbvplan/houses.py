@@ -110,7 +110,6 @@ def _windows(rng: np.random.Generator, wing: Wing, storeys: int, storey_h: float
 
 def generate_house(seed: int) -> Mesh:
     """A house mesh, fully determined by ``seed``."""
-    import trimesh
 
     rng = np.random.default_rng(seed)
     kind = FOOTPRINTS[int(rng.integers(len(FOOTPRINTS)))]
@@ -184,21 +183,12 @@ def generate_house(seed: int) -> Mesh:
     for _ in range(int(rng.integers(1, 4))):
         ang = rng.uniform(0, 2 * math.pi)
         rad = 0.5 * np.linalg.norm(hi[:2] - lo[:2]) + rng.uniform(0.5, 3.0)
-        tx, ty = rad * math.cos(ang), rad * math.sin(ang)
-        trunk_h = rng.uniform(1.5, 3.0)
-        parts.append(solid_cylinder(tx, ty, 0.0, trunk_h, 0.18, sections=8))
-        crown = trimesh.creation.icosphere(subdivisions=1, radius=rng.uniform(1.2, 2.2))
-        crown.apply_translation([tx, ty, trunk_h + 0.8 * crown.extents[2] / 2])
-        parts.append(crown)
+        parts += _tree(rng, rad * math.cos(ang), rad * math.sin(ang), trunk=(1.5, 3.0), crown=(1.2, 2.2), trunk_r=0.18)
     if rng.random() < 0.5:
         sx, sy = hi[0] + rng.uniform(2.0, 4.0), rng.uniform(lo[1], hi[1])
         parts.append(solid_box((sx, sy, 0.0), (sx + 2.0, sy + 2.5, 2.0)))
         parts.append(convex_hull([(sx - 0.2, sy - 0.2, 2.0), (sx + 2.2, sy - 0.2, 2.0), (sx + 2.2, sy + 2.7, 2.0), (sx - 0.2, sy + 2.7, 2.0), (sx + 1.0, sy - 0.2, 2.8), (sx + 1.0, sy + 2.7, 2.8)]))
-    merged = trimesh.util.concatenate(parts)
-    v = np.asarray(merged.vertices, dtype=np.float64)
-    v[:, :2] -= 0.5 * (v[:, :2].min(axis=0) + v[:, :2].max(axis=0))
-    v[:, 2] -= v[:, 2].min()
-    return from_arrays(np.round(v, 9), np.asarray(merged.faces, dtype=np.int64), name=f"house_{seed:04d}")
+    return _finished(parts, f"house_{seed:04d}")
 
 
 COMPOUNDS = ("farmstead", "courtyard", "cluster")
@@ -274,14 +264,26 @@ def _fence(x0: float, y0: float, x1: float, y1: float, height: float) -> list:
     return _turned(parts, math.atan2(y1 - y0, x1 - x0), x0, y0)
 
 
-def _tree(rng: np.random.Generator, x: float, y: float) -> list:
-    """A tree at ``(x, y)`` on the ground: a trunk and a crown 1.3 to 2.8 m in radius."""
+def _tree(rng: np.random.Generator, x: float, y: float, trunk=(1.5, 3.5), crown=(1.3, 2.8), trunk_r: float = 0.2) -> list:
+    """A tree at ``(x, y)`` on the ground: a trunk of radius ``trunk_r`` and height drawn from
+    the range ``trunk``, and a crown of radius drawn from ``crown`` (metres)."""
     import trimesh
 
-    trunk_h = rng.uniform(1.5, 3.5)
-    crown = trimesh.creation.icosphere(subdivisions=1, radius=rng.uniform(1.3, 2.8))
-    crown.apply_translation([x, y, trunk_h + 0.8 * crown.extents[2] / 2])
-    return [solid_cylinder(x, y, 0.0, trunk_h, 0.2, sections=8), crown]
+    trunk_h = rng.uniform(*trunk)
+    top = trimesh.creation.icosphere(subdivisions=1, radius=rng.uniform(*crown))
+    top.apply_translation([x, y, trunk_h + 0.8 * top.extents[2] / 2])
+    return [solid_cylinder(x, y, 0.0, trunk_h, trunk_r, sections=8), top]
+
+
+def _finished(parts: list, name: str) -> Mesh:
+    """``parts`` as one :class:`Mesh` called ``name``, centred in x and y and resting on ``z = 0``."""
+    import trimesh
+
+    merged = trimesh.util.concatenate(parts)
+    v = np.asarray(merged.vertices, dtype=np.float64)
+    v[:, :2] -= 0.5 * (v[:, :2].min(axis=0) + v[:, :2].max(axis=0))
+    v[:, 2] -= v[:, 2].min()
+    return from_arrays(np.round(v, 9), np.asarray(merged.faces, dtype=np.int64), name=name)
 
 
 def _props(rng: np.random.Generator, x0: float, x1: float, y0: float, y1: float) -> list:
@@ -321,7 +323,6 @@ def generate_compound(seed: int, layout: str | None = None) -> Mesh:
     headings inside a fence. Props (bales, carts, a well, woodpiles) stand in the yard and trees
     around it. Rests on ``z = 0``, centred in x and y, Z up, metres; about 25 to 60 m across.
     """
-    import trimesh
 
     rng = np.random.default_rng([seed, 1])  # a stream of its own: compound k is not house k
     drawn = COMPOUNDS[int(rng.integers(len(COMPOUNDS)))]  # drawn either way: a layout asked for is the compound drawn with it
@@ -341,7 +342,7 @@ def generate_compound(seed: int, layout: str | None = None) -> Mesh:
             sy = rng.uniform(-0.2, 0.2) * yd
             parts += _turned(_building(rng, rng.uniform(0.4, 0.8) * yd, sd, barn=rng.random() < 0.5), None, -side * (yw / 2 + sd / 2), sy)
         else:
-            parts += _wall(-yw / 2, -yd / 2, -yw / 2, yd / 2, rng.uniform(1.6, 2.4)) if side > 0 else _wall(yw / 2, -yd / 2, yw / 2, yd / 2, rng.uniform(1.6, 2.4))
+            parts += _wall(-side * yw / 2, -yd / 2, -side * yw / 2, yd / 2, rng.uniform(1.6, 2.4))  # the side opposite the barn
         if rng.random() < 0.6:
             parts += _wall(-yw / 2, -yd / 2, yw / 2, -yd / 2, rng.uniform(1.6, 2.6), gate=rng.uniform(3.5, 5.0))
         else:
@@ -386,11 +387,7 @@ def generate_compound(seed: int, layout: str | None = None) -> Mesh:
         ang = rng.uniform(0, 2 * math.pi)
         rad = rng.uniform(1.5, 4.0)  # beyond the footprint's edge, on the ellipse through its sides
         parts += _tree(rng, (0.5 * (hi[0] - lo[0]) + rad) * math.cos(ang), (0.5 * (hi[1] - lo[1]) + rad) * math.sin(ang))
-    merged = trimesh.util.concatenate(parts)
-    v = np.asarray(merged.vertices, dtype=np.float64)
-    v[:, :2] -= 0.5 * (v[:, :2].min(axis=0) + v[:, :2].max(axis=0))
-    v[:, 2] -= v[:, 2].min()
-    return from_arrays(np.round(v, 9), np.asarray(merged.faces, dtype=np.int64), name=f"compound_{seed:04d}")
+    return _finished(parts, f"compound_{seed:04d}")
 
 
 def write_mesh(mesh: Mesh, path) -> None:
