@@ -2,7 +2,8 @@
 
 Usage: python experiments/merge_datasets.py DATASET [DATASET ...] --out DIR [--force]
 
-``nbvplan train fit`` reads one dataset folder. This writes DIR with a ``manifest.json`` holding
+``nbvplan train fit A B`` now fits several dataset folders as one, bit for bit as a fit of their
+merged folder; this script remains for the commands of ``vin-experiments.md``. It writes DIR with a ``manifest.json`` holding
 every mesh entry of the sources (each keeps its category, split and counts) and a ``shards`` folder
 of symbolic links, one per source shard, so nothing is copied. The sources must have been made
 with the same settings (the data step's and the scene's: same features, stages, shares and

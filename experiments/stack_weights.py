@@ -2,6 +2,9 @@
 
 Usage: python experiments/stack_weights.py A.safetensors B.safetensors [...] --out AB.safetensors [--stages ';2'] [--force]
 
+``nbvplan train fit --add-to W`` fits new members and adds them to the weights ``W`` in one step
+(the members after W's take the seeds that follow W's; here each source keeps its own).
+
 Every source must have the same network sizes (input channels too: 13-channel VINs, fitted with the
 free-space maps of ``experiments/free_space.py``, stack among themselves) and feature settings (each
 member keeps its own input normalisation, so members fitted on different datasets stack too). The ensemble's score is the mean

@@ -303,3 +303,23 @@ def test_stage_members_reach_the_recipe_and_decide_their_stage(tmp_path):
     other = vin.expected_rank(grid, empty, 2)  # member 0 alone
     vin.config = dataclasses.replace(vin.config, member_stages=())
     assert np.allclose(vin.expected_rank(grid, empty, 2), (third + other) / 2) and not np.allclose(third, other)
+
+    # train fit --add-to keeps those members and adds a member for the fourth view after them.
+    grown = tmp_path / "grown.safetensors"
+    dataset = str(tmp_path / "t" / "dataset")
+    r = runner.invoke(app, ["train", "fit", dataset, dataset, "--add-to", str(w), "--stage-members", "3=1", "--epochs", "1", "--out", str(grown)])
+    assert r.exit_code == 2 and "in two of the datasets" in r.stderr
+    r = runner.invoke(app, ["train", "fit", dataset, "--add-to", str(w), "--stage-members", "3=1", "--epochs", "1", "--out", str(grown)])
+    assert r.exit_code == 0, r.output
+    meta = json.loads(grown.with_suffix(".json").read_text())
+    assert meta["model"]["member_stages"] == [[], [2], [3]] and meta["added_to"]["members"] == 2 and meta["fit"]["member_seeds"] == [2]
+    before, after = NumpyVIN(w), NumpyVIN(grown)
+    assert np.array_equal(after.expected_rank(grid, empty, 2), third) and np.array_equal(after.expected_rank(grid, empty, 5), before.expected_rank(grid, empty, 5))
+    assert not np.allclose(after.expected_rank(grid, empty, 3), before.expected_rank(grid, empty, 3))
+    for opts, msg in (
+        (["--add-to", str(w), "--out", str(w), "--force"], "is also --out"),
+        (["--add-to", str(w), "--out", str(tmp_path / "g2.safetensors")], "nothing to add"),
+        (["--add-to", str(w), "--hidden", "16", "--members", "1", "--out", str(tmp_path / "g2.safetensors")], "other network sizes"),
+    ):
+        r = runner.invoke(app, ["train", "fit", dataset, "--epochs", "1", *opts])
+        assert r.exit_code == 2 and msg in r.stderr and not (tmp_path / "g2.safetensors").exists(), r.output

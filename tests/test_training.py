@@ -327,3 +327,102 @@ def test_classes_sets_the_label_bins_and_the_coral_outputs_and_plans(quick, tmp_
         r = runner.invoke(app, [*cmd, "--classes", "1"])
         assert r.exit_code == 2 and "--classes 1" in r.stderr and len(r.stderr.strip().splitlines()) == 1
         assert not (tmp_path / "x.safetensors").exists()
+
+
+def _split_off(source, out, keep, stages=None):
+    """A dataset at ``out`` of the meshes of ``source`` that ``keep(entry)`` picks, its shards
+    copied (cut to the first ``stages`` groups and its manifest saying so, when given)."""
+    from nbvplan.io import write_json_atomic, write_npz_atomic
+
+    manifest = read_manifest(source)
+    meshes = {k: e for k, e in manifest["meshes"].items() if keep(e)}
+    for entry in meshes.values():
+        with np.load(source / entry["shard"]) as d:
+            rows = d["group"] < (stages if stages is not None else 1 << 30)
+            write_npz_atomic(out / entry["shard"], {k: d[k][rows] for k in d.files})
+    settings = json.loads(json.dumps(manifest["settings"]))
+    if stages is not None:
+        settings["data"]["stages"] = stages
+    write_json_atomic(out / "manifest.json", dict(manifest, settings=settings, meshes=meshes))
+    return out
+
+
+def test_several_datasets_fit_as_the_one_that_holds_their_meshes(quick, tmp_path):
+    """train fit A B reads the union of A's and B's meshes, bit for bit the fit of one dataset
+    holding both; datasets recorded to fewer stages join, other settings or a mesh in two do not."""
+    import torch
+
+    from nbvplan.dataset import read_datasets
+    from nbvplan.training import FitConfig
+
+    out, _ = quick
+    whole = out / "dataset"
+    a = _split_off(whole, tmp_path / "a", lambda e: e["split"] == "train")
+    b = _split_off(whole, tmp_path / "b", lambda e: e["split"] == "val")
+    both = read_datasets([a, b])
+    assert both["sources"] == [str(a), str(b)] and set(both["meshes"]) == set(read_manifest(whole)["meshes"])
+    assert [g["mesh"] for g in load_split(tmp_path, both, "train")] == [g["mesh"] for g in load_split(whole, read_manifest(whole), "train")]
+    one = fit(whole, config=FitConfig(epochs=1, seed=3))
+    two = fit([a, b], config=FitConfig(epochs=1, seed=3))
+    assert all(torch.equal(v, two.model.state_dict()[k]) for k, v in one.model.state_dict().items())
+    assert two.meta["validation"] == one.meta["validation"] and two.meta["data"]["sources"] == [str(a), str(b)]
+    short = _split_off(whole, tmp_path / "short", lambda e: e["split"] == "val", stages=2)
+    assert read_datasets([a, short])["settings"]["data"]["stages"] == read_manifest(whole)["settings"]["data"]["stages"]
+    other = _split_off(whole, tmp_path / "other", lambda e: e["split"] == "val")
+    manifest = read_manifest(other)
+    manifest["settings"]["data"]["p_oracle"] = 0.25
+    (other / "manifest.json").write_text(json.dumps(manifest))
+    with pytest.raises(InputError, match="other settings"):
+        read_datasets([a, other])
+    with pytest.raises(InputError, match="in two of the datasets"):
+        read_datasets([a, whole])
+
+
+def test_a_rollout_to_fewer_stages_is_the_first_decisions_of_a_longer_one(quick):
+    """What lets datasets of other --stages join: the rows of the first stages do not depend on how
+    many stages follow."""
+    from nbvplan.dataset import DataConfig, rollout_mesh
+
+    out, _ = quick
+    mesh = sorted((out / "houses").glob("*.obj"))[0]
+    short = rollout_mesh(str(mesh), DataConfig(stages=2), QUICK.scene_config())
+    long = rollout_mesh(str(mesh), DataConfig(stages=3), QUICK.scene_config())
+    rows = long["group"] < 2
+    assert rows.sum() < len(rows)
+    for k, v in short.items():
+        assert np.array_equal(v, long[k][rows]), k
+
+
+def test_members_added_to_weights_keep_them_and_fit_only_the_new_ones(quick, tmp_path):
+    """fit(..., beside=W) keeps W's members bit for bit and adds the new ones after them, member k
+    of the whole ensemble with seed + k; the result records W and scores each stage with the
+    members that decide it."""
+    import torch
+
+    from nbvplan.io import file_digest
+    from nbvplan.model import VINConfig, load_weights, networks
+    from nbvplan.training import FitConfig
+
+    out, _ = quick
+    w = out / "vin.safetensors"
+    kept = load_weights(w)
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        alone = fit(out / "dataset", config=FitConfig(epochs=1, seed=6, stages=(2,)))
+    finally:
+        torch.set_num_threads(threads)
+    grown = fit(out / "dataset", VINConfig(members=2, member_stages=((), (2,))), FitConfig(epochs=1, seed=5), beside=w)
+    first, added = networks(grown.model)
+    assert all(torch.equal(v, first.state_dict()[k]) for k, v in kept.model.state_dict().items())
+    assert all(torch.equal(v, added.state_dict()[k]) for k, v in alone.model.state_dict().items())
+    assert grown.config.members == 2 and grown.config.member_stages == ((), (2,))
+    assert grown.meta["fit"]["member_seeds"] == [6] and [e["member"] for e in grown.meta["log"]] == [1]
+    assert grown.meta["added_to"]["sha256"] == file_digest(w).hex() and grown.meta["added_to"]["members"] == 1
+    assert grown.meta["member_labels"] == [kept.meta["labels"], alone.meta["labels"]]
+    by_stage = grown.meta["validation"]["top1_rri_share_by_stage"]
+    assert by_stage["2"] == alone.meta["validation"]["top1_rri_share_by_stage"]["2"]
+    with pytest.raises(InputError, match="other network sizes"):
+        fit(out / "dataset", VINConfig(members=2, hidden=16, member_stages=((), (2,))), FitConfig(epochs=1), beside=w)
+    with pytest.raises(InputError, match="must start with the 1 members"):
+        fit(out / "dataset", VINConfig(members=2, member_stages=((2,), ())), FitConfig(epochs=1), beside=w)

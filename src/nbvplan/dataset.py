@@ -282,12 +282,50 @@ def read_manifest(path: str | Path) -> dict:
     return manifest
 
 
+def read_datasets(paths) -> dict:
+    """One manifest for the dataset folders ``paths`` (a sequence of ``str | Path``) read as one.
+
+    One folder: its :func:`read_manifest`. Several: the union of their meshes, each entry's
+    ``shard`` the absolute path of its file (so :func:`load_split` reads it whatever folder it is
+    given), ``sources`` the folders in order, and the first folder's settings with ``data.stages``
+    the largest. They must have been made with the same settings but for the stages recorded: a
+    mesh rolled out to fewer stages holds the first decisions of the longer rollout, row for row
+    (:func:`rollout_mesh` draws each step's randomness in order), so its decisions belong to the
+    same training distribution. An :class:`InputError` for other settings or a mesh in two folders.
+    """
+    paths = [Path(p) for p in paths]
+    if not paths:
+        raise InputError("no dataset given; name at least one folder made by 'nbvplan train data'")
+    manifests = [read_manifest(p) for p in paths]
+    if len(paths) == 1:
+        return manifests[0]
+
+    def comparable(settings: dict, path: Path) -> dict:
+        out = _with_defaults(settings, f"dataset '{path}'")
+        out["data"].pop("stages", None)
+        return out
+
+    first = manifests[0]
+    meshes: dict[str, dict] = {}
+    for path, manifest in zip(paths, manifests):
+        if comparable(manifest["settings"], path) != comparable(first["settings"], paths[0]):
+            raise InputError(f"dataset '{path}' was made with other settings than '{paths[0]}'; roll it out again with the same 'nbvplan train data' options")
+        for key, entry in manifest["meshes"].items():
+            if key in meshes:
+                raise InputError(f"mesh '{key}' is in two of the datasets; give each mesh's data once")
+            meshes[key] = dict(entry, shard=str((path / entry["shard"]).resolve()))
+    settings = json.loads(json.dumps(first["settings"]))
+    settings["data"]["stages"] = max(int(m["settings"]["data"]["stages"]) for m in manifests)
+    return dict(first, settings=settings, meshes=meshes, sources=[str(p) for p in paths])
+
+
 def load_split(
     path: str | Path, manifest: dict, split: str, keys: tuple[str, ...] = ("grid", "empty", "base", "rri"),
 ) -> list[dict]:
     """Groups ``[{grid, empty, base, rri, mesh}]`` (one per mesh and stage) of one split (``"train"``
-    or ``"val"``) of the dataset at ``path``; ``keys`` names the arrays read (e.g. ``("base", "rri")``
-    to skip the features)."""
+    or ``"val"``) of the dataset at ``path``, in sorted mesh order; ``keys`` names the arrays read
+    (e.g. ``("base", "rri")`` to skip the features). A shard's path is relative to ``path``, or
+    absolute (the manifest of several datasets, :func:`read_datasets`)."""
     path = Path(path)
     groups = []
     for key, entry in sorted(manifest["meshes"].items()):

@@ -10,7 +10,7 @@ import dataclasses
 import json
 import os
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -18,13 +18,13 @@ import numpy as np
 
 from . import __version__
 from .candidates import ShellConfig
-from .dataset import DataConfig, LabelBinning, assign_splits, build_dataset, load_split, read_manifest
+from .dataset import DataConfig, LabelBinning, assign_splits, build_dataset, load_split, read_datasets
 from .errors import InputError
 from .features import FeatureConfig
 from .houses import generate_house, write_mesh
-from .io import write_atomic
+from .io import file_digest, write_atomic
 from .mesh_files import sample_meshes
-from .model import VINBundle, VINConfig, build_model, coral_loss, default_device, expected_rank, networks, save_weights
+from .model import VINBundle, VINConfig, build_model, coral_loss, default_device, expected_rank, load_weights, networks, save_weights
 from .parallel import run_tasks
 from .scene import SceneConfig
 
@@ -91,15 +91,49 @@ def spearman(a: np.ndarray, b: np.ndarray) -> float:
     return float(spearmanr(a, b).statistic)
 
 
+def _sources(dataset) -> tuple[str, ...]:
+    """The dataset folders of ``fit``'s ``dataset``: one ``str | Path``, or a sequence of them."""
+    if isinstance(dataset, (str, Path)):
+        return (str(dataset),)
+    return tuple(str(d) for d in dataset)
+
+
+def _names(sources: tuple[str, ...]) -> str:
+    """``'a'`` or ``'a', 'b'``: the dataset folders as error messages name them."""
+    return ", ".join(f"'{s}'" for s in sources)
+
+
+def _own_stages(cfg: VINConfig) -> tuple[tuple[int, ...], ...]:
+    """The stages each member of ``cfg`` decides alone (``()``: every other stage), one per member."""
+    return cfg.member_stages or ((),) * cfg.members
+
+
+def _kept(beside: str | Path, cfg: VINConfig, manifest: dict) -> VINBundle:
+    """The weights ``beside`` whose members :func:`fit` keeps as the first of ``cfg``'s, checked
+    against ``cfg`` (the same network sizes and classes, more members, the first ones deciding the
+    same stages) and the dataset's feature settings."""
+    kept = load_weights(beside)
+    shape = dataclasses.replace(cfg, members=1, member_stages=())
+    if dataclasses.replace(kept.config, members=1, member_stages=()) != shape:
+        raise InputError(f"weights '{beside}' have other network sizes or classes than the members to add; leave --hidden and --classes at theirs")
+    if cfg.members <= kept.config.members or _own_stages(cfg)[: kept.config.members] != _own_stages(kept.config):
+        raise InputError(f"the ensemble to fit must start with the {kept.config.members} members of '{beside}', deciding their stages, and add at least one")
+    if kept.features != FeatureConfig(**manifest["settings"]["data"]["features"]):
+        raise InputError(f"weights '{beside}' read other feature settings than the dataset; add members fitted on data made with the same settings")
+    return kept
+
+
 def fit(
-    dataset: str | Path,
+    dataset: str | Path | Sequence[str | Path],
     model_config: VINConfig | None = None,
     config: FitConfig = FitConfig(),
     on_epoch: Callable[[dict], None] | None = None,
     workers: int = 1,
     loss: Callable | None = None,
+    beside: str | Path | None = None,
 ) -> VINBundle:
-    """Train VIN on the dataset folder ``dataset``; returns a :class:`nbvplan.model.VINBundle` with its training log.
+    """Train VIN on the dataset folder ``dataset`` (or several, read as one: :func:`nbvplan.dataset.read_datasets`);
+    returns a :class:`nbvplan.model.VINBundle` with its training log.
 
     Under ``torchrun`` (``WORLD_SIZE`` > 1) it trains data-parallel with torch DDP, on one or many
     machines: every rank takes its share of each epoch's (mesh, stage) batches, gradients are
@@ -114,55 +148,70 @@ def fit(
     (:attr:`FitConfig.stages`). Its log holds every member's epochs (``"member"`` in each entry)
     and its ``validation`` is the ensemble's, each decision scored by the members that decide it.
 
+    ``beside``: a weights file of M members that are the first M of ``model_config``'s, kept as
+    they are; only the members after them are fitted (member k still with ``config.seed + k``).
+    The result's JSON names the file in ``added_to`` (path, SHA-256, members, command); its
+    ``member_labels`` and ``validation`` are the whole ensemble's, on ``dataset``.
+
     ``loss``: ``(logits (B, K-1), labels (B,) int64) -> scalar tensor``, the CORAL loss
     (:func:`nbvplan.model.coral_loss`) by default; a top-level function, so that member processes
     can run it.
     """
     cfg = model_config or VINConfig()
     loss = loss or coral_loss
-    manifest = read_manifest(dataset)  # refused here, before any member starts
+    sources = _sources(dataset)
+    manifest = read_datasets(sources)  # refused here, before any member starts
+    kept = _kept(beside, cfg, manifest) if beside is not None else None
     if cfg.members == 1:
-        return _fit_one(dataset, manifest, cfg, config, on_epoch, loss)
+        return _fit_one(sources, manifest, cfg, config, on_epoch, loss)
+    offset = kept.config.members if kept is not None else 0
     single = dataclasses.replace(cfg, members=1, member_stages=())
-    own = cfg.member_stages or ((),) * cfg.members
+    own = _own_stages(cfg)
     tasks = [
-        (str(dataset), single, dataclasses.replace(config, seed=config.seed + k, stages=own[k] or config.stages), loss)
-        for k in range(cfg.members)
+        (sources, single, dataclasses.replace(config, seed=config.seed + k, stages=own[k] or config.stages), loss)
+        for k in range(offset, cfg.members)
     ]
-    parts: list = [None] * cfg.members
+    parts: list = [None] * len(tasks)
     ddp = int(os.environ.get("WORLD_SIZE", "1")) > 1
     if ddp or workers == 1:  # in this process, one after another, logged live
         for k, task in enumerate(tasks):
-            show = None if on_epoch is None else (lambda e, k=k: on_epoch(e | {"member": k}))
+            show = None if on_epoch is None else (lambda e, k=k: on_epoch(e | {"member": offset + k}))
             parts[k] = _fit_member(task, show)
     else:  # side by side; each member's epochs are logged when it finishes
         for k, part in run_tasks(_fit_member, tasks, workers, ordered=True):
             parts[k] = part
             for entry in part[1]["log"]:
                 if on_epoch is not None:
-                    on_epoch(entry | {"member": k})
+                    on_epoch(entry | {"member": offset + k})
     for k, (_, m) in enumerate(parts):
         for entry in m["log"]:
-            entry["member"] = k
+            entry["member"] = offset + k
     if ddp:
         import torch.distributed as dist
 
         dist.destroy_process_group()
+    labels = [m["labels"] for _, m in parts]
+    if kept is not None:
+        labels = list(kept.meta.get("member_labels") or [kept.meta["labels"]] * offset) + labels
+        parts = [(net.state_dict(), None) for net in networks(kept.model)] + parts
     model = build_model(cfg)
     for net, (state, _) in zip(networks(model), parts):
         net.load_state_dict(state)
     model.eval()
-    first = parts[0][1]
+    first = parts[offset][1]
     meta = dict(first)
     meta["fit"] = first["fit"] | {"seed": config.seed, "member_seeds": [t[2].seed for t in tasks]}
-    meta["log"] = [e for _, m in parts for e in m["log"]]
+    meta["log"] = [e for _, m in parts[offset:] for e in m["log"]]
     if cfg.member_stages:
         meta["fit"]["member_stages"] = [list(m) for m in cfg.member_stages]
-        meta["member_labels"] = [m["labels"] for _, m in parts]
+        meta["member_labels"] = labels
+    if kept is not None:
+        meta["added_to"] = {"path": str(beside), "sha256": file_digest(beside).hex(), "members": offset, "command": kept.meta.get("command", "")}
+        meta["labels"] = labels[0]
     if first["data"]["val_samples"]:
         dev = _fit_device(config)
-        binnings = [LabelBinning.from_dict(m["labels"]) for _, m in parts]
-        val = [g for g in load_split(dataset, manifest, "val") if not config.stages or int(g["base"][0]) in config.stages]
+        binnings = [LabelBinning.from_dict(d) for d in labels]
+        val = [g for g in load_split(sources[0], manifest, "val") if not config.stages or int(g["base"][0]) in config.stages]
         for g in val:  # each decision labelled with the bins of the members that decide it
             g["label"] = binnings[cfg.members_at(int(g["base"][0]))[0]].labels(g["rri"], g["base"])
         meta["validation"] = _validate(model.to(dev), val, dev, loss, cfg)
@@ -187,14 +236,14 @@ def _labelled(groups: list[dict], binning: LabelBinning) -> list[dict]:
 
 def _fit_member(args, on_epoch: Callable[[dict], None] | None = None):
     """One ensemble member (a top-level task for :func:`nbvplan.parallel.run_tasks`), at one thread:
-    ``(dataset, VINConfig, FitConfig, loss)`` -> ``(state_dict, meta)``."""
+    ``(dataset folders, VINConfig, FitConfig, loss)`` -> ``(state_dict, meta)``."""
     import torch
 
-    dataset, cfg, config, loss = args
+    sources, cfg, config, loss = args
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
     try:
-        bundle = _fit_one(dataset, read_manifest(dataset), cfg, config, on_epoch, loss, keep_group=True)
+        bundle = _fit_one(sources, read_datasets(sources), cfg, config, on_epoch, loss, keep_group=True)
     finally:
         torch.set_num_threads(threads)
     return bundle.model.state_dict(), bundle.meta
@@ -251,23 +300,25 @@ def _validate(model, groups: list[dict], device, loss: Callable, cfg: VINConfig 
     }
 
 
-def _fit_one(dataset, manifest: dict, cfg: VINConfig, config: FitConfig, on_epoch, loss: Callable, keep_group: bool = False) -> VINBundle:
-    """One VIN (see :func:`fit`); ``keep_group`` leaves a DDP process group up for the next member."""
+def _fit_one(sources: tuple[str, ...], manifest: dict, cfg: VINConfig, config: FitConfig, on_epoch, loss: Callable, keep_group: bool = False) -> VINBundle:
+    """One VIN on the datasets ``sources`` (their ``manifest``, :func:`nbvplan.dataset.read_datasets`;
+    see :func:`fit`); ``keep_group`` leaves a DDP process group up for the next member."""
     import torch
 
-    train = load_split(dataset, manifest, "train")
-    val = load_split(dataset, manifest, "val")
+    dataset = _names(sources)
+    train = load_split(sources[0], manifest, "train")
+    val = load_split(sources[0], manifest, "val")
     if config.stages:
         train = [g for g in train if int(g["base"][0]) in config.stages]
         val = [g for g in val if int(g["base"][0]) in config.stages]
         config = dataclasses.replace(config, stage_weights=())
         if not train:
-            raise InputError(f"dataset '{dataset}' has no training decisions at stages {list(config.stages)}; its stages are the views captured, 2 to {1 + manifest['settings']['data']['stages']}")
+            raise InputError(f"dataset {dataset} has no training decisions at stages {list(config.stages)}; its stages are the views captured, 2 to {1 + manifest['settings']['data']['stages']}")
     if not train:
-        raise InputError(f"dataset '{dataset}' has no training samples; run 'nbvplan train data' on some meshes first")
+        raise InputError(f"dataset {dataset} has no training samples; run 'nbvplan train data' on some meshes first")
     channels = int(train[0]["grid"].shape[1])
     if channels != cfg.in_channels:
-        raise InputError(f"dataset '{dataset}' has {channels} feature channels, the VIN reads {cfg.in_channels}; rebuild it with 'nbvplan train data'")
+        raise InputError(f"dataset {dataset} has {channels} feature channels, the VIN reads {cfg.in_channels}; rebuild it with 'nbvplan train data'")
     binning = LabelBinning.from_groups(train, cfg.classes)
     _labelled(train + val, binning)
     device = _fit_device(config)
@@ -353,6 +404,7 @@ def _fit_one(dataset, manifest: dict, cfg: VINConfig, config: FitConfig, on_epoc
             "train_samples": int(sum(len(g["rri"]) for g in train)),
             "val_samples": int(sum(len(g["rri"]) for g in val)),
             "val_mesh_list": splits["val"],
+            **({"sources": list(sources)} if len(sources) > 1 else {}),
         },
         "log": log,
         "validation": log[-1]["val"] if log else None,

@@ -11,7 +11,7 @@ import typer
 from ..dataset import DataConfig, assign_splits, build_dataset
 from ..errors import InputError, OutputExistsError
 from ..mesh_files import find_meshes_with_categories
-from ..model import VINConfig, save_weights
+from ..model import VINConfig, check_weights, save_weights
 from ..parallel import check_backend
 from ..scene import SceneConfig
 from ..training import FitConfig, TrainAllConfig, fit, train_all
@@ -70,11 +70,13 @@ def parse_stage_members(text: str) -> tuple[tuple[int, ...], ...]:
     return tuple((stage,) for stage, n in pairs for _ in range(n))
 
 
-def _model_config(hidden: int, members: int, classes: int, stage_members: str) -> VINConfig:
-    """The VIN of ``--members`` members for every stage and the ``--stage-members`` after them."""
+def _model_config(hidden: int, members: int, classes: int, stage_members: str, kept: VINConfig | None = None) -> VINConfig:
+    """The VIN of ``--members`` members for every stage and the ``--stage-members`` after them;
+    with ``kept`` (``train fit --add-to``), those after its members and their stages."""
     added = parse_stage_members(stage_members)
-    stages = ((),) * members + added if added else ()
-    return VINConfig(hidden=hidden, members=members + len(added), classes=classes, member_stages=stages)
+    first = (kept.member_stages or ((),) * kept.members) if kept is not None else ()
+    stages = first + ((),) * members + added
+    return VINConfig(hidden=hidden, members=len(stages), classes=classes, member_stages=stages if any(stages) else ())
 
 
 def _epoch_printer(con):
@@ -124,15 +126,16 @@ def train_data(
 @train_app.command("fit")
 @handle_errors
 def train_fit(
-    dataset: Annotated[Path, typer.Argument(help="Dataset folder made by 'nbvplan train data'.")],
+    datasets: Annotated[list[Path], typer.Argument(help="Dataset folders made by 'nbvplan train data'; several are fitted as one (the same settings but for --stages).")],
     out: Annotated[Path, typer.Option("--out", help="Weights file (.safetensors; a .json is written beside it).")] = Path("weights/vin.safetensors"),
     epochs: EpochsOpt = 14,
     lr: LrOpt = 1e-3,
-    hidden: HiddenOpt = 32,
-    classes: ClassesOpt = 15,
-    members: MembersOpt = 1,
+    hidden: Annotated[Optional[int], typer.Option("--hidden", help="Encoder channels (paper 256; default 32, with --add-to that file's).", show_default=False)] = None,
+    classes: Annotated[Optional[int], typer.Option("--classes", help="Ordinal classes of the RRI labels, equal-frequency (default 15 as the paper and the shipped weights; with --add-to that file's).", show_default=False)] = None,
+    members: Annotated[Optional[int], typer.Option("--members", help="An ensemble of this many VINs, member k fitted on its own at one thread with the fit's seed + k; the policy averages their scores (default 1, as the paper; with --add-to 0).", show_default=False)] = None,
     stage_weight: StageWeightOpt = "",
     stage_members: StageMembersOpt = "",
+    add_to: Annotated[Optional[Path], typer.Option("--add-to", help="Keep every member of these weights (e.g. weights/vin.safetensors) and add the members fitted here after them; the file written holds all.", show_default=False)] = None,
     workers: Annotated[int, typer.Option("--workers", help="Ensemble members fitted side by side in this many processes.")] = 1,
     device: Annotated[str, typer.Option("--device", help="auto, cpu or cuda.")] = "auto",
     seed: Annotated[int, typer.Option("--seed", help="Seeds the initial weights and the batch order.")] = 0,
@@ -146,13 +149,21 @@ def train_fit(
     """
     if out.exists() and not force:
         raise OutputExistsError(f"weights '{out}' exist; pass --force to overwrite them or give another --out")
-    _check_fit_settings(epochs, hidden, members, lr, classes)
-    model = _model_config(hidden, members, classes, stage_members)
+    if add_to is not None and add_to.resolve() == out.resolve():
+        raise InputError(f"--add-to '{add_to}' is also --out; write the grown ensemble to another file")
+    kept = check_weights(add_to)[0] if add_to is not None else None
+    hidden = hidden if hidden is not None else (kept.hidden if kept else 32)
+    classes = classes if classes is not None else (kept.classes if kept else 15)
+    members = members if members is not None else (0 if kept else 1)
+    if kept is not None and members == 0 and not stage_members.strip():
+        raise InputError("--add-to with nothing to add; give --stage-members (e.g. '2=2') or --members")
+    _check_fit_settings(epochs, hidden, max(members, 1) if kept else members, lr, classes)
+    model = _model_config(hidden, members, classes, stage_members, kept)
     check_backend(workers, None)
     con = console()
     show = _epoch_printer(con) if os.environ.get("RANK", "0") == "0" else None
     fit_cfg = FitConfig(epochs=epochs, lr=lr, device=device, seed=seed, stage_weights=parse_stage_weights(stage_weight))
-    bundle = fit(dataset, model, fit_cfg, show, workers)
+    bundle = fit(datasets, model, fit_cfg, show, workers, beside=add_to)
     bundle.meta["command"] = "nbvplan train fit " + " ".join(sys.argv[3:])
     if os.environ.get("RANK", "0") == "0":  # under torchrun, rank 0 writes
         save_weights(bundle, out)
