@@ -6,7 +6,11 @@ repository root as ``python experiments/NAME.py``, which puts this folder on ``s
 
 from __future__ import annotations
 
+import argparse
+import sys
 import zlib
+from collections import Counter
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -118,3 +122,31 @@ def weights_sha256(path: str | Path) -> str:
 
     path = Path(path)
     return hashlib.sha256(file_digest(path) + file_digest(path.with_suffix(".json"))).hexdigest()
+
+
+def dataset_writer_main(argv: list[str] | None, doc: str, write: Callable[[list[Path], Path], dict], several: bool = False) -> int:
+    """The command line of a script that writes a dataset folder ``--out`` made from one dataset
+    (``several``: one or more): refuses an existing ``--out`` without ``--force``, prints one
+    ``error:`` line and returns 2 for an :class:`nbvplan.errors.InputError` of ``write(sources,
+    out)``, else the written manifest's meshes per split and category and returns 0."""
+    from nbvplan.errors import InputError
+
+    ap = argparse.ArgumentParser(description=doc.splitlines()[0])
+    ap.add_argument("datasets" if several else "dataset", type=Path, nargs="+" if several else None)
+    ap.add_argument("--out", type=Path, required=True)
+    ap.add_argument("--force", action="store_true", help="replace an existing --out")
+    args = ap.parse_args(argv)
+    sources = args.datasets if several else [args.dataset]
+    if (args.out / "manifest.json").exists() and not args.force:
+        print(f"error: '{args.out}' already holds a dataset; pass --force to replace it or give another --out", file=sys.stderr)
+        return 2
+    try:
+        written = write(sources, args.out)
+    except InputError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    counts = Counter((entry["split"], entry["category"]) for entry in written["meshes"].values())
+    for (split, category), n in sorted(counts.items()):
+        print(f"{split:5s} {category}: {n}")
+    print(f"{len(written['meshes'])} meshes -> {args.out}")
+    return 0

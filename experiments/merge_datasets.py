@@ -15,10 +15,8 @@ dataset, settings that differ, a mesh or shard in two sources, or an existing DI
 
 from __future__ import annotations
 
-import argparse
 import os
 import sys
-from collections import Counter
 from pathlib import Path
 
 
@@ -58,26 +56,9 @@ def merge(sources: list[Path], out: Path) -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from nbvplan.errors import InputError
+    from lab import dataset_writer_main
 
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("datasets", type=Path, nargs="+")
-    ap.add_argument("--out", type=Path, required=True)
-    ap.add_argument("--force", action="store_true", help="replace an existing --out")
-    args = ap.parse_args(argv)
-    if (args.out / "manifest.json").exists() and not args.force:
-        print(f"error: '{args.out}' already holds a dataset; pass --force to replace it or give another --out", file=sys.stderr)
-        return 2
-    try:
-        merged = merge(args.datasets, args.out)
-    except InputError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    counts = Counter((entry["split"], entry["category"]) for entry in merged["meshes"].values())
-    for (split, category), n in sorted(counts.items()):
-        print(f"{split:5s} {category}: {n}")
-    print(f"{len(merged['meshes'])} meshes -> {args.out}")
-    return 0
+    return dataset_writer_main(argv, __doc__, merge, several=True)
 
 
 if __name__ == "__main__":

@@ -14,13 +14,14 @@ leave (a decision is one ``group`` of a shard: one mesh, one capture stage). ``1
 clipped at 1e-6 from below. Every other array of a shard is copied as it is; the manifest is the
 source's with ``labels_from`` added. The fit's validation figures then read the new values: its
 Spearman is against them, and its share of the best gain is not defined (every decision's best is
-0); score the fit by planning. Exit 2 with one line for a folder that is not a dataset or an
+0); score the fit by planning. ``nbvplan train fit --labels remaining`` now bins the same values
+within the fit (computed there in float64 from the stored RRI, so its bins can differ from a fit
+of DIR in the last digits); this script remains for the commands of ``vin-experiments.md``. Exit 2 with one line for a folder that is not a dataset or an
 existing ``--out`` without ``--force``.
 """
 
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 
@@ -67,23 +68,9 @@ def relabel(source: Path, out: Path) -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from nbvplan.errors import InputError
+    from lab import dataset_writer_main
 
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("dataset", type=Path)
-    ap.add_argument("--out", type=Path, required=True)
-    ap.add_argument("--force", action="store_true", help="replace an existing --out")
-    args = ap.parse_args(argv)
-    if (args.out / "manifest.json").exists() and not args.force:
-        print(f"error: '{args.out}' already holds a dataset; pass --force to replace it or give another --out", file=sys.stderr)
-        return 2
-    try:
-        written = relabel(args.dataset, args.out)
-    except InputError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    print(f"{len(written['meshes'])} meshes -> {args.out}")
-    return 0
+    return dataset_writer_main(argv, __doc__, lambda sources, out: relabel(sources[0], out))
 
 
 if __name__ == "__main__":

@@ -188,6 +188,7 @@ def test_bad_weights_on_the_command_line(mesh_file, tmp_path):
         (["--stage-weight", "3=1,3=2"], "names a stage twice"), (["--members", "2", "--workers", "0"], "--workers 0 is not positive"),
         (["--lr", "-1"], "--lr -1.0 is not a positive number"), (["--category-weight", "houses=2"], "No such option: --category-weight"),
         (["--stage-members", "2=0"], "part '2=0' is not STAGE=COUNT"), (["--stage-members", "2=1,2=2"], "names a stage twice"),
+        (["--labels", "ranks"], "unknown --labels 'ranks'; choose one of: rri, remaining"),
     ):
         r = runner.invoke(app, ["train", "fit", str(tmp_path), "--out", str(tmp_path / "v.safetensors"), *opt])
         assert r.exit_code == 2 and msg in r.stderr and not (tmp_path / "v.safetensors").exists()
@@ -309,10 +310,11 @@ def test_stage_members_reach_the_recipe_and_decide_their_stage(tmp_path):
     dataset = str(tmp_path / "t" / "dataset")
     r = runner.invoke(app, ["train", "fit", dataset, dataset, "--add-to", str(w), "--stage-members", "3=1", "--epochs", "1", "--out", str(grown)])
     assert r.exit_code == 2 and "in two of the datasets" in r.stderr
-    r = runner.invoke(app, ["train", "fit", dataset, "--add-to", str(w), "--stage-members", "3=1", "--epochs", "1", "--out", str(grown)])
+    r = runner.invoke(app, ["train", "fit", dataset, "--add-to", str(w), "--stage-members", "3=1", "--labels", "remaining", "--epochs", "1", "--out", str(grown)])
     assert r.exit_code == 0, r.output
     meta = json.loads(grown.with_suffix(".json").read_text())
     assert meta["model"]["member_stages"] == [[], [2], [3]] and meta["added_to"]["members"] == 2 and meta["fit"]["member_seeds"] == [2]
+    assert [m.get("target", "rri") for m in meta["member_labels"]] == ["rri", "rri", "remaining"]
     before, after = NumpyVIN(w), NumpyVIN(grown)
     assert np.array_equal(after.expected_rank(grid, empty, 2), third) and np.array_equal(after.expected_rank(grid, empty, 5), before.expected_rank(grid, empty, 5))
     assert not np.allclose(after.expected_rank(grid, empty, 3), before.expected_rank(grid, empty, 3))

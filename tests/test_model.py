@@ -54,6 +54,29 @@ def test_labels_are_equal_frequency_and_stage_normalised():
     assert np.array_equal(back.labels(rri, stage), lab)
 
 
+def test_remaining_labels_rank_each_decision_by_its_remaining_error_against_the_best():
+    """--labels remaining: a decision whose remaining errors are another's times a constant gets
+    the same classes (where the RRI's labels split them), every decision's best is in the top
+    class, and within a decision a higher RRI never gets a lower class."""
+    rng = np.random.default_rng(1)
+    far = [rng.uniform(0.0, 0.9, size=60) for _ in range(40)]  # decisions whose best gains up to 0.9
+    near = [1.0 - (1.0 - r) * 0.1 for r in far]  # the same decisions with a tenth of the error left
+    groups = [{"rri": r, "base": np.full(len(r), 2)} for r in far + near]
+    b = LabelBinning.from_groups(groups, classes=15, target="remaining")
+    rri_b = LabelBinning.from_groups(groups, classes=15)
+    for f, n in zip(far, near):
+        lf, ln = b.labels(f, np.full(60, 2)), b.labels(n, np.full(60, 2))
+        assert np.array_equal(lf, ln) and lf[np.argmax(f)] == 14
+        order = np.argsort(f)
+        assert np.all(np.diff(lf[order]) >= 0)
+    assert not np.array_equal(rri_b.labels(far[0], np.full(60, 2)), rri_b.labels(near[0], np.full(60, 2)))
+    back = LabelBinning.from_dict(json.loads(json.dumps(b.to_dict())))
+    assert back.target == "remaining" and np.array_equal(back.labels(near[3], np.full(60, 2)), b.labels(near[3], np.full(60, 2)))
+    assert "target" not in rri_b.to_dict()  # the RRI's labels are stored as before
+    with pytest.raises(InputError, match="not made by this nbvplan"):
+        LabelBinning.from_dict(dict(b.to_dict(), target="ranks"))
+
+
 def _bundle():
     torch.manual_seed(0)
     return VINBundle(build_model(SMALL), SMALL, FeatureConfig(32, 8), {"labels": {"stats": {}, "edges": []}})

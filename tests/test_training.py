@@ -426,3 +426,19 @@ def test_members_added_to_weights_keep_them_and_fit_only_the_new_ones(quick, tmp
         fit(out / "dataset", VINConfig(members=2, hidden=16, member_stages=((), (2,))), FitConfig(epochs=1), beside=w)
     with pytest.raises(InputError, match="must start with the 1 members"):
         fit(out / "dataset", VINConfig(members=2, member_stages=((2,), ())), FitConfig(epochs=1), beside=w)
+
+
+def test_a_fit_on_remaining_error_labels_records_them_and_validates_on_the_rri(quick):
+    """FitConfig(labels="remaining") bins the remaining error within each decision; the JSON says
+    so, and the validation figures still read the oracle's RRI."""
+    from nbvplan.dataset import LabelBinning
+    from nbvplan.training import FitConfig
+
+    out, _ = quick
+    rem = fit(out / "dataset", config=FitConfig(epochs=1, labels="remaining"))
+    assert rem.meta["labels"]["target"] == "remaining" and rem.meta["fit"]["labels"] == "remaining"
+    train = load_split(out / "dataset", read_manifest(out / "dataset"), "train")
+    assert rem.meta["labels"] == LabelBinning.from_groups(train, 15, "remaining").to_dict()
+    assert 0 < rem.meta["validation"]["top1_rri_share"] <= 1
+    with pytest.raises(InputError, match="not one of"):
+        fit(out / "dataset", config=FitConfig(epochs=1, labels="ranks"))

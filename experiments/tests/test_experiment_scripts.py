@@ -561,3 +561,19 @@ def test_stacked_members_decide_the_stages_given_for_their_source(quick, tmp_pat
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 2 and all(line.startswith("error: ") for line in err)
     assert not (tmp_path / "one.safetensors").exists() and not (tmp_path / "none.safetensors").exists()
+
+
+def test_remaining_labels_put_each_decisions_best_at_zero_and_keep_its_order(quick, tmp_path, capsys):
+    from .conftest import benchmark_module
+
+    out, _ = quick
+    mod = benchmark_module("remaining_labels")
+    assert mod.main([str(out / "dataset"), "--out", str(tmp_path / "rem")]) == 0
+    source, relabelled = read_manifest(out / "dataset"), read_manifest(tmp_path / "rem")
+    before, after = load_split(out / "dataset", source, "train"), load_split(tmp_path / "rem", relabelled, "train")
+    assert len(before) == len(after) > 0
+    for b, a in zip(before, after):
+        assert a["rri"].max() == 0 and np.all(a["rri"] <= 0) and np.array_equal(a["grid"], b["grid"])
+        assert np.array_equal(np.argsort(a["rri"], kind="stable"), np.argsort(b["rri"], kind="stable"))
+    assert mod.main([str(out / "dataset"), "--out", str(tmp_path / "rem")]) == 2
+    assert "already holds a dataset" in capsys.readouterr().err

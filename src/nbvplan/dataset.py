@@ -58,22 +58,48 @@ class DataConfig:
             raise InputError(f"step shares p_oracle {self.p_oracle} and p_coverage {self.p_coverage} must be at least 0 and add up to at most 1")
 
 
+LABEL_TARGETS = ("rri", "remaining")
+"""What the labels rank: ``rri``, each candidate's RRI (the paper, the shipped weights); ``remaining``,
+its remaining error against the best candidate of its decision, ``-log((1 - rri) / (1 - best))``."""
+
+REMAINING_FLOOR = 1e-6
+"""The smallest remaining error ``1 - rri`` the ``remaining`` labels take, so a perfect candidate's is finite."""
+
+
 @dataclass
 class LabelBinning:
     """The paper's labels: the RRI's z-score over its capture stage, a tanh soft clip, equal-frequency bins.
 
     The z-score is taken over all RRIs of a capture stage (views so far), across meshes, with the
-    mean and std saved.
+    mean and std saved. With ``target`` ``"remaining"`` the value binned is not the RRI but
+    ``-log((1 - rri) / (1 - best))``, ``best`` the largest RRI of the candidate's decision (0 for
+    the best, ``1 - rri`` floored at :data:`REMAINING_FLOOR`): a candidate is ranked by how many
+    times the best one's remaining error it leaves, so that where the best gains 0.99 one at 0.89
+    (11 times the error) is not in the same class, as it can be on the RRI's scale.
     """
 
     stats: dict[int, tuple[float, float]]
-    """Stage (views so far) -> (mean, std) of the RRI."""
+    """Stage (views so far) -> (mean, std) of the value binned."""
     edges: np.ndarray
     """(K-1,) increasing bin edges on tanh(z)."""
+    target: str = "rri"
+    """:data:`LABEL_TARGETS`: the RRI, or the remaining error within each decision."""
+
+    @staticmethod
+    def values(rri: np.ndarray, target: str = "rri") -> np.ndarray:
+        """``(N,) float64`` value binned for the candidates ``rri`` ``(N,)`` of one decision."""
+        rri = np.asarray(rri, dtype=np.float64)
+        if target == "rri":
+            return rri
+        if target != "remaining":
+            raise InputError(f"labels {target!r} are not one of {', '.join(LABEL_TARGETS)}")
+        left = np.maximum(1.0 - rri, REMAINING_FLOOR)
+        return np.log(left.min()) - np.log(left) if len(left) else left
 
     @classmethod
-    def fit(cls, rri: np.ndarray, stage: np.ndarray, classes: int = 15) -> "LabelBinning":
-        """Fit on ``rri`` ``(N,) float`` with the stage ``(N,) int`` of each sample."""
+    def fit(cls, rri: np.ndarray, stage: np.ndarray, classes: int = 15, target: str = "rri") -> "LabelBinning":
+        """Fit on ``rri`` ``(N,) float`` with the stage ``(N,) int`` of each sample; for ``target``
+        ``"remaining"``, ``rri`` is already :meth:`values` of each decision."""
         rri, stage = np.asarray(rri, dtype=np.float64), np.asarray(stage)
         if len(rri) < classes:
             raise InputError(f"only {len(rri)} training samples; need at least {classes}: add meshes to the dataset")
@@ -81,18 +107,19 @@ class LabelBinning:
         for s in np.unique(stage):
             v = rri[stage == s]
             stats[int(s)] = (float(v.mean()), float(max(v.std(), 1e-12)))
-        b = cls(stats, np.zeros(classes - 1))
+        b = cls(stats, np.zeros(classes - 1), target)
         b.edges = np.quantile(b.squash(rri, stage), np.arange(1, classes) / classes)
         return b
 
     @classmethod
-    def from_groups(cls, groups: list[dict], classes: int = 15) -> "LabelBinning":
+    def from_groups(cls, groups: list[dict], classes: int = 15, target: str = "rri") -> "LabelBinning":
         """:meth:`fit` on the (mesh, stage) ``groups`` of :func:`load_split` (each with ``rri``
-        ``(n,)`` and ``base`` ``(n,)``), as ``train fit`` fits its labels."""
-        return cls.fit(np.concatenate([g["rri"] for g in groups]), np.concatenate([g["base"] for g in groups]), classes)
+        ``(n,)`` and ``base`` ``(n,)``, one decision), as ``train fit`` fits its labels."""
+        values = np.concatenate([cls.values(g["rri"], target) for g in groups])
+        return cls.fit(values, np.concatenate([g["base"] for g in groups]), classes, target)
 
     def squash(self, rri: np.ndarray, stage: np.ndarray) -> np.ndarray:
-        """``(N,) float64`` tanh of the z-score (stages not seen in fitting use the nearest stage)."""
+        """``(N,) float64`` tanh of the z-score of the values (stages not seen in fitting use the nearest stage)."""
         rri = np.asarray(rri, dtype=np.float64)
         known = np.array(sorted(self.stats))
         near = known[np.abs(np.asarray(stage)[:, None] - known[None, :]).argmin(axis=1)]
@@ -101,18 +128,20 @@ class LabelBinning:
         return np.tanh((rri - mean) / std)
 
     def labels(self, rri: np.ndarray, stage: np.ndarray) -> np.ndarray:
-        """``(N,) int64`` class 0..K-1 of each RRI."""
-        return np.searchsorted(self.edges, self.squash(rri, stage), side="right").astype(np.int64)
+        """``(N,) int64`` class 0..K-1 of each candidate's RRI ``(N,)`` (for ``target``
+        ``"remaining"``, the candidates of one decision)."""
+        return np.searchsorted(self.edges, self.squash(self.values(rri, self.target), stage), side="right").astype(np.int64)
 
     def to_dict(self) -> dict:
-        return {"by": "stage", "stats": {str(k): list(v) for k, v in self.stats.items()}, "edges": self.edges.tolist()}
+        out = {"by": "stage", "stats": {str(k): list(v) for k, v in self.stats.items()}, "edges": self.edges.tolist()}
+        return out | ({"target": self.target} if self.target != "rri" else {})
 
     @classmethod
     def from_dict(cls, d: dict) -> "LabelBinning":
-        if d.get("by", "stage") != "stage":
-            raise InputError(f"labels by {d.get('by')!r} are not made by this nbvplan; retrain the weights with 'nbvplan train all'")
+        if d.get("by", "stage") != "stage" or d.get("target", "rri") not in LABEL_TARGETS:
+            raise InputError(f"labels by {d.get('by')!r} of {d.get('target', 'rri')!r} are not made by this nbvplan; retrain the weights with 'nbvplan train all'")
         stats = {int(k): (float(v[0]), float(v[1])) for k, v in d["stats"].items()}
-        return cls(stats, np.asarray(d["edges"], dtype=np.float64))
+        return cls(stats, np.asarray(d["edges"], dtype=np.float64), d.get("target", "rri"))
 
 
 def assign_splits(meshes: list[tuple[Path, str]], val_every: int) -> list[tuple[Path, str, str]]:
@@ -321,18 +350,23 @@ def read_datasets(paths) -> dict:
 
 def load_split(
     path: str | Path, manifest: dict, split: str, keys: tuple[str, ...] = ("grid", "empty", "base", "rri"),
+    stages: tuple[int, ...] = (),
 ) -> list[dict]:
     """Groups ``[{grid, empty, base, rri, mesh}]`` (one per mesh and stage) of one split (``"train"``
     or ``"val"``) of the dataset at ``path``, in sorted mesh order; ``keys`` names the arrays read
     (e.g. ``("base", "rri")`` to skip the features). A shard's path is relative to ``path``, or
-    absolute (the manifest of several datasets, :func:`read_datasets`)."""
+    absolute (the manifest of several datasets, :func:`read_datasets`). ``stages``: only the groups
+    of decisions taken at these capture stages (views captured), the others never held in memory
+    (empty: every group)."""
     path = Path(path)
     groups = []
     for key, entry in sorted(manifest["meshes"].items()):
         if entry["split"] != split:
             continue
         with np.load(path / entry["shard"]) as d:
-            data = {k: d[k] for k in (*keys, "group") if k in d.files}
+            base = d["base"]
+            rows = np.isin(base, stages) if stages else slice(None)
+            data = {k: (base if k == "base" else d[k])[rows] for k in (*keys, "group") if k in d.files}
         for gid in np.unique(data["group"]):
             m = data["group"] == gid
             groups.append({k: data[k][m] for k in keys if k in data} | {"mesh": key})

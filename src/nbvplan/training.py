@@ -47,6 +47,10 @@ class FitConfig:
     the decision) is multiplied by the weight, to put the fit's effort on the decisions of a view
     budget (stages not listed: 1; empty: every batch alike, as the paper). The logged losses are
     unweighted."""
+    labels: str = "rri"
+    """What the ordinal labels rank (:data:`nbvplan.dataset.LABEL_TARGETS`): ``rri``, the candidate's
+    RRI binned over its stage (the paper, the shipped weights), or ``remaining``, its remaining error
+    against the best candidate of its decision (:class:`nbvplan.dataset.LabelBinning`)."""
     stages: tuple[int, ...] = ()
     """Fit only the decisions taken at these capture stages (views captured before the decision);
     empty: every stage. The labels' bins and the input statistics are then those stages' own, and
@@ -211,7 +215,7 @@ def fit(
     if first["data"]["val_samples"]:
         dev = _fit_device(config)
         binnings = [LabelBinning.from_dict(d) for d in labels]
-        val = [g for g in load_split(sources[0], manifest, "val") if not config.stages or int(g["base"][0]) in config.stages]
+        val = load_split(sources[0], manifest, "val", stages=config.stages)
         for g in val:  # each decision labelled with the bins of the members that decide it
             g["label"] = binnings[cfg.members_at(int(g["base"][0]))[0]].labels(g["rri"], g["base"])
         meta["validation"] = _validate(model.to(dev), val, dev, loss, cfg)
@@ -306,11 +310,9 @@ def _fit_one(sources: tuple[str, ...], manifest: dict, cfg: VINConfig, config: F
     import torch
 
     dataset = _names(sources)
-    train = load_split(sources[0], manifest, "train")
-    val = load_split(sources[0], manifest, "val")
+    train = load_split(sources[0], manifest, "train", stages=config.stages)
+    val = load_split(sources[0], manifest, "val", stages=config.stages)
     if config.stages:
-        train = [g for g in train if int(g["base"][0]) in config.stages]
-        val = [g for g in val if int(g["base"][0]) in config.stages]
         config = dataclasses.replace(config, stage_weights=())
         if not train:
             raise InputError(f"dataset {dataset} has no training decisions at stages {list(config.stages)}; its stages are the views captured, 2 to {1 + manifest['settings']['data']['stages']}")
@@ -319,7 +321,7 @@ def _fit_one(sources: tuple[str, ...], manifest: dict, cfg: VINConfig, config: F
     channels = int(train[0]["grid"].shape[1])
     if channels != cfg.in_channels:
         raise InputError(f"dataset {dataset} has {channels} feature channels, the VIN reads {cfg.in_channels}; rebuild it with 'nbvplan train data'")
-    binning = LabelBinning.from_groups(train, cfg.classes)
+    binning = LabelBinning.from_groups(train, cfg.classes, config.labels)
     _labelled(train + val, binning)
     device = _fit_device(config)
     world = int(os.environ.get("WORLD_SIZE", "1"))

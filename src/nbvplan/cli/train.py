@@ -8,7 +8,7 @@ from typing import Annotated, Optional
 
 import typer
 
-from ..dataset import DataConfig, assign_splits, build_dataset
+from ..dataset import LABEL_TARGETS, DataConfig, assign_splits, build_dataset
 from ..errors import InputError, OutputExistsError
 from ..mesh_files import find_meshes_with_categories
 from ..model import VINConfig, check_weights, save_weights
@@ -16,7 +16,7 @@ from ..parallel import check_backend
 from ..scene import SceneConfig
 from ..training import FitConfig, TrainAllConfig, fit, train_all
 from .app import console, handle_errors, train_app
-from .options import AccuracyChoice, RayOpt
+from .options import AccuracyChoice, RayOpt, choices
 
 EpochsOpt = Annotated[int, typer.Option("--epochs", help="Training epochs.")]
 HiddenOpt = Annotated[int, typer.Option("--hidden", help="Encoder channels (paper 256).")]
@@ -25,6 +25,8 @@ MembersOpt = Annotated[int, typer.Option("--members", help="An ensemble of this 
 LrOpt = Annotated[float, typer.Option("--lr", help="AdamW learning rate (cosine annealed).")]
 StageWeightOpt = Annotated[str, typer.Option("--stage-weight", help="Loss weights of capture stages, e.g. '3=3,4=3,5=3' (the shipped recipe's; stage = views before the decision; others 1).")]
 StageMembersOpt = Annotated[str, typer.Option("--stage-members", help="More members, each fitted on the decisions of one capture stage alone and deciding it, e.g. '2=2': two members for the third view, the decision with 2 views captured; member k still takes seed + k.")]
+LabelsChoice = choices("LabelsChoice", LABEL_TARGETS)
+LabelsOpt = Annotated[LabelsChoice, typer.Option("--labels", help="What the ordinal labels rank: each candidate's RRI over its capture stage (the paper, the shipped weights), or its remaining error against the best candidate of its decision, -log((1 - RRI) / (1 - best RRI)).")]
 AccuracyOpt = Annotated[AccuracyChoice, typer.Option("--accuracy", help="Accuracy of the labels' metric: distance to the mesh surface, or to the nearest ground-truth sample.")]
 
 
@@ -135,6 +137,7 @@ def train_fit(
     members: Annotated[Optional[int], typer.Option("--members", help="An ensemble of this many VINs, member k fitted on its own at one thread with the fit's seed + k; the policy averages their scores (default 1, as the paper; with --add-to 0).", show_default=False)] = None,
     stage_weight: StageWeightOpt = "",
     stage_members: StageMembersOpt = "",
+    labels: LabelsOpt = LabelsChoice("rri"),
     add_to: Annotated[Optional[Path], typer.Option("--add-to", help="Keep every member of these weights (e.g. weights/vin.safetensors) and add the members fitted here after them; the file written holds all.", show_default=False)] = None,
     workers: Annotated[int, typer.Option("--workers", help="Ensemble members fitted side by side in this many processes.")] = 1,
     device: Annotated[str, typer.Option("--device", help="auto, cpu or cuda.")] = "auto",
@@ -162,7 +165,7 @@ def train_fit(
     check_backend(workers, None)
     con = console()
     show = _epoch_printer(con) if os.environ.get("RANK", "0") == "0" else None
-    fit_cfg = FitConfig(epochs=epochs, lr=lr, device=device, seed=seed, stage_weights=parse_stage_weights(stage_weight))
+    fit_cfg = FitConfig(epochs=epochs, lr=lr, device=device, seed=seed, stage_weights=parse_stage_weights(stage_weight), labels=labels.value)
     bundle = fit(datasets, model, fit_cfg, show, workers, beside=add_to)
     bundle.meta["command"] = "nbvplan train fit " + " ".join(sys.argv[3:])
     if os.environ.get("RANK", "0") == "0":  # under torchrun, rank 0 writes
@@ -185,6 +188,7 @@ def train_all_cmd(
     members: MembersOpt = 1,
     stage_weight: StageWeightOpt = "",
     stage_members: StageMembersOpt = "",
+    labels: LabelsOpt = LabelsChoice("rri"),
     lr: LrOpt = 1e-3,
     accuracy: AccuracyOpt = AccuracyChoice.surface,
     seed: Annotated[int, typer.Option("--seed", help="Seeds the rollouts and the fit.")] = 0,
@@ -199,7 +203,7 @@ def train_all_cmd(
     cfg = TrainAllConfig(
         houses=houses, real_root=str(real) if real else None, real_count=real_count, workers=workers,
         accuracy=accuracy.value, data=DataConfig(seed=seed),
-        fit=FitConfig(epochs=epochs, lr=lr, seed=seed, stage_weights=parse_stage_weights(stage_weight)), quick=quick,
+        fit=FitConfig(epochs=epochs, lr=lr, seed=seed, stage_weights=parse_stage_weights(stage_weight), labels=labels.value), quick=quick,
     )
     con = console()
     bundle = train_all(cfg, out, weights, model, "nbvplan train " + " ".join(sys.argv[2:]), _epoch_printer(con))
