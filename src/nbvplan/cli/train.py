@@ -20,7 +20,7 @@ from .options import AccuracyChoice, RayOpt, choices
 
 EpochsOpt = Annotated[int, typer.Option("--epochs", help="Training epochs.")]
 HiddenOpt = Annotated[int, typer.Option("--hidden", help="Encoder channels (paper 256).")]
-ClassesOpt = Annotated[int, typer.Option("--classes", help="Ordinal classes of the RRI labels, equal-frequency (the paper and the shipped weights: 15).")]
+ClassesOpt = Annotated[int, typer.Option("--classes", help="Ordinal classes of the labels, equal-frequency (the paper and the shipped weights: 15).")]
 MembersOpt = Annotated[int, typer.Option("--members", help="An ensemble of this many VINs, member k fitted on its own at one thread with the fit's seed + k (train all: seed 0); the policy averages their scores (1: one VIN, as the paper).")]
 LrOpt = Annotated[float, typer.Option("--lr", help="AdamW learning rate (cosine annealed).")]
 StageWeightOpt = Annotated[str, typer.Option("--stage-weight", help="Loss weights of capture stages, e.g. '3=3,4=3,5=3' (the shipped recipe's; stage = views before the decision; others 1).")]
@@ -133,7 +133,7 @@ def train_fit(
     epochs: EpochsOpt = 14,
     lr: LrOpt = 1e-3,
     hidden: Annotated[Optional[int], typer.Option("--hidden", help="Encoder channels (paper 256; default 32, with --add-to that file's).", show_default=False)] = None,
-    classes: Annotated[Optional[int], typer.Option("--classes", help="Ordinal classes of the RRI labels, equal-frequency (default 15 as the paper and the shipped weights; with --add-to that file's).", show_default=False)] = None,
+    classes: Annotated[Optional[int], typer.Option("--classes", help="Ordinal classes of the labels, equal-frequency (default 15 as the paper and the shipped weights; with --add-to that file's).", show_default=False)] = None,
     members: Annotated[Optional[int], typer.Option("--members", help="An ensemble of this many VINs, member k fitted on its own at one thread with the fit's seed + k; the policy averages their scores (default 1, as the paper; with --add-to 0).", show_default=False)] = None,
     stage_weight: StageWeightOpt = "",
     stage_members: StageMembersOpt = "",
