@@ -145,8 +145,13 @@ def dataset_writer_main(argv: list[str] | None, doc: str, write: Callable[[list[
     except InputError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    counts = Counter((entry["split"], entry["category"]) for entry in written["meshes"].values())
+    print_dataset_counts(written, args.out)
+    return 0
+
+
+def print_dataset_counts(manifest: dict, out: Path) -> None:
+    """Print the meshes of a written dataset's ``manifest`` per split and category, then their total and ``out``."""
+    counts = Counter((entry["split"], entry["category"]) for entry in manifest["meshes"].values())
     for (split, category), n in sorted(counts.items()):
         print(f"{split:5s} {category}: {n}")
-    print(f"{len(written['meshes'])} meshes -> {args.out}")
-    return 0
+    print(f"{len(manifest['meshes'])} meshes -> {out}")

@@ -22,7 +22,6 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-from collections import Counter
 from pathlib import Path
 
 
@@ -157,10 +156,9 @@ def main(argv: list[str] | None = None) -> int:
     except InputError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    counts = Counter((entry["split"], entry["category"]) for entry in sub["meshes"].values())
-    for (split, category), n in sorted(counts.items()):
-        print(f"{split:5s} {category}: {n}")
-    print(f"{len(sub['meshes'])} meshes -> {args.out}")
+    from lab import print_dataset_counts
+
+    print_dataset_counts(sub, args.out)
     return 0
 
 

@@ -62,6 +62,13 @@ LABEL_TARGETS = ("rri", "remaining")
 """What the labels rank: ``rri``, each candidate's RRI (the paper, the shipped weights); ``remaining``,
 its remaining error against the best candidate of its decision, ``-log((1 - rri) / (1 - best))``."""
 
+def check_label_target(target: str) -> str:
+    """``target`` if it is one of :data:`LABEL_TARGETS`; an :class:`InputError` naming them otherwise."""
+    if target not in LABEL_TARGETS:
+        raise InputError(f"labels {target!r} are not one of {', '.join(LABEL_TARGETS)}")
+    return target
+
+
 REMAINING_FLOOR = 1e-6
 """The smallest remaining error ``1 - rri`` the ``remaining`` labels take, so a perfect candidate's is finite."""
 
@@ -89,10 +96,8 @@ class LabelBinning:
     def values(rri: np.ndarray, target: str = "rri") -> np.ndarray:
         """``(N,) float64`` value binned for the candidates ``rri`` ``(N,)`` of one decision."""
         rri = np.asarray(rri, dtype=np.float64)
-        if target == "rri":
+        if check_label_target(target) == "rri":
             return rri
-        if target != "remaining":
-            raise InputError(f"labels {target!r} are not one of {', '.join(LABEL_TARGETS)}")
         left = np.maximum(1.0 - rri, REMAINING_FLOOR)
         return np.log(left.min()) - np.log(left) if len(left) else left
 

@@ -18,7 +18,7 @@ import numpy as np
 
 from . import __version__
 from .candidates import ShellConfig
-from .dataset import LABEL_TARGETS, DataConfig, LabelBinning, assign_splits, build_dataset, load_split, read_datasets
+from .dataset import DataConfig, LabelBinning, assign_splits, build_dataset, check_label_target, load_split, read_datasets
 from .errors import InputError
 from .features import FeatureConfig
 from .houses import generate_house, write_mesh
@@ -165,8 +165,7 @@ def fit(
     loss = loss or coral_loss
     sources = _sources(dataset)
     manifest = read_datasets(sources)  # refused here, before any member starts
-    if config.labels not in LABEL_TARGETS:
-        raise InputError(f"labels {config.labels!r} are not one of {', '.join(LABEL_TARGETS)}")
+    check_label_target(config.labels)
     kept = _kept(beside, cfg, manifest) if beside is not None else None
     if cfg.members == 1:
         return _fit_one(sources, manifest, cfg, config, on_epoch, loss)
