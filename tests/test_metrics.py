@@ -96,3 +96,25 @@ def test_distances_are_bit_identical_in_any_query_order(n_queries):
     assert np.array_equal(tree.distances(queries), plain)
     assert np.array_equal(tree.distances(QuerySet(queries)), plain)
     assert np.array_equal(nearest_distances(tree.points, QuerySet(queries)), plain)
+
+
+def test_bounded_distances_are_exact_below_each_bound():
+    """BoundedQueries: bit for bit PointIndex's distance wherever it is below the query's bound, so
+    the minimum with any smaller bound is the same; beyond it the search may stop (inf)."""
+    from nbvplan.neighbours import BoundedQueries, PointIndex
+
+    rng = np.random.default_rng(5)
+    points = rng.normal(size=(3000, 3))
+    queries = rng.uniform(-6, 6, size=(20000, 3))
+    exact = PointIndex(points).distances(queries)
+    bounds = rng.uniform(0.0, 2.0, size=len(queries)) * exact  # half below, half above the answer
+    bounds[:100] = np.inf  # no bound: always the exact distance
+    got = BoundedQueries(queries, bounds).distances(points)
+    below = exact < bounds
+    assert 0.3 < below.mean() < 0.7
+    assert np.array_equal(got[below], exact[below])
+    assert np.all(got[~below] >= exact[~below]) and np.isinf(got[~below]).any()
+    assert np.array_equal(np.minimum(bounds, got), np.minimum(bounds, exact))
+    smaller = bounds * rng.uniform(0, 1, size=len(bounds))
+    assert np.array_equal(np.minimum(smaller, got), np.minimum(smaller, exact))
+    assert np.isinf(BoundedQueries(queries, bounds).distances(np.empty((0, 3)))).all()

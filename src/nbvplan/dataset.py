@@ -155,7 +155,8 @@ def assign_splits(meshes: list[tuple[Path, str]], val_every: int) -> list[tuple[
     return [(p, c, "val" if i % val_every == val_every - 1 else "train") for i, (p, c) in enumerate(ordered)]
 
 
-def _mesh_seed(name: str, seed: int) -> int:
+def mesh_seed(name: str, seed: int) -> int:
+    """The seed of the rollout of the mesh named ``name`` in a dataset of seed ``seed``."""
     return zlib.crc32(f"{name}:{seed}".encode()) & 0x7FFFFFFF
 
 
@@ -171,7 +172,7 @@ def rollout_mesh(path: str, config: DataConfig, scene_config: SceneConfig | None
     oracle, coverage = make_scorer("oracle"), make_scorer("coverage")
     oracle.reset(scene, 0)
     coverage.reset(scene, 0)
-    rng = np.random.default_rng(_mesh_seed(mesh.name, config.seed))
+    rng = np.random.default_rng(mesh_seed(mesh.name, config.seed))
     out: dict[str, list] = {k: [] for k in ("grid", "empty", "base", "rri", "group", "candidate")}
     n = len(scene.candidates)
     state = PlanState.start(scene, base_views(scene, int(rng.integers(1 << 30))))

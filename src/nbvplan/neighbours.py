@@ -13,6 +13,10 @@ import numpy as np
 from .arrays import bounds
 from .open3d_loader import import_open3d
 
+BOUND_BINS = 16
+"""Groups :class:`BoundedQueries` splits its queries into by their bounds (one tree search each,
+pruned at the group's largest bound; a round number, not tuned)."""
+
 SORT_MIN = 4096
 """Fewest queries of an array that are put in Morton order first (a round threshold, not tuned:
 few queries gain little from the ordering)."""
@@ -103,4 +107,47 @@ class PointIndex:
         _, d2 = self._nns.knn_search(prepared.sorted_tensor(self._o3d), 1)
         out = np.empty(n)
         out[prepared.order] = np.sqrt(d2.numpy()[:, 0])
+        return out
+
+
+class BoundedQueries:
+    """Query points ``(Q, 3) float64`` that only need the distances below their bounds ``(Q,)
+    float64`` (e.g. the ground truth's distance to the reconstruction so far: a view's points
+    farther than that do not change the completeness), prepared once for many point sets.
+
+    The queries are split into :data:`BOUND_BINS` groups by bound, each in Morton order, and each
+    group is searched with pykdtree's ``distance_upper_bound`` at its largest bound, which prunes
+    the far branches that dominate an unbounded search. Distances below a query's bound are
+    exact, bit for bit those of :class:`PointIndex` (a test checks this); so
+    ``min(b, distances(P))`` is ``min(b, PointIndex(P).distances(Q))`` for any ``b <= bounds``.
+    """
+
+    def __init__(self, points: np.ndarray, bounds: np.ndarray, bins: int = BOUND_BINS) -> None:
+        self.points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        self.bounds = np.asarray(bounds, dtype=np.float64).reshape(-1).copy()
+        if len(self.bounds) != len(self.points):
+            raise ValueError(f"{len(self.bounds)} bounds for {len(self.points)} queries")
+        self._groups = []
+        for part in np.array_split(np.argsort(self.bounds, kind="stable"), max(1, min(bins, len(self.points)))):
+            part = np.sort(part)
+            idx = part[morton_order(self.points[part])]
+            top = float(self.bounds[idx].max())
+            self._groups.append((idx, np.ascontiguousarray(self.points[idx]), top if np.isfinite(top) else None))
+
+    def __len__(self) -> int:
+        return len(self.points)
+
+    def distances(self, points: np.ndarray) -> np.ndarray:
+        """``(Q,) float64`` distance from each query to the nearest of ``points`` ``(N, 3)``:
+        exact where it is below the query's bound, exact or inf elsewhere (inf for no points)."""
+        from pykdtree.kdtree import KDTree  # a k-d tree that imports in milliseconds
+
+        points = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 3)
+        out = np.full(len(self.points), np.inf)
+        if len(points) == 0:
+            return out
+        tree = KDTree(points)
+        for idx, queries, bound in self._groups:
+            d2, _ = tree.query(queries, k=1, distance_upper_bound=bound, sqr_dists=True)
+            out[idx] = np.sqrt(d2)
         return out

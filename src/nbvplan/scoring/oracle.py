@@ -11,6 +11,10 @@ point's distance to the candidate's voxels):
 - completeness(R + q) = mean over GT of min(current distance, distance to q's voxels).
 
 That replaces 120 fusions and 120 KD-tree Chamfer computations per step with a few array passes.
+The per-candidate completeness rows are computed at the first step, and only below each GT
+point's current distance (the reconstruction only grows, so a farther view point never matters):
+a bounded search (:class:`~nbvplan.neighbours.BoundedQueries`), several times faster than the
+full one and the same RRI bit for bit.
 :func:`naive_rri` is the slow reference the tests compare it with.
 """
 
@@ -19,6 +23,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..metrics import cloud_metrics
+from ..neighbours import BoundedQueries
 from .base import Scorer
 
 
@@ -53,10 +58,21 @@ class OracleScorer(Scorer):
         self.vc_ptr = np.concatenate([[0], np.cumsum(np.bincount(inv, minlength=len(self.union)))])
         self.total_sum = np.bincount(segment, weights=acc, minlength=n)
         self.total_cnt = np.bincount(segment, minlength=n).astype(np.float64)
-        self.comp = np.empty((n, len(scene.gt)))  # CxG, filled row by row (no stacked copy)
-        for i in range(n):
-            self.comp[i] = scene.comp_distances(i)
+        self.comp = None  # (C, G), made at the first step, below the GT distances of that state
         self._sync(np.zeros(len(self.union), dtype=bool), fresh=True)
+
+    def _completeness_rows(self, current: np.ndarray) -> np.ndarray:
+        """``(C, G) float64``: each candidate's distance from each GT point, exact wherever it is
+        below ``current`` ``(G,)`` (the reconstruction's distances now), exact or inf elsewhere;
+        recomputed for a state whose distances exceed those it was made for."""
+        if self.comp is None or np.any(current > self._bound):
+            scene = self.scene
+            queries = BoundedQueries(scene.gt.points, current)
+            self.comp = np.empty((len(scene.candidates), len(scene.gt)))  # filled row by row (no stacked copy)
+            for i in range(len(scene.candidates)):
+                self.comp[i] = queries.distances(scene.observation(i).centers)
+            self._bound = current.copy()
+        return self.comp
 
     def _sync(self, occupied: np.ndarray, fresh: bool = False) -> None:
         """Bring the not-yet-occupied sums of every candidate up to ``occupied`` ``(U,) bool``."""
@@ -90,7 +106,7 @@ class OracleScorer(Scorer):
         count = tracker.count + self.rem_cnt
         with np.errstate(invalid="ignore", divide="ignore"):
             accuracy = (tracker.acc_sum + self.rem_sum) / count
-        completeness = np.minimum(tracker.comp[None, :], self.comp).mean(axis=1)
+        completeness = np.minimum(tracker.comp[None, :], self._completeness_rows(tracker.comp)).mean(axis=1)
         cd_new = np.where(count > 0, 0.5 * (accuracy + completeness), np.inf)
         return _rri(tracker.metrics().chamfer, cd_new)
 
