@@ -1,5 +1,6 @@
 import dataclasses
 import json
+import shutil
 
 import numpy as np
 import pytest
@@ -422,6 +423,16 @@ def test_members_added_to_weights_keep_them_and_fit_only_the_new_ones(quick, tmp
     assert grown.meta["member_labels"] == [kept.meta["labels"], alone.meta["labels"]]
     by_stage = grown.meta["validation"]["top1_rri_share_by_stage"]
     assert by_stage["2"] == alone.meta["validation"]["top1_rri_share_by_stage"]["2"]
+    listed = {k: {"category": e["category"], "split": e["split"]} for k, e in read_manifest(out / "dataset")["meshes"].items()}
+    assert alone.meta["data"]["meshes"] == listed and grown.meta["data"]["meshes"] == listed
+    # the kept members' meshes stay listed beside the dataset's
+    other = tmp_path / "other.safetensors"
+    shutil.copyfile(w, other)
+    meta = json.loads(w.with_suffix(".json").read_text())
+    meta["data"]["meshes"] = {"elsewhere/a.obj": {"category": "x", "split": "train"}}
+    other.with_suffix(".json").write_text(json.dumps(meta))
+    wider = fit(out / "dataset", VINConfig(members=2, member_stages=((), (2,))), FitConfig(epochs=1, seed=5), beside=other)
+    assert wider.meta["data"]["meshes"] == dict(sorted(({"elsewhere/a.obj": {"category": "x", "split": "train"}} | listed).items()))
     with pytest.raises(InputError, match="other network sizes"):
         fit(out / "dataset", VINConfig(members=2, hidden=16, member_stages=((), (2,))), FitConfig(epochs=1), beside=w)
     with pytest.raises(InputError, match="must start with the 1 members"):

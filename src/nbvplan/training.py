@@ -213,6 +213,7 @@ def fit(
     if kept is not None:
         meta["added_to"] = {"path": str(beside), "sha256": file_digest(beside).hex(), "members": offset, "command": kept.meta.get("command", "")}
         meta["labels"] = labels[0]
+        meta["data"] = meta["data"] | {"meshes": dict(sorted((kept.meta["data"].get("meshes", {}) | meta["data"]["meshes"]).items()))}
     if first["data"]["val_samples"]:
         dev = _fit_device(config)
         binnings = [LabelBinning.from_dict(d) for d in labels]
@@ -408,6 +409,7 @@ def _fit_one(sources: tuple[str, ...], manifest: dict, cfg: VINConfig, config: F
             "val_samples": int(sum(len(g["rri"]) for g in val)),
             "val_mesh_list": splits["val"],
             **({"sources": list(sources)} if len(sources) > 1 else {}),
+            "meshes": {k: {"category": e["category"], "split": e["split"]} for k, e in sorted(manifest["meshes"].items())},
         },
         "log": log,
         "validation": log[-1]["val"] if log else None,
@@ -474,7 +476,7 @@ def train_all(
     if config.quick:
         listed = [(listed[0][0], listed[0][1], "train"), (listed[1][0], listed[1][1], "val")]
     t1 = time.perf_counter()
-    manifest = build_dataset(listed, out / "dataset", config.data_config(), config.workers, on_event, config.scene_config())
+    build_dataset(listed, out / "dataset", config.data_config(), config.workers, on_event, config.scene_config())
     t2 = time.perf_counter()
     fit_cfg = dataclasses.replace(config.fit, epochs=1) if config.quick else config.fit
     bundle = fit(out / "dataset", model_config, fit_cfg, on_event, config.workers)
@@ -482,6 +484,5 @@ def train_all(
     bundle.meta["command"] = command
     bundle.meta["train_all"] = json.loads(json.dumps(dataclasses.asdict(config)))
     bundle.meta["seconds"] = {"generate": t1 - t0, "data": t2 - t1, "fit": t3 - t2, "total": t3 - t0}
-    bundle.meta["data"]["meshes"] = {k: {"category": e["category"], "split": e["split"]} for k, e in manifest["meshes"].items()}
     save_weights(bundle, weights)
     return bundle
