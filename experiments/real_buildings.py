@@ -1,15 +1,17 @@
 """The real-building validation set: real building models that VIN's training never saw.
 
-Usage: python experiments/real_buildings.py [--root ../shared/meshes] [--count 48]
-           [--weights weights/vin.safetensors] > runs/real_buildings.txt
+Usage: python experiments/real_buildings.py [--root ../shared/meshes] > runs/real_buildings.txt
 
-Fixed in advance, by rule, before any result on it was looked at: the FlightGear buildings of
-``--root`` (real models of houses, farms, shops, factories, churches; none from our generator)
-that are not among the meshes the weights' JSON lists (training and its validation split), in
-sorted order, every k-th one so that ``--count`` of them are spread over the whole sorted list.
-The 0 A.D. assets and CGAL's samples are reserved for independent evaluation and are not used.
-
-Prints one path per line for ``nbvplan evaluate $(cat runs/real_buildings.txt) ...``.
+The set is ``experiments/real_buildings.txt`` (paths under ``--root``), printed one per line for
+``nbvplan evaluate $(cat runs/real_buildings.txt) ...``. It was fixed in advance, by rule, before
+any result on it was looked at: the FlightGear buildings of ``--root`` (real models of houses,
+farms, shops, factories, churches; none from our generator) that are not among the meshes the
+JSON of the weights of the time lists (training and its validation split), in sorted order, every
+k-th one so that 48 of them are spread over the whole sorted list. ``--derive --weights W
+[--count N]`` applies that rule again to the weights ``W`` (the list is what it gives for the
+weights with SHA-256 45870b6b..., the first two members of today's; today's JSON also lists the
+extra buildings of their last two members, chosen outside this set). The 0 A.D. assets and
+CGAL's samples are reserved for independent evaluation and are not used.
 
 ``--table RUN [--vin-from RUN2]`` instead prints the table of an evaluate run (finished, or the
 meshes it has finished; VIN's plans taken from RUN2, e.g. ``--policies vin`` with other weights): per step, each policy's mean Chamfer distance as % of each mesh's bounding-box
@@ -23,6 +25,9 @@ from __future__ import annotations
 import argparse
 import json
 from pathlib import Path
+
+LIST = Path(__file__).with_name("real_buildings.txt")
+"""The set: 48 paths relative to the meshes' root."""
 
 
 def real_buildings(root: Path, count: int, seen: set[str]) -> list[Path]:
@@ -43,14 +48,19 @@ def _runs(run: Path) -> list[dict]:
     return [r for p in sorted((run / "meshes").glob("*.json")) for r in json.loads(p.read_text())["result"]["runs"]]
 
 
-def table(run: Path, steps=(3, 4, 5, 6, 8, 10, 15, 20), vin_from: Path | None = None) -> str:
+def table(run: Path, steps=(3, 4, 5, 6, 8, 10, 15, 20), vin_from: Path | None = None, seed: int | None = None) -> str:
     """The markdown table of ``run`` (module docstring); ``vin_from``: take VIN's plans from this
-    run instead (other weights, the baselines of ``run``), on the meshes both have."""
+    run instead (other weights, the baselines of ``run``), on the meshes both have; ``seed``: only
+    the plans of that seed of the base views (a table holds one plan per mesh and policy)."""
     import numpy as np
 
     runs = _runs(run)
     if vin_from is not None:
         runs = [r for r in runs if r["policy"] != "vin"] + [r for r in _runs(vin_from) if r["policy"] == "vin"]
+    if seed is not None:
+        runs = [r for r in runs if r["seed"] == seed]
+    if len({(r["policy"], r["mesh"]) for r in runs}) < len(runs):
+        raise SystemExit("error: the run holds several seeds of a mesh; pick one with --seed")
     rel: dict[str, dict[str, list[float]]] = {}
     for r in runs:
         rel.setdefault(r["policy"], {})[r["mesh"]] = [100.0 * s["chamfer"] / r["diagonal_m"] for s in r["steps"]]
@@ -76,14 +86,20 @@ def table(run: Path, steps=(3, 4, 5, 6, 8, 10, 15, 20), vin_from: Path | None = 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--root", type=Path, default=Path("../shared/meshes"))
+    ap.add_argument("--derive", action="store_true", help="apply the set's rule to --weights instead of printing the set")
     ap.add_argument("--count", type=int, default=48)
     ap.add_argument("--weights", type=Path, default=Path("weights/vin.safetensors"))
     ap.add_argument("--table", type=Path, help="print the table of this evaluate run instead")
     ap.add_argument("--vin-from", type=Path, help="with --table: VIN's plans from this run (e.g. other weights)")
+    ap.add_argument("--seed", type=int, help="with --table: only the plans of this seed")
     ap.add_argument("--steps", default="3,4,5,6,8,10,15,20", help="with --table: the numbers of views to list (no more than every run planned)")
     a = ap.parse_args()
     if a.table is not None:
-        print(table(a.table, steps=tuple(int(k) for k in a.steps.split(",")), vin_from=a.vin_from))
+        print(table(a.table, steps=tuple(int(k) for k in a.steps.split(",")), vin_from=a.vin_from, seed=a.seed))
+        return
+    if not a.derive:
+        for line in LIST.read_text().split():
+            print(a.root / line)
         return
     meta = json.loads(a.weights.with_suffix(".json").read_text())
     seen = {str(Path(k).resolve()) for k in meta["data"].get("meshes", {})}
