@@ -213,7 +213,7 @@ def fit(
     if kept is not None:
         meta["added_to"] = {"path": str(beside), "sha256": file_digest(beside).hex(), "members": offset, "command": kept.meta.get("command", "")}
         meta["labels"] = labels[0]
-        meta["data"] = meta["data"] | {"meshes": dict(sorted((kept.meta["data"].get("meshes", {}) | meta["data"]["meshes"]).items()))}
+        meta["data"] = meta["data"] | {"meshes": dict(sorted((kept.meta.get("data", {}).get("meshes", {}) | meta["data"]["meshes"]).items()))}
     if first["data"]["val_samples"]:
         dev = _fit_device(config)
         binnings = [LabelBinning.from_dict(d) for d in labels]

@@ -13,8 +13,8 @@ point's distance to the candidate's voxels):
 That replaces 120 fusions and 120 KD-tree Chamfer computations per step with a few array passes.
 The per-candidate completeness rows are computed at the first step, and only below each GT
 point's current distance (the reconstruction only grows, so a farther view point never matters):
-a bounded search (:class:`~nbvplan.neighbours.BoundedQueries`), several times faster than the
-full one and the same RRI bit for bit.
+a bounded search (:class:`~nbvplan.neighbours.BoundedQueries`), 1.2 to 3.6 times faster than the
+full one on real meshes (``benchmarks/bench_oracle.py``) and the same RRI bit for bit.
 :func:`naive_rri` is the slow reference the tests compare it with.
 """
 
