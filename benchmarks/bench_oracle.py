@@ -8,10 +8,12 @@ dataset's seed 0), then times the step that dominated the oracle data: each cand
 from every ground-truth point, all 120 of them. Both ways run in this process, interleaved
 ``--repeats`` times on the same views, and the best time of each is printed:
 
-- ``full``: one unbounded KD-tree query of all G points per view
-  (:meth:`nbvplan.scene.Scene.comp_distances`, what the oracle did before);
+- ``full``: one unbounded KD-tree query of all G points per view (``OracleScorer.bounded =
+  False``, what the oracle did before);
 - ``bounded``: the queries searched only below each point's distance to the base views'
   reconstruction (:class:`nbvplan.neighbours.BoundedQueries`, what the oracle does now).
+
+Each time is the oracle's first step after the base views: all 120 rows, then the RRI.
 
 It checks that the oracle's RRI of every candidate is the same bit for bit both ways and prints
 the ratio. ``--rollout`` also times the mesh's whole ``nbvplan train data`` rollout (9 stages)
@@ -33,7 +35,6 @@ ROOT = Path(__file__).resolve().parents[1]
 def main() -> None:
     from nbvplan.dataset import DataConfig, base_views, mesh_seed, rollout_mesh
     from nbvplan.mesh import load_mesh
-    from nbvplan.neighbours import BoundedQueries, PointIndex
     from nbvplan.scene import Scene
     from nbvplan.scoring import make_scorer
     from nbvplan.state import PlanState
@@ -51,23 +52,16 @@ def main() -> None:
         views = scene.observations()
         rng = np.random.default_rng(mesh_seed(mesh.name, DataConfig().seed))
         state = PlanState.start(scene, base_views(scene, int(rng.integers(1 << 30))))
-        current = state.tracker.comp
         best = {"full": np.inf, "bounded": np.inf}
-        rows = {}
-        for _ in range(a.repeats):
-            t = time.perf_counter()
-            rows["full"] = np.stack([PointIndex(v.centers).distances(scene.gt.queries) for v in views])
-            best["full"] = min(best["full"], time.perf_counter() - t)
-            t = time.perf_counter()
-            queries = BoundedQueries(scene.gt.points, current)
-            rows["bounded"] = np.stack([queries.distances(v.centers) for v in views])
-            best["bounded"] = min(best["bounded"], time.perf_counter() - t)
         rri = {}
-        for way, comp in rows.items():
-            oracle = make_scorer("oracle")
-            oracle.reset(scene, 0)
-            oracle.comp, oracle._bound = comp, np.full(len(scene.gt), np.inf)
-            rri[way] = oracle.score(state)
+        for _ in range(a.repeats):
+            for way in ("full", "bounded"):
+                oracle = make_scorer("oracle")
+                oracle.bounded = way == "bounded"
+                oracle.reset(scene, 0)
+                t = time.perf_counter()
+                rri[way] = oracle.score(state)  # the first step: every completeness row, then the RRI
+                best[way] = min(best[way], time.perf_counter() - t)
         same = np.array_equal(rri["full"], rri["bounded"])
         line = (
             f"| {path.name} | {len(scene.gt)} | {len(views)} | {best['full']:.2f} | {best['bounded']:.2f} | "

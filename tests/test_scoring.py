@@ -115,14 +115,14 @@ def test_the_oracles_bounded_rows_give_the_rri_of_full_rows_bit_for_bit(scene_na
     is not a continuation of the first (its rows are searched again)."""
     scene = request.getfixturevalue(scene_name)
     bounded, full = make_scorer("oracle"), make_scorer("oracle")
+    full.bounded = False
     bounded.reset(scene, 0)
     full.reset(scene, 0)
-    full.comp = np.stack([scene.comp_distances(i) for i in range(len(scene.candidates))])
-    full._bound = np.full(len(scene.gt), np.inf)
     for views in ([0, 1], [0, 1, 12], [3, 4, 19, 22, 8], [5]):
         st = _state(scene, views)
         assert np.array_equal(bounded.score(st), full.score(st)), views
     assert np.isinf(bounded.comp).any()  # the search stopped at the bounds somewhere
+    assert np.isfinite(full.comp).all()
 
 
 def test_random_is_seeded_and_uniform_spreads(house_scene):

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..metrics import cloud_metrics
+from ..metrics import cloud_metrics, nearest_distances
 from ..neighbours import BoundedQueries
 from .base import Scorer
 
@@ -40,6 +40,10 @@ class OracleScorer(Scorer):
 
     name = "oracle"
     needs_ground_truth = True
+    bounded = True
+    """Search the completeness rows only below the current distances; ``False`` searches each in
+    full (one unbounded KD-tree query of all GT points per view, as before), the reference the
+    tests and ``benchmarks/bench_oracle.py`` compare with (the same RRI bit for bit)."""
 
     def reset(self, scene, seed: int) -> None:
         self.scene = scene
@@ -59,6 +63,7 @@ class OracleScorer(Scorer):
         self.total_sum = np.bincount(segment, weights=acc, minlength=n)
         self.total_cnt = np.bincount(segment, minlength=n).astype(np.float64)
         self.comp = None  # (C, G), made at the first step, below the GT distances of that state
+        self._bound = None  # (G,) the distances self.comp was searched below
         self._sync(np.zeros(len(self.union), dtype=bool), fresh=True)
 
     def _completeness_rows(self, current: np.ndarray) -> np.ndarray:
@@ -67,11 +72,13 @@ class OracleScorer(Scorer):
         recomputed for a state whose distances exceed those it was made for."""
         if self.comp is None or np.any(current > self._bound):
             scene = self.scene
-            queries = BoundedQueries(scene.gt.points, current)
+            bound = current if self.bounded else np.full(len(scene.gt), np.inf)
+            queries = BoundedQueries(scene.gt.points, bound) if self.bounded else None
             self.comp = np.empty((len(scene.candidates), len(scene.gt)))  # filled row by row (no stacked copy)
             for i in range(len(scene.candidates)):
-                self.comp[i] = queries.distances(scene.observation(i).centers)
-            self._bound = current.copy()
+                centers = scene.observation(i).centers
+                self.comp[i] = queries.distances(centers) if queries is not None else nearest_distances(centers, scene.gt.queries)
+            self._bound = bound.copy()
         return self.comp
 
     def _sync(self, occupied: np.ndarray, fresh: bool = False) -> None:
