@@ -50,12 +50,16 @@ def _plan(mesh: Path, policy: str, out: Path) -> Path:
     return out / "poses.json"
 
 
+def _generate_house(folder: Path) -> Path:
+    """The generated house the digests are recorded on (seed 7), written into ``folder``."""
+    res = CliRunner().invoke(app, ["generate", "houses", "--count", "1", "--seed", "7", "--out", str(folder)])
+    assert res.exit_code == 0, res.output
+    return folder / "house_0007.obj"
+
+
 @pytest.fixture(scope="module")
 def generated_house(tmp_path_factory) -> Path:
-    out = tmp_path_factory.mktemp("houses")
-    res = CliRunner().invoke(app, ["generate", "houses", "--count", "1", "--seed", "7", "--out", str(out / "h")])
-    assert res.exit_code == 0, res.output
-    return out / "h" / "house_0007.obj"
+    return _generate_house(tmp_path_factory.mktemp("houses") / "h")
 
 
 def test_every_policy_has_a_recorded_plan():
@@ -65,7 +69,7 @@ def test_every_policy_has_a_recorded_plan():
 
 @pytest.mark.parametrize("policy", sorted({key.split("/")[1] for key in json.loads(DATA.read_text())}))
 @pytest.mark.parametrize("which", ["example", "generated"])
-def test_poses_json_is_unchanged_bit_for_bit(policy, which, generated_house, tmp_path):
+def test_poses_json_is_unchanged(policy, which, generated_house, tmp_path):
     mesh = EXAMPLE if which == "example" else generated_house
     digest = plan_digest(_plan(mesh, policy, tmp_path / "plan"))
     assert digest == json.loads(DATA.read_text())[f"{mesh.stem}/{policy}"]
@@ -86,9 +90,7 @@ if __name__ == "__main__":  # re-record every digest: python tests/test_plans_un
     import tempfile
 
     with tempfile.TemporaryDirectory() as tmp:
-        runner = CliRunner()
-        house = Path(tmp) / "h" / "house_0007.obj"
-        assert runner.invoke(app, ["generate", "houses", "--count", "1", "--seed", "7", "--out", str(house.parent)]).exit_code == 0
+        house = _generate_house(Path(tmp) / "h")
         digests = {f"{m.stem}/{p}": plan_digest(_plan(m, p, Path(tmp) / f"{m.stem}_{p}")) for m in (EXAMPLE, house) for p in sorted(SCORERS)}
     DATA.write_text(json.dumps(dict(sorted(digests.items())), indent=1) + "\n")
     print(f"{len(digests)} digests -> {DATA}", file=sys.stderr)
