@@ -77,7 +77,7 @@ class OracleScorer(Scorer):
             self.comp = np.empty((len(scene.candidates), len(scene.gt)))  # filled row by row (no stacked copy)
             for i in range(len(scene.candidates)):
                 centers = scene.observation(i).centers
-                self.comp[i] = queries.distances(centers) if queries is not None else nearest_distances(centers, scene.gt.queries)
+                self.comp[i] = queries.distances(centers) if self.bounded else nearest_distances(centers, scene.gt.queries)
             self._bound = bound.copy()
         return self.comp
 
