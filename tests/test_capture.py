@@ -35,6 +35,9 @@ def test_rays_are_the_float32_rounding_of_origins_and_directions():
     rays = _rays(np.broadcast_to(origin, dirs.shape), dirs)
     assert rays.dtype == np.float32 and rays.shape == (1000, 6)
     assert np.array_equal(rays, np.concatenate([np.broadcast_to(origin, dirs.shape), dirs], axis=1).astype(np.float32))
+    origins = rng.normal(size=(1000, 3))  # one origin per ray, as the visibility tests give
+    assert np.array_equal(_rays(origins, dirs), np.concatenate([origins, dirs], axis=1).astype(np.float32))
+    assert np.array_equal(_rays(origin, dirs), rays)  # a single (3,) origin is broadcast
 
 
 def test_normals_face_the_camera_from_inside_a_box():

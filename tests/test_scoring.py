@@ -4,7 +4,7 @@ import pytest
 from nbvplan.errors import InputError
 from nbvplan.raster import coverage_counts, nearest_point_index
 from nbvplan.scoring import SCORERS, make_scorer
-from nbvplan.scoring.oracle import naive_rri
+from nbvplan.scoring.oracle import _completeness, naive_rri
 from nbvplan.state import PlanState
 
 
@@ -123,6 +123,27 @@ def test_the_oracles_bounded_rows_give_the_rri_of_full_rows_bit_for_bit(scene_na
         assert np.array_equal(bounded.score(st), full.score(st)), views
     assert np.isinf(bounded.comp).any()  # the search stopped at the bounds somewhere
     assert np.isfinite(full.comp).all()
+
+
+def test_the_oracles_union_distances_are_each_views_own_bit_for_bit(samples_accuracy_scene, house_scene):
+    """The oracle computes each voxel's accuracy distance once over the union of the candidates'
+    voxels; every view's share of it is what the scene gives for that view alone, to the bit (both
+    the mesh-surface and the nearest-sample accuracy)."""
+    for scene in (house_scene, samples_accuracy_scene):
+        oracle = make_scorer("oracle")
+        oracle.reset(scene, 0)
+        for i in range(0, len(scene.candidates), 7):
+            keys = scene.observation(i).keys
+            assert np.array_equal(oracle.acc_u[np.searchsorted(oracle.union, keys)], scene.acc_distances(i)), i
+
+
+def test_completeness_rows_reduced_a_few_at_a_time_are_numpys_mean_bit_for_bit():
+    rng = np.random.default_rng(3)
+    for rows in (1, 4, 7, 121):
+        comp = rng.exponential(size=(rows, 5003))
+        comp[rng.random(comp.shape) < 0.2] = np.inf
+        current = rng.exponential(size=5003)
+        assert np.array_equal(_completeness(current, comp), np.minimum(current[None, :], comp).mean(axis=1))
 
 
 def test_random_is_seeded_and_uniform_spreads(house_scene):

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .arrays import unique_inverse
 from .camera import Intrinsics, project
 from .capture.frame import Frame, ScanCloud
 from .open3d_loader import import_open3d
@@ -67,7 +68,7 @@ class Observation:
 
 
 def _reduce(keys: np.ndarray, normals: np.ndarray, depths: np.ndarray):
-    uniq, inv, count = np.unique(keys, return_inverse=True, return_counts=True)
+    uniq, inv, count = unique_inverse(keys)
     n = len(uniq)
     normal_sum = np.stack([np.bincount(inv, weights=normals[:, a], minlength=n) for a in range(3)], axis=1)
     depth_sum = np.bincount(inv, weights=depths, minlength=n)

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..arrays import unique_inverse
 from ..metrics import cloud_metrics, nearest_distances
 from ..neighbours import BoundedQueries
 from .base import Scorer
@@ -33,6 +34,23 @@ def _rri(cd_base: float, cd_new: np.ndarray) -> np.ndarray:
     if cd_base <= 0:
         return np.zeros_like(cd_new)
     return (cd_base - cd_new) / cd_base
+
+
+ROWS_AT_ONCE = 4
+"""Completeness rows :func:`_completeness` reduces at a time (a round number, not tuned)."""
+
+
+def _completeness(current: np.ndarray, rows: np.ndarray) -> np.ndarray:
+    """``(C,) float64`` mean over GT points of ``min(current, rows[c])`` for each row of ``rows``
+    ``(C, G)``, ``current`` ``(G,)``: ``np.minimum(current, rows).mean(axis=1)`` to the bit (each
+    row is summed alone either way), a few rows at a time so that no ``(C, G)`` temporary is made:
+    7x faster on 120 x 150k."""
+    out = np.empty(len(rows))
+    buf = np.empty((min(ROWS_AT_ONCE, len(rows)), rows.shape[1]))
+    for start in range(0, len(rows), ROWS_AT_ONCE):
+        part = rows[start:start + ROWS_AT_ONCE]
+        out[start:start + len(part)] = np.minimum(current[None, :], part, out=buf[: len(part)]).mean(axis=1)
+    return out
 
 
 class OracleScorer(Scorer):
@@ -51,11 +69,13 @@ class OracleScorer(Scorer):
         obs = scene.observations()
         keys = np.concatenate([o.keys for o in obs])
         segment = np.concatenate([np.full(len(o), i, dtype=np.int64) for i, o in enumerate(obs)])
-        acc = np.concatenate([scene.acc_distances(i) for i in range(n)])
-        # The union of all candidates' voxels; a voxel's GT distance is the same in every view.
-        self.union, inv = np.unique(keys, return_inverse=True)
-        self.acc_u = np.zeros(len(self.union))
-        self.acc_u[inv] = acc
+        # The union of all candidates' voxels; a voxel's GT distance is the same in every view, so
+        # it is computed once per voxel (a voxel is seen by many views), not once per view: each
+        # point's distance does not depend on the others queried with it, so these are the values
+        # scene.acc_distances gives view by view, bit for bit (a test checks this).
+        self.union, inv, _ = unique_inverse(keys)
+        self.acc_u = scene.gt.accuracy_distances(scene.grid.centers(self.union))
+        acc = self.acc_u[inv]
         # Voxel -> candidates that see it (CSR), to update the per-candidate sums incrementally.
         order = np.argsort(inv, kind="stable")
         self.vc_cand = segment[order]
@@ -113,7 +133,7 @@ class OracleScorer(Scorer):
         count = tracker.count + self.rem_cnt
         with np.errstate(invalid="ignore", divide="ignore"):
             accuracy = (tracker.acc_sum + self.rem_sum) / count
-        completeness = np.minimum(tracker.comp[None, :], self._completeness_rows(tracker.comp)).mean(axis=1)
+        completeness = _completeness(tracker.comp, self._completeness_rows(tracker.comp))
         cd_new = np.where(count > 0, 0.5 * (accuracy + completeness), np.inf)
         return _rri(tracker.metrics().chamfer, cd_new)
 
