@@ -81,6 +81,8 @@ def _cases(tmp: Path) -> list[list[str]]:
         ["next", str(tmp / "depth_only"), "--scene", "outside"],
         ["next", str(tmp / "depth_only"), "--standoff", "-2"],
         ["train", "fit", "--epochs", "abc"],
+        ["train", "fit", str(tmp), "--val-every", "-1", "--out", str(tmp / "w.safetensors")],
+        ["train", "all", "--val-every", "-1", "--out", out, "--weights", str(tmp / "w.safetensors")],
     ]
 
 

@@ -45,6 +45,21 @@ def test_quick_recipe_trains_and_the_loss_falls(quick):
     assert set(meta["validation"]["top1_rri_share_by_stage"]) <= set(meta["validation"]["spearman_by_stage"])
 
 
+def test_validating_only_after_the_last_epoch_gives_the_same_weights(quick):
+    import torch
+
+    from nbvplan.training import FitConfig
+
+    out, _ = quick
+    every, last = (fit(out / "dataset", config=FitConfig(epochs=3, val_every=n)) for n in (1, 0))
+    assert all(torch.equal(v, last.model.state_dict()[k]) for k, v in every.model.state_dict().items())
+    assert [e["val"] is not None for e in every.meta["log"]] == [True, True, True]
+    assert [e["val"] is not None for e in last.meta["log"]] == [False, False, True]
+    assert last.meta["validation"] == every.meta["validation"]
+    second = fit(out / "dataset", config=FitConfig(epochs=3, val_every=2))
+    assert [e["val"] is not None for e in second.meta["log"]] == [False, True, True]
+
+
 def test_an_ensemble_is_independent_single_fits_of_successive_seeds(quick, tmp_path):
     import torch
 

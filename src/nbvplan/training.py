@@ -51,6 +51,10 @@ class FitConfig:
     """What the ordinal labels rank (:data:`nbvplan.dataset.LABEL_TARGETS`): ``rri``, the candidate's
     RRI binned over its stage (the paper, the shipped weights), or ``remaining``, its remaining error
     against the best candidate of its decision (:class:`nbvplan.dataset.LabelBinning`)."""
+    val_every: int = 1
+    """Validate on the held-out split after every this many epochs, and always after the last (0:
+    after the last only, which saves the fit about a twelfth of its time; the weights are the same
+    either way, only the log's earlier epochs lack their validation)."""
     stages: tuple[int, ...] = ()
     """Fit only the decisions taken at these capture stages (views captured before the decision);
     empty: every stage. The labels' bins and the input statistics are then those stages' own, and
@@ -255,12 +259,19 @@ def _fit_member(args, on_epoch: Callable[[dict], None] | None = None):
     return bundle.model.state_dict(), bundle.meta
 
 
+def _validates(config: FitConfig, epoch: int) -> bool:
+    """Whether the fit validates after epoch ``epoch`` (0-based) under ``config.val_every``."""
+    last = epoch + 1 == config.epochs
+    return last or (config.val_every > 0 and (epoch + 1) % config.val_every == 0)
+
+
 def _tensors(g, device):
-    """``(grid, empty, base, label)`` of one group on ``device``."""
+    """``(grid, empty, base, label)`` of one group on ``device`` (the grid cast from float16 by
+    torch: the same float32 values as NumPy's cast, 4x faster)."""
     import torch
 
     return (
-        torch.as_tensor(g["grid"].astype(np.float32), device=device),
+        torch.from_numpy(np.ascontiguousarray(g["grid"])).to(device=device, dtype=torch.float32),
         torch.as_tensor(g["empty"], device=device),
         torch.as_tensor(g["base"].astype(np.float32), device=device),
         torch.as_tensor(g["label"], device=device),
@@ -382,7 +393,7 @@ def _fit_one(sources: tuple[str, ...], manifest: dict, cfg: VINConfig, config: F
             "train_loss": float(np.mean(batch_losses)),
             "train_loss_first_quarter": float(np.mean(batch_losses[:q])),
             "train_loss_last_quarter": float(np.mean(batch_losses[-q:])),
-            "val": _validate(model, val, device, loss) if val and rank == 0 else None,
+            "val": _validate(model, val, device, loss) if val and rank == 0 and _validates(config, epoch) else None,
             "seconds": time.perf_counter() - t0,
         }
         log.append(entry)

@@ -19,6 +19,7 @@ from .app import console, handle_errors, train_app
 from .options import AccuracyChoice, RayOpt, choices
 
 EpochsOpt = Annotated[int, typer.Option("--epochs", help="Training epochs.")]
+ValEveryOpt = Annotated[int, typer.Option("--val-every", help="Validate after every this many epochs and after the last (0: after the last only, about a twelfth faster; the same weights).")]
 HiddenOpt = Annotated[int, typer.Option("--hidden", help="Encoder channels (paper 256).")]
 ClassesOpt = Annotated[int, typer.Option("--classes", help="Ordinal classes of the labels, equal-frequency (the paper and the shipped weights: 15).")]
 MembersOpt = Annotated[int, typer.Option("--members", help="An ensemble of this many VINs, member k fitted on its own at one thread with the fit's seed + k (train all: seed 0); the policy averages their scores (1: one VIN, as the paper).")]
@@ -30,10 +31,12 @@ LabelsOpt = Annotated[LabelsChoice, typer.Option("--labels", help="What the ordi
 AccuracyOpt = Annotated[AccuracyChoice, typer.Option("--accuracy", help="Accuracy of the labels' metric: distance to the mesh surface, or to the nearest ground-truth sample.")]
 
 
-def _check_fit_settings(epochs: int, hidden: int, members: int, lr: float, classes: int) -> None:
+def _check_fit_settings(epochs: int, hidden: int, members: int, lr: float, classes: int, val_every: int = 1) -> None:
     """The sizes, number of classes and learning rate ``train fit`` and ``train all`` share."""
     if epochs < 1 or hidden < 8 or members < 1:
         raise InputError("--epochs and --members must be at least 1 and --hidden at least 8")
+    if val_every < 0:
+        raise InputError(f"--val-every {val_every} is negative; give 0 (validate after the last epoch only) or more")
     if classes < 2:
         raise InputError(f"--classes {classes} leaves nothing to rank; give at least 2 (the paper: 15)")
     if not (lr > 0 and math.isfinite(lr)):
@@ -86,14 +89,15 @@ def _epoch_printer(con):
         if "epoch" not in e:
             con.print(f"data: {e['mesh']} ({e['split']}) {e['samples']} samples, {e['seconds']:.0f} s")
             return
-        v = e["val"] or {}
+        v = e["val"]
         member = f"member {e['member']} " if "member" in e else ""
+        checked = "" if v is None else (
+            f"; val loss {v['loss']:.3f}, Spearman {v['spearman']:.3f}, top-1 in oracle top-5 {v['top1_in_oracle_top5']:.2f}, "
+            f"top-1 RRI / best {v['top1_rri_share']:.2f}"
+        )
         con.print(
             f"{member}epoch {e['epoch']}: loss {e['train_loss']:.3f} (first quarter {e['train_loss_first_quarter']:.3f}, "
-            f"last {e['train_loss_last_quarter']:.3f}); val loss {v.get('loss', float('nan')):.3f}, "
-            f"Spearman {v.get('spearman', float('nan')):.3f}, top-1 in oracle top-5 {v.get('top1_in_oracle_top5', float('nan')):.2f}, "
-            f"top-1 RRI / best {v.get('top1_rri_share', float('nan')):.2f} "
-            f"[{e['seconds']:.0f} s]"
+            f"last {e['train_loss_last_quarter']:.3f}){checked} [{e['seconds']:.0f} s]"
         )
 
     return show
@@ -131,6 +135,7 @@ def train_fit(
     datasets: Annotated[list[Path], typer.Argument(help="Dataset folders made by 'nbvplan train data'; several are fitted as one (the same settings but for --stages).")],
     out: Annotated[Path, typer.Option("--out", help="Weights file (.safetensors; a .json is written beside it).")] = Path("weights/vin.safetensors"),
     epochs: EpochsOpt = 14,
+    val_every: ValEveryOpt = 1,
     lr: LrOpt = 1e-3,
     hidden: Annotated[Optional[int], typer.Option("--hidden", help="Encoder channels (paper 256; default 32, with --add-to that file's).", show_default=False)] = None,
     classes: Annotated[Optional[int], typer.Option("--classes", help="Ordinal classes of the labels, equal-frequency (default 15 as the paper and the shipped weights; with --add-to that file's).", show_default=False)] = None,
@@ -160,12 +165,12 @@ def train_fit(
     members = members if members is not None else (0 if kept else 1)
     if kept is not None and members == 0 and not stage_members.strip():
         raise InputError("--add-to with nothing to add; give --stage-members (e.g. '2=2') or --members")
-    _check_fit_settings(epochs, hidden, max(members, 1) if kept else members, lr, classes)
+    _check_fit_settings(epochs, hidden, max(members, 1) if kept else members, lr, classes, val_every)
     model = _model_config(hidden, members, classes, stage_members, kept)
     check_backend(workers, None)
     con = console()
     show = _epoch_printer(con) if os.environ.get("RANK", "0") == "0" else None
-    fit_cfg = FitConfig(epochs=epochs, lr=lr, device=device, seed=seed, stage_weights=parse_stage_weights(stage_weight), labels=labels.value)
+    fit_cfg = FitConfig(epochs=epochs, lr=lr, device=device, seed=seed, stage_weights=parse_stage_weights(stage_weight), labels=labels.value, val_every=val_every)
     bundle = fit(datasets, model, fit_cfg, show, workers, beside=add_to)
     bundle.meta["command"] = "nbvplan train fit " + " ".join(sys.argv[3:])
     if os.environ.get("RANK", "0") == "0":  # under torchrun, rank 0 writes
@@ -183,6 +188,7 @@ def train_all_cmd(
     real_count: Annotated[int, typer.Option("--real-count", help="Real meshes taken from --real.")] = 36,
     workers: Annotated[int, typer.Option("--workers", help="Parallel processes for the data step and the ensemble members.")] = 2,
     epochs: EpochsOpt = 14,
+    val_every: ValEveryOpt = 1,
     hidden: HiddenOpt = 32,
     classes: ClassesOpt = 15,
     members: MembersOpt = 1,
@@ -198,12 +204,12 @@ def train_all_cmd(
     """Generate houses, roll out oracle data and fit VIN: the recipe of the shipped weights."""
     if weights.exists() and not force:
         raise OutputExistsError(f"weights '{weights}' exist; pass --force to overwrite them or give another --weights")
-    _check_fit_settings(epochs, hidden, members, lr, classes)
+    _check_fit_settings(epochs, hidden, members, lr, classes, val_every)
     model = _model_config(hidden, members, classes, stage_members)
     cfg = TrainAllConfig(
         houses=houses, real_root=str(real) if real else None, real_count=real_count, workers=workers,
         accuracy=accuracy.value, data=DataConfig(seed=seed),
-        fit=FitConfig(epochs=epochs, lr=lr, seed=seed, stage_weights=parse_stage_weights(stage_weight), labels=labels.value), quick=quick,
+        fit=FitConfig(epochs=epochs, lr=lr, seed=seed, stage_weights=parse_stage_weights(stage_weight), labels=labels.value, val_every=val_every), quick=quick,
     )
     con = console()
     bundle = train_all(cfg, out, weights, model, "nbvplan train " + " ".join(sys.argv[2:]), _epoch_printer(con))
