@@ -5,14 +5,15 @@ Usage: python benchmarks/bench_rollout.py [MESH ...] [--baseline REV] [--repeats
 For each mesh (default: the shipped example, examples/house.obj) it times ``rollout_mesh`` at the
 dataset defaults (9 stages, seed 0), what each of ``train data``'s workers does per mesh: load
 the mesh, ray-cast the 120 candidates, sample the ground truth, the oracle's per-candidate arrays,
-then each stage's exact RRI and features. Every rollout runs in its own process at one thread (as
-the workers do), after a rollout of a small box that loads the imports and the compiled kernels
-(as a worker has after its first mesh); only the mesh's rollout is timed. With ``--baseline REV`` (a git revision) the same rollout is
-also run with that revision's code, checked out in a temporary worktree and put first on
-``PYTHONPATH``; the two alternate ``--repeats`` times and the best time of each is printed with
-their ratio, and the SHA-256 of each shard's arrays tells whether the two wrote the same data, bit
-for bit. ``--stages 1`` times the rollout of the first decision alone (what a dataset read only
-for the third view's members needs).
+then each stage's exact RRI and features. Every rollout runs in its own process at one thread and
+with :func:`nbvplan.parallel.keep_freed_memory`, as the workers do, after a rollout of a small box
+that loads the imports and the compiled kernels (as a worker has them after its first mesh); only
+the mesh's rollout is timed. With ``--baseline REV`` (a git revision) the same rollout is also run
+with that revision's code, checked out in a temporary worktree and put first on ``PYTHONPATH``;
+the two alternate ``--repeats`` times, the best time of each is printed with their ratio, and the
+SHA-256 of each rollout's arrays tells whether the two made the same data, bit for bit.
+``--stages 1`` times the rollout of the first decision alone (what a dataset read only for the
+third view's members needs).
 """
 
 from __future__ import annotations
@@ -32,6 +33,8 @@ import hashlib, json, sys, time
 import numpy as np
 import torch
 torch.set_num_threads(1)
+from nbvplan.parallel import keep_freed_memory
+keep_freed_memory()  # as every worker of the data step does first
 import tempfile, trimesh
 from nbvplan.dataset import DataConfig, rollout_mesh
 from nbvplan.scene import SceneConfig
