@@ -53,8 +53,8 @@ class FitConfig:
     against the best candidate of its decision (:class:`nbvplan.dataset.LabelBinning`)."""
     val_every: int = 1
     """Validate on the held-out split after every this many epochs, and always after the last (0:
-    after the last only, which saves the fit about a twelfth of its time; the weights are the same
-    either way, only the log's earlier epochs lack their validation)."""
+    after the last only, which saves the earlier epochs' validation passes; the weights are the
+    same either way, only the log's earlier epochs lack their validation)."""
     stages: tuple[int, ...] = ()
     """Fit only the decisions taken at these capture stages (views captured before the decision);
     empty: every stage. The labels' bins and the input statistics are then those stages' own, and

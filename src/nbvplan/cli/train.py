@@ -19,7 +19,7 @@ from .app import console, handle_errors, train_app
 from .options import AccuracyChoice, RayOpt, choices
 
 EpochsOpt = Annotated[int, typer.Option("--epochs", help="Training epochs.")]
-ValEveryOpt = Annotated[int, typer.Option("--val-every", help="Validate after every this many epochs and after the last (0: after the last only, about a twelfth faster; the same weights).")]
+ValEveryOpt = Annotated[int, typer.Option("--val-every", help="Validate after every this many epochs and after the last (0: after the last only, saving the earlier validation passes; the same weights).")]
 HiddenOpt = Annotated[int, typer.Option("--hidden", help="Encoder channels (paper 256).")]
 ClassesOpt = Annotated[int, typer.Option("--classes", help="Ordinal classes of the labels, equal-frequency (the paper and the shipped weights: 15).")]
 MembersOpt = Annotated[int, typer.Option("--members", help="An ensemble of this many VINs, member k fitted on its own at one thread with the fit's seed + k (train all: seed 0); the policy averages their scores (1: one VIN, as the paper).")]
