@@ -208,7 +208,7 @@ class Reconstruction:
         recon = cls(grid)
         pts = np.asarray(cloud.points, dtype=np.float64)
         keys = grid.keys(pts)
-        uniq, inv, count = np.unique(keys, return_inverse=True, return_counts=True)
+        uniq, inv, count = unique_inverse(keys)
         n = len(uniq)
         normal_sum = np.stack([np.bincount(inv, weights=cloud.normals[:, a], minlength=n) for a in range(3)], axis=1)
         seen = np.zeros(n, dtype=np.int64)
