@@ -13,8 +13,10 @@ weights with SHA-256 45870b6b..., the first two members of today's; today's JSON
 extra buildings of their last two members, chosen outside this set). The 0 A.D. assets and
 CGAL's samples are reserved for independent evaluation and are not used.
 
-``--table RUN [--vin-from RUN2]`` instead prints the table of an evaluate run (finished, or the
-meshes it has finished; VIN's plans taken from RUN2, e.g. ``--policies vin`` with other weights): per step, each policy's mean Chamfer distance as % of each mesh's bounding-box
+``--table RUN [RUN ...] [--vin-from RUN2 ...]`` instead prints the table of evaluate runs (finished,
+or the meshes they have finished; several runs are pooled, e.g. the seeds of separate runs; VIN's
+plans taken from RUN2, e.g. ``--policies vin`` with other weights): per step, each policy's mean
+over the plans (one per mesh and seed) of the Chamfer distance as % of each mesh's bounding-box
 diagonal (so a 30 m farm and a 3 m shed weigh alike), VIN / coverage, VIN / the best baseline
 (the lowest of every policy but VIN and the oracle) and the share of the coverage-to-oracle gap
 VIN closes, ``(coverage - VIN) / (coverage - oracle)``.
@@ -48,22 +50,22 @@ def _runs(run: Path) -> list[dict]:
     return [r for p in sorted((run / "meshes").glob("*.json")) for r in json.loads(p.read_text())["result"]["runs"]]
 
 
-def table(run: Path, steps=(3, 4, 5, 6, 8, 10, 15, 20), vin_from: Path | None = None, seed: int | None = None) -> str:
-    """The markdown table of ``run`` (module docstring); ``vin_from``: take VIN's plans from this
-    run instead (other weights, the baselines of ``run``), on the meshes both have; ``seed``: only
-    the plans of that seed of the base views (a table holds one plan per mesh and policy)."""
+def table(runs_in: list[Path], steps=(3, 4, 5, 6, 8, 10, 15, 20), vin_from: list[Path] | None = None, seed: int | None = None) -> str:
+    """The markdown table of the runs ``runs_in`` pooled (module docstring); ``vin_from``: take
+    VIN's plans from these runs instead (other weights, the baselines of ``runs_in``), on the plans
+    both have; ``seed``: only the plans of that seed of the base views."""
     import numpy as np
 
-    runs = _runs(run)
-    if vin_from is not None:
-        runs = [r for r in runs if r["policy"] != "vin"] + [r for r in _runs(vin_from) if r["policy"] == "vin"]
+    runs = [r for run in runs_in for r in _runs(run)]
+    if vin_from:
+        runs = [r for r in runs if r["policy"] != "vin"] + [r for run in vin_from for r in _runs(run) if r["policy"] == "vin"]
     if seed is not None:
         runs = [r for r in runs if r["seed"] == seed]
-    if len({(r["policy"], r["mesh"]) for r in runs}) < len(runs):
-        raise SystemExit("error: the run holds several seeds of a mesh; pick one with --seed")
-    rel: dict[str, dict[str, list[float]]] = {}
+    if len({(r["policy"], r["mesh"], r["seed"]) for r in runs}) < len(runs):
+        raise SystemExit("error: two runs hold the same plan (policy, mesh and seed); give each plan once")
+    rel: dict[str, dict[tuple[str, int], list[float]]] = {}
     for r in runs:
-        rel.setdefault(r["policy"], {})[r["mesh"]] = [100.0 * s["chamfer"] / r["diagonal_m"] for s in r["steps"]]
+        rel.setdefault(r["policy"], {})[(r["mesh"], r["seed"])] = [100.0 * s["chamfer"] / r["diagonal_m"] for s in r["steps"]]
     meshes = sorted(set.intersection(*(set(v) for v in rel.values())))
     policies = [p for p in ("coverage", "volumetric", "uniform", "random", "oracle", "vin") if p in rel]
     baselines = [p for p in policies if p not in ("vin", "oracle")]
@@ -72,7 +74,8 @@ def table(run: Path, steps=(3, 4, 5, 6, 8, 10, 15, 20), vin_from: Path | None = 
         return float(np.mean([rel[p][m][min(step, len(rel[p][m])) - 1] for m in meshes]))
 
     head = ["views", *policies, "VIN / coverage", "VIN / best baseline", "gap closed"]
-    lines = [f"{len(meshes)} meshes, mean Chamfer distance as % of the diagonal", "",
+    seeds = sorted({k[1] for k in meshes})
+    lines = [f"{len({k[0] for k in meshes})} meshes, seeds {seeds}, {len(meshes)} plans per policy: mean Chamfer distance as % of the diagonal", "",
              "| " + " | ".join(head) + " |", "|" + "---:|" * len(head)]
     for k in steps:
         m = {p: mean(p, k) for p in policies}
@@ -89,8 +92,8 @@ def main() -> None:
     ap.add_argument("--derive", action="store_true", help="apply the set's rule to --weights instead of printing the set")
     ap.add_argument("--count", type=int, default=48)
     ap.add_argument("--weights", type=Path, default=Path("weights/vin.safetensors"))
-    ap.add_argument("--table", type=Path, help="print the table of this evaluate run instead")
-    ap.add_argument("--vin-from", type=Path, help="with --table: VIN's plans from this run (e.g. other weights)")
+    ap.add_argument("--table", type=Path, nargs="+", help="print the table of these evaluate runs, pooled, instead")
+    ap.add_argument("--vin-from", type=Path, nargs="+", help="with --table: VIN's plans from these runs (e.g. other weights)")
     ap.add_argument("--seed", type=int, help="with --table: only the plans of this seed")
     ap.add_argument("--steps", default="3,4,5,6,8,10,15,20", help="with --table: the numbers of views to list (no more than every run planned)")
     a = ap.parse_args()
