@@ -66,7 +66,7 @@ def main() -> None:
     else:
         rows = [int(v) for v in args.views.split(",")]
         label = "views"
-        pick = {row: keys for row in rows}
+        pick = dict.fromkeys(rows, keys)
         value = {row: (lambda p, k, v=row: p[k][min(v, len(p[k])) - 1]) for row in rows}
         names = {row: str(row) for row in rows}
     seeds = sorted({k[1] for k in keys})
