@@ -56,41 +56,36 @@ def main() -> None:
     keys = sorted(set(pa) & set(pb), key=str)
     if not keys or set(pa) != set(pb):
         raise SystemExit(f"error: the runs hold {len(pa)} and {len(pb)} plans, {len(keys)} in common; run the same meshes and seeds")
-    sweep = keys[0][2] is not None
-    if sweep:
-        rows = sorted({k[2] for k in keys})
+    if keys[0][2] is not None:
         label = "budget (s)"
-        pick = {row: [k for k in keys if k[2] == row] for row in rows}
-        value = {row: (lambda p, k: p[k][-1]) for row in rows}
-        names = {row: f"{row[0]:g}" for row in rows}
+        rows = [(f"{budget[0]:g}", [k for k in keys if k[2] == budget], -1) for budget in sorted({k[2] for k in keys})]
     else:
-        rows = [int(v) for v in args.views.split(",")]
         label = "views"
-        pick = dict.fromkeys(rows, keys)
-        value = {row: (lambda p, k, v=row: p[k][min(v, len(p[k])) - 1]) for row in rows}
-        names = {row: str(row) for row in rows}
+        rows = [(str(v), keys, v - 1) for v in (int(v) for v in args.views.split(","))]
+
+    def chamfer(p: dict, ks: list, step: int) -> np.ndarray:
+        """``(len(ks),)`` float64: each plan's Chamfer distance after ``step + 1`` views (-1: its last
+        step; a plan that stopped earlier counts with its last), in the printed unit."""
+        return scale * np.array([p[k][min(step, len(p[k]) - 1)] for k in ks])
+
     seeds = sorted({k[1] for k in keys})
     print(f"{len({k[0] for k in keys})} meshes, seeds {seeds}: {args.earlier} against {args.later}, Chamfer distance in {unit}")
     print()
     print(f"| {label} | plans | earlier | later | later - earlier [95 % interval] | better / worse | reading |")
     print("|---:|---:|---:|---:|---|---:|---|")
-    for row in rows:
-        ks = pick[row]
-        a = scale * np.array([value[row](pa, k) for k in ks])
-        b = scale * np.array([value[row](pb, k) for k in ks])
+    for name, ks, step in rows:
+        a, b = chamfer(pa, ks, step), chamfer(pb, ks, step)
         mean, lo, hi = compare(a, b)
         reading = "worse" if lo > 0 else "better" if hi < 0 else "no difference shown"
-        print(f"| {names[row]} | {len(ks)} | {a.mean():.2f} | {b.mean():.2f} | {mean:+.2f} [{lo:+.2f}, {hi:+.2f}] "
+        print(f"| {name} | {len(ks)} | {a.mean():.2f} | {b.mean():.2f} | {mean:+.2f} [{lo:+.2f}, {hi:+.2f}] "
               f"| {int((b < a).sum())} / {int((b > a).sum())} | {reading} |")
-    by_seed = {s: [k for k in keys if k[1] == s] for s in seeds}
-    last = rows[0]
+    name, ks, step = rows[0]
     parts = []
-    for s, ks in by_seed.items():
-        ks = [k for k in ks if k in pick[last]]
-        parts.append(f"seed {s}: {scale * np.mean([value[last](pa, k) for k in ks]):.2f} / {scale * np.mean([value[last](pb, k) for k in ks]):.2f}")
+    for s in seeds:
+        of_seed = [k for k in ks if k[1] == s]
+        parts.append(f"seed {s}: {chamfer(pa, of_seed, step).mean():.2f} / {chamfer(pb, of_seed, step).mean():.2f}")
     print()
-    print(f"Per seed at {label} {names[last]}, earlier / later: " + "; ".join(parts))
-
+    print(f"Per seed at {label} {name}, earlier / later: " + "; ".join(parts))
 
 if __name__ == "__main__":
     main()
