@@ -66,16 +66,16 @@ def table(runs_in: list[Path], steps=(3, 4, 5, 6, 8, 10, 15, 20), vin_from: list
     rel: dict[str, dict[tuple[str, int], list[float]]] = {}
     for r in runs:
         rel.setdefault(r["policy"], {})[(r["mesh"], r["seed"])] = [100.0 * s["chamfer"] / r["diagonal_m"] for s in r["steps"]]
-    meshes = sorted(set.intersection(*(set(v) for v in rel.values())))
+    plans = sorted(set.intersection(*(set(v) for v in rel.values())))
     policies = [p for p in ("coverage", "volumetric", "uniform", "random", "oracle", "vin") if p in rel]
     baselines = [p for p in policies if p not in ("vin", "oracle")]
 
     def mean(p: str, step: int) -> float:
-        return float(np.mean([rel[p][m][min(step, len(rel[p][m])) - 1] for m in meshes]))
+        return float(np.mean([rel[p][m][min(step, len(rel[p][m])) - 1] for m in plans]))
 
     head = ["views", *policies, "VIN / coverage", "VIN / best baseline", "gap closed"]
-    seeds = sorted({k[1] for k in meshes})
-    lines = [f"{len({k[0] for k in meshes})} meshes, seeds {seeds}, {len(meshes)} plans per policy: mean Chamfer distance as % of the diagonal", "",
+    seeds = sorted({k[1] for k in plans})
+    lines = [f"{len({k[0] for k in plans})} meshes, seeds {seeds}, {len(plans)} plans per policy: mean Chamfer distance as % of the diagonal", "",
              "| " + " | ".join(head) + " |", "|" + "---:|" * len(head)]
     for k in steps:
         m = {p: mean(p, k) for p in policies}
