@@ -49,8 +49,13 @@ class DataConfig:
     p_coverage: float = 0.25
     features: FeatureConfig = field(default_factory=FeatureConfig)
     seed: int = 0
+    scale_to: float | None = None
+    """Each mesh is scaled about the origin so that its longest side is this many metres before the
+    rollout (None: as in its file), e.g. 1.5 to train for a hand-held depth sensor's working range."""
 
     def __post_init__(self):
+        if self.scale_to is not None and not (math.isfinite(self.scale_to) and self.scale_to > 0):
+            raise InputError(f"--scale-to {self.scale_to} is not a positive length; give metres, e.g. 1.5")
         if self.stages < 1:
             raise InputError(f"--stages {self.stages}: must be at least 1; record at least one stage per mesh")
         shares = (self.p_oracle, self.p_coverage)
@@ -167,7 +172,7 @@ def rollout_mesh(path: str, config: DataConfig, scene_config: SceneConfig | None
     before the decision), ``rri`` (N,) float32, ``group`` (N,) int32 (one per stage) and
     ``candidate`` (N,) int16.
     """
-    mesh = load_mesh(path)
+    mesh = load_mesh(path, scale_to=config.scale_to)
     scene = Scene(mesh, scene_config or SceneConfig())
     oracle, coverage = make_scorer("oracle"), make_scorer("coverage")
     oracle.reset(scene, 0)
@@ -317,41 +322,90 @@ def read_manifest(path: str | Path) -> dict:
     return manifest
 
 
+CAPTURE_SETTINGS = (("scene", "depth_noise"), ("scene", "noise_seed"), ("data", "scale_to"))
+"""The settings of how a dataset's meshes were seen (the sensor's noise, the meshes' size), in which
+datasets fitted together may differ: they change what the captures hold, not what a feature means."""
+
+
+def capture_of(settings: dict) -> dict:
+    """``{"depth_noise", "noise_seed", "scale_to"}`` of a dataset's stored ``settings``."""
+    full = _with_defaults(settings)
+    return {k: full[part][k] for part, k in CAPTURE_SETTINGS}
+
+
+def mesh_key(path: str, capture: dict) -> str:
+    """The name a mesh's data goes by in a fit: its path, with the capture appended where the data
+    is not noise-free and unscaled, e.g. ``'m.obj @ realsense noise (seed 0), scaled to 1.5 m'``;
+    :func:`mesh_path` reads the path back."""
+    parts = []
+    if capture["depth_noise"] != "none":
+        parts.append(f"{capture['depth_noise']} noise (seed {capture['noise_seed']})")
+    if capture["scale_to"] is not None:
+        parts.append(f"scaled to {capture['scale_to']:g} m")
+    return f"{path} @ {', '.join(parts)}" if parts else path
+
+
+def mesh_path(key: str) -> str:
+    """The mesh file of a :func:`mesh_key`."""
+    return key.split(" @ ", 1)[0]
+
+
 def read_datasets(paths) -> dict:
     """One manifest for the dataset folders ``paths`` (a sequence of ``str | Path``) read as one.
 
-    One folder: its :func:`read_manifest`. Several: the union of their meshes, each entry's
-    ``shard`` the absolute path of its file (so :func:`load_split` reads it whatever folder it is
-    given), ``sources`` the folders in order, and the first folder's settings with ``data.stages``
-    the largest. They must have been made with the same settings but for the stages recorded: a
-    mesh rolled out to fewer stages holds the first decisions of the longer rollout, row for row
-    (:func:`rollout_mesh` draws each step's randomness in order), so its decisions belong to the
-    same training distribution. An :class:`InputError` for other settings or a mesh in two folders.
+    The union of their meshes, each entry's ``shard`` the absolute path of its file (so
+    :func:`load_split` reads it whatever folder it is given) and its key the :func:`mesh_key` of
+    its dataset's capture; ``sources`` the folders in order, ``captures`` each one's
+    :func:`capture_of`, and the first folder's settings with ``data.stages`` the largest. They must
+    have been made with the same settings but for the stages recorded and the capture
+    (:data:`CAPTURE_SETTINGS`): a mesh rolled out to fewer stages holds the first decisions of the
+    longer rollout, row for row (:func:`rollout_mesh` draws each step's randomness in order), and a
+    noisy or rescaled rollout is the same task seen through another sensor. A mesh may be in
+    several datasets of different captures if it has the same split in each (else the validation
+    would see a training mesh). An :class:`InputError` for other settings, a mesh in two datasets
+    of the same capture, or in two splits.
     """
     paths = [Path(p) for p in paths]
     if not paths:
         raise InputError("no dataset given; name at least one folder made by 'nbvplan train data'")
     manifests = [read_manifest(p) for p in paths]
-    if len(paths) == 1:
-        return manifests[0]
 
     def comparable(settings: dict, path: Path) -> dict:
         out = _with_defaults(settings, f"dataset '{path}'")
         out["data"].pop("stages", None)
+        for part, k in CAPTURE_SETTINGS:
+            out[part].pop(k, None)
         return out
 
     first = manifests[0]
     meshes: dict[str, dict] = {}
+    splits: dict[str, tuple[str, Path]] = {}
+    captures = []
     for path, manifest in zip(paths, manifests):
         if comparable(manifest["settings"], path) != comparable(first["settings"], paths[0]):
             raise InputError(f"dataset '{path}' was made with other settings than '{paths[0]}'; roll it out again with the same 'nbvplan train data' options")
+        capture = capture_of(manifest["settings"])
+        captures.append(capture)
         for key, entry in manifest["meshes"].items():
-            if key in meshes:
-                raise InputError(f"mesh '{key}' is in two of the datasets; give each mesh's data once")
-            meshes[key] = dict(entry, shard=str((path / entry["shard"]).resolve()))
+            name = mesh_key(key, capture)
+            if name in meshes:
+                raise InputError(f"mesh '{name}' is in two of the datasets; give each mesh's data once")
+            split, where = splits.setdefault(key, (entry["split"], path))
+            if split != entry["split"]:
+                raise InputError(
+                    f"mesh '{key}' is in the {split} split of '{where}' but the {entry['split']} split of '{path}'; "
+                    "roll both out with the same list of meshes so that each keeps its split"
+                )
+            shard = str((path / entry["shard"]).resolve()) if len(paths) > 1 else entry["shard"]
+            meshes[name] = dict(entry, shard=shard)
     settings = json.loads(json.dumps(first["settings"]))
     settings["data"]["stages"] = max(int(m["settings"]["data"]["stages"]) for m in manifests)
-    return dict(first, settings=settings, meshes=meshes, sources=[str(p) for p in paths])
+    merged = dict(first, settings=settings, meshes=meshes)
+    if len(paths) > 1:
+        merged["sources"] = [str(p) for p in paths]
+    if any(c != captures[0] for c in captures):
+        merged["captures"] = captures
+    return merged
 
 
 def load_split(

@@ -420,6 +420,7 @@ def _fit_one(sources: tuple[str, ...], manifest: dict, cfg: VINConfig, config: F
             "val_samples": int(sum(len(g["rri"]) for g in val)),
             "val_mesh_list": splits["val"],
             **({"sources": list(sources)} if len(sources) > 1 else {}),
+            **({"captures": manifest["captures"]} if "captures" in manifest else {}),
             "meshes": {k: {"category": e["category"], "split": e["split"]} for k, e in sorted(manifest["meshes"].items())},
         },
         "log": log,

@@ -16,7 +16,7 @@ from ..parallel import check_backend
 from ..scene import SceneConfig
 from ..training import FitConfig, TrainAllConfig, fit, train_all
 from .app import console, handle_errors, train_app
-from .options import AccuracyChoice, RayOpt, choices
+from .options import AccuracyChoice, NoiseChoice, RayOpt, choices, positive_length
 
 EpochsOpt = Annotated[int, typer.Option("--epochs", help="Training epochs.")]
 ValEveryOpt = Annotated[int, typer.Option("--val-every", help="Validate after every this many epochs and after the last (0: after the last only, saving the earlier validation passes; the same weights).")]
@@ -112,19 +112,27 @@ def train_data(
     stages: Annotated[int, typer.Option("--stages", help="Capture stages recorded per mesh.")] = 9,
     seed: Annotated[int, typer.Option("--seed", help="Seeds the trajectories.")] = 0,
     accuracy: AccuracyOpt = AccuracyChoice.surface,
+    depth_noise: Annotated[NoiseChoice, typer.Option("--depth-noise", help="Simulated depth noise of the captures (the shipped weights: none); data of several noise models can be fitted together.")] = NoiseChoice("none"),
+    noise_seed: Annotated[int, typer.Option("--noise-seed", help="Seeds the depth noise (fixed per view and pose).")] = 0,
+    scale_to: Annotated[Optional[float], typer.Option("--scale-to", help="Scale each mesh so its longest side is this many metres (default: as in its file), e.g. 1.5 for objects in a hand-held sensor's range.", show_default=False)] = None,
     ray: RayOpt = None,
 ) -> None:
-    """Roll out oracle trajectories and store VIN features with exact oracle RRI labels."""
+    """Roll out oracle trajectories and store VIN features with exact oracle RRI labels.
+
+    With --depth-noise the oracle's labels are the RRI of noisy captures against the clean mesh,
+    so a VIN fitted on them ranks views as that sensor would see them.
+    """
     if workers < 1:
         raise InputError(f"--workers {workers} is not positive; give at least 1")
+    positive_length(scale_to, "--scale-to", "1.5")
     check_backend(workers, ray)
-    data = DataConfig(stages=stages, seed=seed)
+    data = DataConfig(stages=stages, seed=seed, scale_to=scale_to)
     listed = assign_splits(find_meshes_with_categories(meshes), TrainAllConfig.val_every)
     con = console()
     manifest = build_dataset(
         listed, out, data, workers,
         lambda e: con.print(f"{e['mesh']} ({e['split']}): {e['samples']} samples, {e['seconds']:.0f} s"),
-        SceneConfig(accuracy=accuracy.value), ray_address=ray,
+        SceneConfig(accuracy=accuracy.value, depth_noise=depth_noise.value, noise_seed=noise_seed), ray_address=ray,
     )
     con.print(f"{len(manifest['meshes'])} meshes -> {out}")
 
@@ -132,7 +140,7 @@ def train_data(
 @train_app.command("fit")
 @handle_errors
 def train_fit(
-    datasets: Annotated[list[Path], typer.Argument(help="Dataset folders made by 'nbvplan train data'; several are fitted as one (the same settings but for --stages).")],
+    datasets: Annotated[list[Path], typer.Argument(help="Dataset folders made by 'nbvplan train data'; several are fitted as one (the same settings but for --stages, --depth-noise, --noise-seed and --scale-to).")],
     out: Annotated[Path, typer.Option("--out", help="Weights file (.safetensors; a .json is written beside it).")] = Path("weights/vin.safetensors"),
     epochs: EpochsOpt = 14,
     val_every: ValEveryOpt = 1,
