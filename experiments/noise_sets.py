@@ -25,10 +25,11 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "scripts"))
 
+from validation_set import unseen_real  # noqa: E402
+
 from nbvplan.dataset import mesh_path  # noqa: E402
 from nbvplan.houses import generate_house, write_mesh  # noqa: E402
 from nbvplan.mesh_files import folder_meshes, sample_meshes  # noqa: E402
-from validation_set import unseen_real  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 

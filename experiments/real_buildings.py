@@ -105,7 +105,9 @@ def main() -> None:
             print(a.root / line)
         return
     meta = json.loads(a.weights.with_suffix(".json").read_text())
-    seen = {str(Path(k).resolve()) for k in meta["data"].get("meshes", {})}
+    from nbvplan.dataset import mesh_path
+
+    seen = {str(Path(mesh_path(k)).resolve()) for k in meta["data"].get("meshes", {})}
     for p in real_buildings(a.root, a.count, seen):
         print(p)
 

@@ -17,6 +17,7 @@ import json
 from collections import Counter
 from pathlib import Path
 
+from nbvplan.dataset import mesh_path
 from nbvplan.houses import generate_house, write_mesh
 from nbvplan.mesh_files import sample_meshes
 
@@ -49,7 +50,7 @@ def main() -> None:
     seen = set()
     meta = a.weights.with_suffix(".json")
     if meta.is_file():
-        seen = {str(Path(k).resolve()) for k in json.loads(meta.read_text())["data"].get("meshes", {})}
+        seen = {str(Path(mesh_path(k)).resolve()) for k in json.loads(meta.read_text())["data"].get("meshes", {})}
     a.houses_out.mkdir(parents=True, exist_ok=True)
     paths = []
     for i in range(a.houses):

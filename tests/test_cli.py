@@ -194,6 +194,32 @@ def test_bad_weights_on_the_command_line(mesh_file, tmp_path):
         assert r.exit_code == 2 and msg in r.stderr and not (tmp_path / "v.safetensors").exists()
 
 
+def test_train_data_records_the_captures_noise_and_scale(mesh_file, tmp_path):
+    """--depth-noise, --noise-seed and --scale-to reach the dataset's settings: a dataset holding
+    the mesh with exactly those settings resumes with nothing to do, one of another noise seed is
+    refused; a bad --scale-to is one error line and writes nothing."""
+    import dataclasses
+
+    from nbvplan.dataset import DATASET_FORMAT, DataConfig
+    from nbvplan.scene import SceneConfig
+
+    out = tmp_path / "d"
+    (out / "shards").mkdir(parents=True)
+    (out / "shards" / "block.npz").write_bytes(b"")
+    settings = {"data": dataclasses.asdict(DataConfig(stages=1, scale_to=1.5)), "scene": dataclasses.asdict(SceneConfig(depth_noise="realsense", noise_seed=4))}
+    manifest = {"format": DATASET_FORMAT, "settings": settings, "meshes": {str(mesh_file): {"shard": "shards/block.npz", "category": "m", "split": "val"}}}
+    (out / "manifest.json").write_text(json.dumps(manifest))
+    args = ["train", "data", str(mesh_file), "--stages", "1", "--workers", "1", "--out", str(out), "--depth-noise", "realsense", "--scale-to", "1.5"]
+    r = runner.invoke(app, [*args, "--noise-seed", "4"])
+    assert r.exit_code == 0 and "1 meshes" in r.output, r.output
+    assert json.loads((out / "manifest.json").read_text())["settings"] == json.loads(json.dumps(settings))
+    r = runner.invoke(app, [*args, "--noise-seed", "5"])
+    assert r.exit_code == 2 and "other settings" in r.stderr
+    r = runner.invoke(app, ["train", "data", str(mesh_file), "--out", str(tmp_path / "bad"), "--scale-to", "0"])
+    assert r.exit_code == 2 and "--scale-to 0.0 is not a positive length" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "bad").exists()
+
+
 def test_train_all_passes_stage_weights_to_its_fit(tmp_path):
     """The recipe's --stage-weight and --lr reach the fit: the same weights as train fit with them on
     that dataset."""

@@ -394,6 +394,49 @@ def test_several_datasets_fit_as_the_one_that_holds_their_meshes(quick, tmp_path
         read_datasets([a, whole])
 
 
+def test_data_of_another_capture_fits_beside_the_noise_free_data(quick, tmp_path):
+    """A dataset rolled out under depth noise at another scale joins the noise-free one: its meshes
+    go by their capture's name beside the same meshes' noise-free data, its labels differ from
+    theirs, and the fit records both captures; a mesh in two splits or twice in one capture does not."""
+    import dataclasses as dc
+
+    from nbvplan.dataset import DataConfig, mesh_key, mesh_path, read_datasets
+    from nbvplan.training import FitConfig
+
+    out, _ = quick
+    whole = out / "dataset"
+    clean = read_manifest(whole)
+    listed = [(k, e["category"], e["split"]) for k, e in sorted(clean["meshes"].items())]
+    scene = dc.replace(QUICK.scene_config(), depth_noise="realsense")
+    noisy = tmp_path / "noisy"
+    build_dataset(listed, noisy, DataConfig(stages=3, scale_to=1.5), 1, None, scene)
+    assert read_manifest(noisy)["settings"]["data"]["scale_to"] == 1.5
+    both = read_datasets([whole, noisy])
+    capture = {"depth_noise": "realsense", "noise_seed": 0, "scale_to": 1.5}
+    named = {mesh_key(k, capture): k for k in clean["meshes"]}
+    assert set(both["meshes"]) == set(clean["meshes"]) | set(named)
+    assert all(mesh_path(n) == k and n != k and "realsense" in n and "1.5 m" in n for n, k in named.items())
+    assert both["captures"] == [{"depth_noise": "none", "noise_seed": 0, "scale_to": None}, capture]
+    groups = {g["mesh"]: g for g in load_split(tmp_path, both, "train")}
+    for n, k in named.items():
+        if clean["meshes"][k]["split"] == "train":
+            assert not np.array_equal(groups[n]["rri"], groups[k]["rri"])
+    bundle = fit([whole, noisy], config=FitConfig(epochs=1))
+    assert bundle.meta["data"]["captures"] == both["captures"] and set(bundle.meta["data"]["meshes"]) == set(both["meshes"])
+    assert "captures" not in read_datasets([whole])
+    with pytest.raises(InputError, match="in two of the datasets"):
+        read_datasets([noisy, noisy])
+    swapped = tmp_path / "swapped"
+    shutil.copytree(noisy, swapped)
+    m = read_manifest(swapped)
+    for e in m["meshes"].values():
+        e["split"] = "val" if e["split"] == "train" else "train"
+    m["settings"]["scene"]["noise_seed"] = 1
+    (swapped / "manifest.json").write_text(json.dumps(m))
+    with pytest.raises(InputError, match="split"):
+        read_datasets([whole, swapped])
+
+
 def test_a_rollout_to_fewer_stages_is_the_first_decisions_of_a_longer_one(quick):
     """What lets datasets of other --stages join: the rows of the first stages do not depend on how
     many stages follow."""
