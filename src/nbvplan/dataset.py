@@ -329,7 +329,7 @@ datasets fitted together may differ: they change what the captures hold, not wha
 
 def capture_of(settings: dict) -> dict:
     """``{"depth_noise", "noise_seed", "scale_to"}`` of a dataset's stored ``settings``."""
-    full = _with_defaults(settings)
+    full = _with_defaults({"data": {}, "scene": {}} | settings)
     return {k: full[part][k] for part, k in CAPTURE_SETTINGS}
 
 
@@ -382,7 +382,7 @@ def read_datasets(paths) -> dict:
     splits: dict[str, tuple[str, Path]] = {}
     captures = []
     for path, manifest in zip(paths, manifests):
-        if comparable(manifest["settings"], path) != comparable(first["settings"], paths[0]):
+        if path is not paths[0] and comparable(manifest["settings"], path) != comparable(first["settings"], paths[0]):
             raise InputError(f"dataset '{path}' was made with other settings than '{paths[0]}'; roll it out again with the same 'nbvplan train data' options")
         capture = capture_of(manifest["settings"])
         captures.append(capture)
@@ -398,11 +398,11 @@ def read_datasets(paths) -> dict:
                 )
             shard = str((path / entry["shard"]).resolve()) if len(paths) > 1 else entry["shard"]
             meshes[name] = dict(entry, shard=shard)
-    settings = json.loads(json.dumps(first["settings"]))
-    settings["data"]["stages"] = max(int(m["settings"]["data"]["stages"]) for m in manifests)
-    merged = dict(first, settings=settings, meshes=meshes)
+    merged = dict(first, meshes=meshes)
     if len(paths) > 1:
-        merged["sources"] = [str(p) for p in paths]
+        settings = json.loads(json.dumps(first["settings"]))
+        settings["data"]["stages"] = max(int(m["settings"]["data"]["stages"]) for m in manifests)
+        merged |= {"settings": settings, "sources": [str(p) for p in paths]}
     if any(c != captures[0] for c in captures):
         merged["captures"] = captures
     return merged
