@@ -9,11 +9,12 @@ Usage:
 (seeds 0, 1, ..., written to ``runs/train/houses`` as ``train all`` does, kept if there) and its
 36 real meshes (``sample_meshes(root, 36, offset=0)``): the paths the recipe's dataset names.
 
-``fresh`` prints 12 meshes none of the earlier experiments looked at: the generated houses with
-seeds 1006 to 1011 (``runs/val_houses``; the noise set of ``docs/real-captures.md`` has 1000 to
-1005), and 6 real meshes, 2 per folder, that are in none of the shipped weights' datasets, not in
-that noise set (``scripts/validation_set.py``'s 6) and not among the 48 real buildings
-(``experiments/real_buildings.txt``).
+``fresh`` prints 12 meshes no earlier experiment looked at with depth noise: the generated
+houses with seeds 1006 to 1011 (``runs/val_houses``; the noise set of ``docs/real-captures.md``
+has 1000 to 1005; the README's 30 validation meshes hold all of them, at their real size without
+noise), and 6 real meshes, 2 per folder, that are in none of the shipped weights' datasets, not
+in that noise set (``scripts/validation_set.py``'s 6), not among the 48 real buildings
+(``experiments/real_buildings.txt``) and so in no set an experiment has used.
 """
 
 from __future__ import annotations
