@@ -194,6 +194,13 @@ def test_bad_weights_on_the_command_line(mesh_file, tmp_path):
         assert r.exit_code == 2 and msg in r.stderr and not (tmp_path / "v.safetensors").exists()
 
 
+def test_plan_takes_the_shipped_realsense_weights_by_name(mesh_file, tmp_path):
+    out = tmp_path / "p"
+    r = runner.invoke(app, ["plan", str(mesh_file), "--weights", "realsense", "--max-views", "3", "--out", str(out), "--depth-noise", "realsense", "--scale-to", "1.5", *SMALL_ARGS])
+    assert r.exit_code == 0, r.output
+    assert json.loads((out / "report.json").read_text())["settings"]["weights"].endswith("vin-realsense.safetensors")
+
+
 def test_train_data_records_the_captures_noise_and_scale(mesh_file, tmp_path):
     """--depth-noise, --noise-seed and --scale-to reach the dataset's settings: a dataset holding
     the mesh with exactly those settings resumes with nothing to do, one of another noise seed is

@@ -179,3 +179,31 @@ def test_scorers_without_ground_truth_read_the_planning_cloud(two_grid_scene):
     sr = st.score_recon
     ref = view_features(sr.points, sr.normals, sr.visibility, 3, scene.score_voxel_size, cs.poses, cs.targets, k, cfg)
     assert np.array_equal(got.grid, ref.grid) and np.array_equal(got.empty, ref.empty)
+
+
+def test_shipped_weights_by_name_and_the_realsense_ones_extend_the_default(tmp_path, monkeypatch):
+    """--weights takes a shipped name where no such file exists; the realsense weights hold the
+    default ones' members bit for bit and two more that decide every stage but the third view."""
+    import hashlib
+    import json
+    from pathlib import Path
+
+    from nbvplan.model import check_weights, load_weights, networks
+    from nbvplan.scoring.vin import SHIPPED_WEIGHTS, default_weights, resolve_weights
+
+    assert resolve_weights(None) == default_weights() and resolve_weights("default") == default_weights()
+    sense = resolve_weights("realsense")
+    assert sense == default_weights("realsense") and sense.name == SHIPPED_WEIGHTS["realsense"]
+    cfg = check_weights(sense)[0]
+    assert cfg.members == 6 and [list(s) for s in cfg.member_stages] == [[], [], [2], [2], [], []]
+    meta = json.loads(sense.with_suffix(".json").read_text())
+    assert meta["added_to"]["sha256"] == hashlib.sha256(default_weights().read_bytes()).hexdigest()
+    assert meta["data"]["settings"]["scene"]["depth_noise"] == "realsense" and meta["data"]["settings"]["data"]["scale_to"] == 1.5
+    base, grown = networks(load_weights(default_weights()).model), networks(load_weights(sense).model)
+    for a, b in zip(base, grown[:4]):
+        assert all(np.array_equal(v.numpy(), b.state_dict()[k].numpy()) for k, v in a.state_dict().items())
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "realsense").write_text("")  # a file of that name is the user's, not the shipped weights
+    assert resolve_weights("realsense") == Path("realsense")
+    with pytest.raises(InputError, match="do not exist; give --weights PATH"):
+        make_scorer("vin", weights="kinect")

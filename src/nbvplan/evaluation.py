@@ -23,7 +23,7 @@ from .parallel import check_backend, run_tasks
 from .policy import check_max_views, plan
 from .scene import Scene, SceneConfig
 from .scoring import SCORERS, make_scorer
-from .scoring.vin import default_weights
+from .scoring.vin import resolve_weights
 
 
 @dataclass(frozen=True)
@@ -93,7 +93,7 @@ _SCORERS: dict = {}
 
 def _weights_digest(weights: str | None) -> bytes:
     """Digest of VIN's weights file and the JSON beside it (the shipped ones for None)."""
-    path = Path(weights) if weights is not None else default_weights()
+    path = resolve_weights(weights)
     return _file_digest(path) + _file_digest(path.with_suffix(".json"))
 
 

@@ -212,7 +212,7 @@ def check_weights(path: str | Path) -> tuple[VINConfig, FeatureConfig, dict]:
     path = Path(path)
     meta_path = _meta_path(path)
     if not path.is_file():
-        raise InputError(f"VIN weights '{path}' do not exist; give --weights PATH or train them with 'nbvplan train all'")
+        raise InputError(f"VIN weights '{path}' do not exist; give --weights PATH (or default, or realsense: the shipped ones) or train them with 'nbvplan train all'")
     if not meta_path.is_file():
         raise InputError(f"VIN weights '{path}' have no '{meta_path.name}' beside them; copy both files together")
     try:

@@ -11,20 +11,39 @@ from ..inference import NumpyVIN
 from ..model import check_weights
 from .base import Scorer
 
+SHIPPED_WEIGHTS = {"default": "vin.safetensors", "realsense": "vin-realsense.safetensors"}
+"""The weights nbvplan ships, by the name ``--weights`` takes: ``default`` (fitted on noise-free
+views) and ``realsense`` (those four members and two more fitted on views through the RealSense
+D435's noise model, for a depth sensor's noisy captures of objects within its range)."""
 
-def default_weights() -> Path:
-    """The shipped weights: inside the installed package, or ``weights/`` of a source checkout."""
+
+def default_weights(name: str = "default") -> Path:
+    """The shipped weights of ``name`` (:data:`SHIPPED_WEIGHTS`): inside the installed package, or
+    ``weights/`` of a source checkout."""
     here = Path(__file__).resolve().parent.parent
-    for p in (here / "weights" / "vin.safetensors", here.parent.parent / "weights" / "vin.safetensors"):
+    file = SHIPPED_WEIGHTS[name]
+    for p in (here / "weights" / file, here.parent.parent / "weights" / file):
         if p.is_file():
             return p
-    return here / "weights" / "vin.safetensors"
+    return here / "weights" / file
+
+
+def resolve_weights(weights: str | Path | None) -> Path:
+    """The weights file ``--weights`` names: a path, or where it is no file, a shipped name
+    (:data:`SHIPPED_WEIGHTS`); None: the default weights."""
+    if weights is None:
+        return default_weights()
+    path = Path(weights)
+    if not path.exists() and str(weights) in SHIPPED_WEIGHTS:
+        return default_weights(str(weights))
+    return path
 
 
 class VINScorer(Scorer):
     """Expected rank of VIN's CORAL output for every candidate (higher: larger predicted improvement).
 
-    ``weights``: a ``.safetensors`` file with its ``.json`` beside it (default: the shipped ones).
+    ``weights``: a ``.safetensors`` file with its ``.json`` beside it, or a name of
+    :data:`SHIPPED_WEIGHTS` (default: the shipped ``default`` ones).
     The features are computed with the compiled kernels and the network runs in NumPy
     (:class:`~nbvplan.inference.NumpyVIN`): a step's few hundred candidates are milliseconds of
     arithmetic, and planning never imports torch. Training runs the same network in torch.
@@ -33,7 +52,7 @@ class VINScorer(Scorer):
     name = "vin"
 
     def __init__(self, weights: str | Path | None = None) -> None:
-        self.weights = Path(weights) if weights is not None else default_weights()
+        self.weights = resolve_weights(weights)
         check_weights(self.weights)  # a missing or mismatched file is refused here, before any heavy work
         self._bundle = None
 
