@@ -1,7 +1,7 @@
 """Plans stay the same: poses.json of every policy on the example and a generated house.
 
 ``tests/data/poses_sha256.json`` holds the SHA-256 of each ``poses.json`` in a canonical form
-(:func:`plan_digest`: every float to 9 significant digits, 0 below 1e-9); a change to the code that moves one
+(:func:`plan_digest`: every float to 9 significant digits, a view's score to 6, 0 below 1e-9); a change to the code that moves one
 view, one score or one leg by more than that changes a digest. The rounding keeps the digests the
 same on other CPUs and library builds, whose vector units and ray-casting kernels may differ in a
 float's last bits; that a plan is the same bit for bit on one machine is tested in
@@ -27,14 +27,21 @@ EXAMPLE = Path(__file__).parent.parent / "examples" / "house.obj"
 SMALL = ["--max-views", "5", "--candidates", "36", "--width", "96", "--height", "96", "--seed", "1", "--quiet", "--no-html", "--order", "greedy"]
 
 
-def _rounded(value):
+def _rounded(value, digits: int = 9):
     if isinstance(value, float):  # 0 within 1e-9 (a rotation's 6e-17 on one CPU, -1e-17 on another)
-        return 0.0 if abs(value) < 1e-9 else float(f"{value:.9g}")
+        return 0.0 if abs(value) < 1e-9 else float(f"{value:.{digits}g}")
     if isinstance(value, list):
-        return [_rounded(v) for v in value]
+        return [_rounded(v, digits) for v in value]
     if isinstance(value, dict):
-        return {k: _rounded(v) for k, v in value.items()}
+        return {k: _rounded(v, SCORE_DIGITS if k == "score" else digits) for k, v in value.items()}
     return value
+
+
+SCORE_DIGITS = 6
+"""A view's score to 6 significant digits: VIN's comes from a float32 network, whose last bits
+depend on the CPU's vector units (VIN's digests recorded to 9 digits on a CPU with AVX-512 did
+not match on one without it, while the plans' Chamfer distances on four paired evaluation sets
+did, to the digit); a float32 carries about 7."""
 
 
 def plan_digest(poses_json: Path) -> str:
