@@ -491,6 +491,11 @@ def test_members_added_to_weights_keep_them_and_fit_only_the_new_ones(quick, tmp
     other.with_suffix(".json").write_text(json.dumps(meta))
     wider = fit(out / "dataset", VINConfig(members=2, member_stages=((), (2,))), FitConfig(epochs=1, seed=5), beside=other)
     assert wider.meta["data"]["meshes"] == dict(sorted(({"elsewhere/a.obj": {"category": "x", "split": "train"}} | listed).items()))
+    # a mesh the kept members validated on is not trained on by the added ones, nor the other way round
+    meta["data"]["meshes"] = {k: dict(e, split="val" if e["split"] == "train" else "train") for k, e in listed.items()}
+    other.with_suffix(".json").write_text(json.dumps(meta))
+    with pytest.raises(InputError, match="split of the weights"):
+        fit(out / "dataset", VINConfig(members=2, member_stages=((), (2,))), FitConfig(epochs=1, seed=5), beside=other)
     with pytest.raises(InputError, match="other network sizes"):
         fit(out / "dataset", VINConfig(members=2, hidden=16, member_stages=((), (2,))), FitConfig(epochs=1), beside=w)
     with pytest.raises(InputError, match="must start with the 1 members"):

@@ -381,8 +381,8 @@ def read_datasets(paths) -> dict:
     meshes: dict[str, dict] = {}
     splits: dict[str, tuple[str, Path]] = {}
     captures = []
-    for path, manifest in zip(paths, manifests):
-        if path is not paths[0] and comparable(manifest["settings"], path) != comparable(first["settings"], paths[0]):
+    for i, (path, manifest) in enumerate(zip(paths, manifests)):
+        if i > 0 and comparable(manifest["settings"], path) != comparable(first["settings"], paths[0]):
             raise InputError(f"dataset '{path}' was made with other settings than '{paths[0]}'; roll it out again with the same 'nbvplan train data' options")
         capture = capture_of(manifest["settings"])
         captures.append(capture)

@@ -18,7 +18,7 @@ import numpy as np
 
 from . import __version__
 from .candidates import ShellConfig
-from .dataset import DataConfig, LabelBinning, assign_splits, build_dataset, check_label_target, load_split, read_datasets
+from .dataset import DataConfig, LabelBinning, assign_splits, build_dataset, check_label_target, load_split, mesh_path, read_datasets
 from .errors import InputError
 from .features import FeatureConfig
 from .houses import generate_house, write_mesh
@@ -128,6 +128,13 @@ def _kept(beside: str | Path, cfg: VINConfig, manifest: dict) -> VINBundle:
         raise InputError(f"the ensemble to fit must start with the {kept.config.members} members of '{beside}', deciding their stages, and add at least one")
     if kept.features != FeatureConfig(**manifest["settings"]["data"]["features"]):
         raise InputError(f"weights '{beside}' read other feature settings than the dataset; add members fitted on data made with the same settings")
+    was = {mesh_path(k): e["split"] for k, e in kept.meta.get("data", {}).get("meshes", {}).items()}
+    for key, entry in sorted(manifest["meshes"].items()):
+        if was.get(mesh_path(key), entry["split"]) != entry["split"]:
+            raise InputError(
+                f"mesh '{mesh_path(key)}' is in the {was[mesh_path(key)]} split of the weights '{beside}' but the {entry['split']} split of the dataset; "
+                "roll the data out with the list of meshes those weights were fitted on, so that each keeps its split"
+            )
     return kept
 
 
