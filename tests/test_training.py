@@ -398,8 +398,6 @@ def test_data_of_another_capture_fits_beside_the_noise_free_data(quick, tmp_path
     """A dataset rolled out under depth noise at another scale joins the noise-free one: its meshes
     go by their capture's name beside the same meshes' noise-free data, its labels differ from
     theirs, and the fit records both captures; a mesh in two splits or twice in one capture does not."""
-    import dataclasses as dc
-
     from nbvplan.dataset import DataConfig, mesh_key, mesh_path, read_datasets
     from nbvplan.training import FitConfig
 
@@ -407,7 +405,7 @@ def test_data_of_another_capture_fits_beside_the_noise_free_data(quick, tmp_path
     whole = out / "dataset"
     clean = read_manifest(whole)
     listed = [(k, e["category"], e["split"]) for k, e in sorted(clean["meshes"].items())]
-    scene = dc.replace(QUICK.scene_config(), depth_noise="realsense")
+    scene = dataclasses.replace(QUICK.scene_config(), depth_noise="realsense")
     noisy = tmp_path / "noisy"
     build_dataset(listed, noisy, DataConfig(stages=3, scale_to=1.5), 1, None, scene)
     assert read_manifest(noisy)["settings"]["data"]["scale_to"] == 1.5

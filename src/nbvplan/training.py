@@ -130,9 +130,10 @@ def _kept(beside: str | Path, cfg: VINConfig, manifest: dict) -> VINBundle:
         raise InputError(f"weights '{beside}' read other feature settings than the dataset; add members fitted on data made with the same settings")
     was = {mesh_path(k): e["split"] for k, e in kept.meta.get("data", {}).get("meshes", {}).items()}
     for key, entry in sorted(manifest["meshes"].items()):
-        if was.get(mesh_path(key), entry["split"]) != entry["split"]:
+        path = mesh_path(key)
+        if was.get(path, entry["split"]) != entry["split"]:
             raise InputError(
-                f"mesh '{mesh_path(key)}' is in the {was[mesh_path(key)]} split of the weights '{beside}' but the {entry['split']} split of the dataset; "
+                f"mesh '{path}' is in the {was[path]} split of the weights '{beside}' but the {entry['split']} split of the dataset; "
                 "roll the data out with the list of meshes those weights were fitted on, so that each keeps its split"
             )
     return kept

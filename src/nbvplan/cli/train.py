@@ -16,7 +16,7 @@ from ..parallel import check_backend
 from ..scene import SceneConfig
 from ..training import FitConfig, TrainAllConfig, fit, train_all
 from .app import console, handle_errors, train_app
-from .options import AccuracyChoice, NoiseChoice, RayOpt, choices, positive_length
+from .options import AccuracyChoice, NoiseChoice, RayOpt, choices
 
 EpochsOpt = Annotated[int, typer.Option("--epochs", help="Training epochs.")]
 ValEveryOpt = Annotated[int, typer.Option("--val-every", help="Validate after every this many epochs and after the last (0: after the last only, saving the earlier validation passes; the same weights).")]
@@ -124,7 +124,6 @@ def train_data(
     """
     if workers < 1:
         raise InputError(f"--workers {workers} is not positive; give at least 1")
-    positive_length(scale_to, "--scale-to", "1.5")
     check_backend(workers, ray)
     data = DataConfig(stages=stages, seed=seed, scale_to=scale_to)
     listed = assign_splits(find_meshes_with_categories(meshes), TrainAllConfig.val_every)
