@@ -1,6 +1,7 @@
 """CLI tests: success paths and each bad input gives one line, exit 2, no traceback, nothing written."""
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -194,11 +195,27 @@ def test_bad_weights_on_the_command_line(mesh_file, tmp_path):
         assert r.exit_code == 2 and msg in r.stderr and not (tmp_path / "v.safetensors").exists()
 
 
-def test_plan_takes_the_shipped_realsense_weights_by_name(mesh_file, tmp_path):
-    out = tmp_path / "p"
-    r = runner.invoke(app, ["plan", str(mesh_file), "--weights", "realsense", "--max-views", "3", "--out", str(out), "--depth-noise", "realsense", "--scale-to", "1.5", *SMALL_ARGS])
+def test_vin_takes_the_sensors_shipped_weights_unless_told_otherwise(mesh_file, tmp_path):
+    """Without --weights, VIN plans and evaluates under --depth-noise realsense with the shipped
+    realsense weights (the same plan as naming them), under any other noise model with the default
+    ones; --weights default keeps the default ones under the D435's noise."""
+
+    def plan(name, *opts):
+        out = tmp_path / name
+        r = runner.invoke(app, ["plan", str(mesh_file), "--max-views", "4", "--order", "greedy", "--out", str(out), "--scale-to", "1.5", "--no-html", *opts, *SMALL_ARGS])
+        assert r.exit_code == 0, r.output
+        return Path(json.loads((out / "report.json").read_text())["settings"]["weights"]), (out / "poses.json").read_bytes()
+
+    auto, auto_poses = plan("auto", "--depth-noise", "realsense")
+    named, named_poses = plan("named", "--depth-noise", "realsense", "--weights", "realsense")
+    assert auto == named and auto.name == "vin-realsense.safetensors" and auto_poses == named_poses
+    assert plan("told", "--depth-noise", "realsense", "--weights", "default")[0].name == "vin.safetensors"
+    for noise in ("none", "kinect"):
+        assert plan(noise, "--depth-noise", noise)[0].name == "vin.safetensors"
+    out = tmp_path / "e"
+    r = runner.invoke(app, ["evaluate", str(mesh_file), "--policies", "vin", "--max-views", "3", "--depth-noise", "realsense", "--scale-to", "1.5", "--no-html", "--out", str(out), *SMALL_ARGS])
     assert r.exit_code == 0, r.output
-    assert json.loads((out / "report.json").read_text())["settings"]["weights"].endswith("vin-realsense.safetensors")
+    assert Path(json.loads((out / "evaluate.json").read_text())["settings"]["weights"]).name == "vin-realsense.safetensors"
 
 
 def test_train_data_records_the_captures_noise_and_scale(mesh_file, tmp_path):

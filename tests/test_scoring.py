@@ -182,8 +182,9 @@ def test_scorers_without_ground_truth_read_the_planning_cloud(two_grid_scene):
 
 
 def test_shipped_weights_by_name_and_the_realsense_ones_extend_the_default(tmp_path, monkeypatch):
-    """--weights takes a shipped name where no such file exists; the realsense weights hold the
-    default ones' members bit for bit and two more that decide every stage but the third view."""
+    """--weights takes a shipped name where no such file exists, and none takes the sensor's; the
+    realsense weights hold the default ones' members bit for bit and two more that decide every
+    stage but the third view."""
     import hashlib
     import json
     from pathlib import Path
@@ -194,6 +195,10 @@ def test_shipped_weights_by_name_and_the_realsense_ones_extend_the_default(tmp_p
     assert resolve_weights(None) == default_weights() and resolve_weights("default") == default_weights()
     sense = resolve_weights("realsense")
     assert sense == default_weights("realsense") and sense.name == SHIPPED_WEIGHTS["realsense"]
+    # None takes the sensor's weights: the D435's noise model its own, any other the default ones
+    assert resolve_weights(None, "realsense") == sense and resolve_weights("default", "realsense") == default_weights()
+    assert resolve_weights(None, "kinect") == resolve_weights(None, "none") == default_weights()
+    assert make_scorer("vin", depth_noise="realsense").weights == sense
     cfg = check_weights(sense)[0]
     assert cfg.members == 6 and [list(s) for s in cfg.member_stages] == [[], [], [2], [2], [], []]
     meta = json.loads(sense.with_suffix(".json").read_text())

@@ -110,6 +110,35 @@ def test_next_without_scene_metadata_uses_the_clouds_box(house_file, tmp_path):
     assert np.isclose(np.linalg.norm(np.array(d["next"]["position"]) - [0, 0, 2]), 9 * np.array([1.5, 2.0, 2.5])).any()
 
 
+def test_next_takes_the_weights_of_the_sensor_the_frames_record(house_file, tmp_path):
+    """Frames captured through the D435's noise model are scored with the realsense weights, and
+    the loop flies the views plan chooses under that noise; frames without nbvplan's record (a real
+    sensor's) and --weights default are scored with the default ones."""
+    sensor = [*SMALL, "--scale-to", "3", "--depth-noise", "realsense"]
+    frames = tmp_path / "frames"
+    assert runner.invoke(app, ["capture", str(house_file), "--base-views", "--out", str(frames), *sensor]).exit_code == 0
+    for _ in range(2):
+        r = runner.invoke(app, ["next", str(frames), "--json"])
+        assert r.exit_code == 0, r.output
+        doc = json.loads(r.stdout.strip())
+        assert Path(doc["weights"]).name == "vin-realsense.safetensors"
+        (tmp_path / "next.json").write_text(r.stdout)
+        assert runner.invoke(app, ["capture", str(house_file), "--pose", str(tmp_path / "next.json"), "--out", str(frames), *sensor]).exit_code == 0
+    r = runner.invoke(app, ["plan", str(house_file), "--max-views", "4", "--order", "greedy", "--quiet", "--no-html", "--out", str(tmp_path / "p"), *sensor])
+    assert r.exit_code == 0, r.output
+    planned = [np.array(v["camera_to_world"]) for v in _poses(tmp_path / "p")]
+    flown = [np.array(f["transform_matrix"]) @ np.diag([1.0, -1, -1, 1]) for f in json.loads((frames / "transforms.json").read_text())["frames"]]
+    assert len(flown) == 4 and all(np.array_equal(a, b) for a, b in zip(planned, flown))
+    r = runner.invoke(app, ["next", str(frames), "--json", "--weights", "default"])
+    assert r.exit_code == 0 and Path(json.loads(r.stdout.strip())["weights"]).name == "vin.safetensors"
+    doc = json.loads((frames / "transforms.json").read_text())
+    del doc["nbvplan"]  # as a real capture would be: no record of the sensor
+    (frames / "transforms.json").write_text(json.dumps(doc))
+    r = runner.invoke(app, ["next", str(frames), "--json", "--fly", "recon"])
+    assert r.exit_code == 0, r.output
+    assert Path(json.loads(r.stdout.strip())["weights"]).name == "vin.safetensors"
+
+
 def test_capture_refuses_bad_input(house_file, tmp_path):
     r = runner.invoke(app, ["capture", str(house_file), "--out", str(tmp_path / "f")])
     assert r.exit_code == 2 and "--pose" in r.output

@@ -38,7 +38,7 @@ class EvaluateConfig:
     mesh: MeshOptions = field(default_factory=MeshOptions)
     scene: SceneConfig = field(default_factory=SceneConfig)
     weights: str | None = None
-    """VIN weights file (None: the shipped ones)."""
+    """VIN weights file (None: the shipped ones for ``scene.depth_noise``, the sensor's noise model)."""
     time_budgets: tuple[float, ...] = ()
     """A time-budget sweep (seconds; the paper's Fig. 5): each plan runs until no candidate is
     reachable, with no cap on the number of views. Empty: plans of ``max_views`` views."""
@@ -91,17 +91,18 @@ def parse_policies(text: str) -> tuple[str, ...]:
 _SCORERS: dict = {}
 
 
-def _weights_digest(weights: str | None) -> bytes:
-    """Digest of VIN's weights file and the JSON beside it (the shipped ones for None)."""
-    path = resolve_weights(weights)
+def _weights_digest(weights: str | None, depth_noise: str = "none") -> bytes:
+    """Digest of VIN's weights file and the JSON beside it (None: the shipped ones for the sensor's
+    noise model ``depth_noise``)."""
+    path = resolve_weights(weights, depth_noise)
     return _file_digest(path) + _file_digest(path.with_suffix(".json"))
 
 
-def _scorer(policy: str, weights: str | None):
+def _scorer(policy: str, weights: str | None, depth_noise: str = "none"):
     """One scorer per policy and process (VIN's weights load once per worker, again if their files change)."""
-    key = (policy, weights, _weights_digest(weights) if policy == "vin" else None)
+    key = (policy, weights, depth_noise, _weights_digest(weights, depth_noise) if policy == "vin" else None)
     if key not in _SCORERS:
-        _SCORERS[key] = make_scorer(policy, weights=weights)
+        _SCORERS[key] = make_scorer(policy, weights=weights, depth_noise=depth_noise)
     return _SCORERS[key]
 
 
@@ -139,7 +140,7 @@ def evaluate_mesh(task: tuple[str, str, EvaluateConfig]) -> dict:
     runs = []
     for seed, policy, (label, budget) in ((sd, po, bu) for sd in config.seeds for po in config.policies for bu in _budget_runs(config)):
         t = time.perf_counter()
-        result = plan(scene, _scorer(policy, config.weights), views, seed, budget=budget)
+        result = plan(scene, _scorer(policy, config.weights, config.scene.depth_noise), views, seed, budget=budget)
         run = run_record(path, mesh, category, policy, seed, result, time.perf_counter() - t)
         if label is not None:
             if result.tour_length is not None:  # flown as the plan's tour
@@ -214,8 +215,8 @@ def evaluate(
     meshes = find_meshes_with_categories(paths, categories)
     weights_digest = None
     if "vin" in config.policies:  # bad weights fail before any work
-        _scorer("vin", config.weights)
-        weights_digest = _weights_digest(config.weights)
+        _scorer("vin", config.weights, config.scene.depth_noise)
+        weights_digest = _weights_digest(config.weights, config.scene.depth_noise)
     store = Path(store) if store is not None else None
     if store is not None:
         store.mkdir(parents=True, exist_ok=True)

@@ -36,7 +36,8 @@ class PlanConfig:
     mesh: MeshOptions = field(default_factory=MeshOptions)
     scene: SceneConfig = field(default_factory=SceneConfig)
     weights: str | None = None
-    """VIN weights file (None: the shipped ones)."""
+    """VIN weights file (None: the shipped ones for the sensor's noise model, see
+    :func:`nbvplan.scoring.vin.resolve_weights`)."""
     budget: Budget = field(default_factory=Budget)
     """Time, distance and clearance limits and the selection rule."""
     candidates_file: str | None = None
@@ -79,7 +80,7 @@ def run_plan(
 ) -> PlanOutcome:
     """Plan ``config.max_views`` views over ``mesh`` with ``config.policy`` (or a ready ``scorer``)."""
     t0 = time.perf_counter()
-    scorer = scorer or make_scorer(config.policy, weights=config.weights)
+    scorer = scorer or make_scorer(config.policy, weights=config.weights, depth_noise=config.scene.depth_noise)
     scene = scene or build_scene(mesh, config)
     check_max_views(config.max_views, len(scene.candidates))
     t1 = time.perf_counter()

@@ -71,7 +71,8 @@ class NextConfig:
 
     policy: str = "vin"
     weights: str | None = None
-    """VIN weights file (None: the shipped ones)."""
+    """VIN weights file (None: the shipped ones for the sensor's noise model, see
+    :func:`nbvplan.scoring.vin.resolve_weights`)."""
     top: int = 5
     """How many candidates the ranking lists."""
     seed: int = 0
@@ -257,7 +258,7 @@ def next_view(fs: FrameSet, config: NextConfig = NextConfig(), scorer=None, cach
 
     ``cache``: where the fused state of earlier calls is read from and kept for its
     :meth:`~nbvplan.fusion_cache.FusionCache.save` (None: everything is fused here)."""
-    scorer = scorer or make_scorer(config.policy, weights=config.weights)
+    scorer = scorer or make_scorer(config.policy, weights=config.weights, depth_noise=fs.simulated_noise)
     if scorer.needs_ground_truth:
         raise InputError(f"policy '{scorer.name}' needs the true mesh, which next does not have; use vin, coverage, random or uniform")
     if config.top < 1:
@@ -453,6 +454,7 @@ def next_document(nv: NextView, fs: FrameSet, config: NextConfig) -> dict:
         "source": str(fs.source),
         "format": fs.format or None,
         "policy": config.policy,
+        "weights": config.weights,
         "done": nv.done,
         "stop_reason": nv.stop_reason or None,
         "points": len(nv.recon),

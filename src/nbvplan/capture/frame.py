@@ -148,6 +148,14 @@ class FrameSet:
         return len(self.frames)
 
     @property
+    def simulated_noise(self) -> str:
+        """The noise model of the simulated sensor that captured the frames, as nbvplan recorded it
+        (``none``, ``kinect`` or ``realsense``); ``none`` for frames nbvplan did not write."""
+        scene = self.meta.get("scene")
+        noise = scene.get("depth_noise") if isinstance(scene, dict) else None
+        return noise if isinstance(noise, str) else "none"
+
+    @property
     def positions(self) -> np.ndarray:
         """(F, 3) float64 camera centres, metres."""
         return np.stack([f.pose[:3, 3] for f in self.frames])

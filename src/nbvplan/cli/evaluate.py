@@ -78,7 +78,7 @@ def evaluate(
     seed_list = parse_numbers(seeds, "--seeds", int)
     check_max_views(max_views, scene_config.candidate_count)
     if "vin" in names:
-        weights = make_scorer("vin", weights=weights).weights  # bad weights fail before any work
+        weights = make_scorer("vin", weights=weights, depth_noise=scene_config.depth_noise).weights  # bad weights fail before any work
     sweep = parse_numbers(time_budgets, "--time-budgets") if time_budgets else ()
     clear = parse_numbers(clearances, "--clearances")
     selects = tuple(x.strip() for x in select.split(",") if x.strip())

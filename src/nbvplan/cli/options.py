@@ -267,7 +267,7 @@ read_options = option_group(READ_OPTIONS, _read_options, "read_options")
 
 # -------------------------------------------------------------------------- single options
 
-WeightsOpt = Annotated[Optional[Path], typer.Option("--weights", help="VIN weights: a .safetensors file with its .json, or shipped ones by name: default (noise-free views), realsense (for noisy depth-sensor captures of objects within its range).", show_default=False)]
+WeightsOpt = Annotated[Optional[Path], typer.Option("--weights", help="VIN weights: a .safetensors file with its .json, or shipped ones by name: default (noise-free views), realsense (for noisy depth-sensor captures of objects within its range) [default: realsense with --depth-noise realsense or frames captured with it, else default].", show_default=False)]
 WorkersOpt = Annotated[int, typer.Option("--workers", help="Meshes run in this many parallel processes.")]
 RayOpt = Annotated[Optional[str], typer.Option("--ray", help="Run the meshes on Ray: local (a private instance), auto, or a cluster address (needs nbvplan[ray]).")]
 ForceOpt = Annotated[bool, typer.Option("--force", help="Overwrite results already in --out.")]

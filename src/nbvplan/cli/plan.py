@@ -89,7 +89,7 @@ def plan(
     if save_frames_to is not None:
         check_output_dir(save_frames_to, FRAME_OUTPUTS, force, "--save-frames")
     name = policy.value
-    scorer = make_scorer(name, weights=weights)  # an unknown policy or bad weights fail before any work
+    scorer = make_scorer(name, weights=weights, depth_noise=scene_config.depth_noise)  # an unknown policy or bad weights fail before any work
     config = PlanConfig(
         policy=name, max_views=max_views, seed=seed, mesh=mesh_options, scene=scene_config,
         weights=str(scorer.weights) if name == "vin" else None, budget=budget,

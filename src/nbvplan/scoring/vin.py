@@ -16,6 +16,11 @@ SHIPPED_WEIGHTS = {"default": "vin.safetensors", "realsense": "vin-realsense.saf
 views) and ``realsense`` (those four members and two more fitted on views through the RealSense
 D435's noise model, for a depth sensor's noisy captures of objects within its range)."""
 
+SENSOR_WEIGHTS = {"realsense": "realsense"}
+"""The shipped weights VIN takes when none are named, by the sensor's noise model (``--depth-noise``
+of a simulated scene, or the one a frames folder nbvplan wrote records): a model not listed (no
+noise, ``kinect``, a real sensor's captures) takes ``default``."""
+
 
 def default_weights(name: str = "default") -> Path:
     """The shipped weights of ``name`` (:data:`SHIPPED_WEIGHTS`): inside the installed package, or
@@ -28,11 +33,12 @@ def default_weights(name: str = "default") -> Path:
     return here / "weights" / file
 
 
-def resolve_weights(weights: str | Path | None) -> Path:
+def resolve_weights(weights: str | Path | None, depth_noise: str = "none") -> Path:
     """The weights file ``--weights`` names: a path, or where it is no file, a shipped name
-    (:data:`SHIPPED_WEIGHTS`); None: the default weights."""
+    (:data:`SHIPPED_WEIGHTS`); None: the shipped weights for the sensor whose noise model is
+    ``depth_noise`` (:data:`SENSOR_WEIGHTS`)."""
     if weights is None:
-        return default_weights()
+        return default_weights(SENSOR_WEIGHTS.get(depth_noise, "default"))
     path = Path(weights)
     if not path.exists() and str(weights) in SHIPPED_WEIGHTS:
         return default_weights(str(weights))
@@ -43,7 +49,8 @@ class VINScorer(Scorer):
     """Expected rank of VIN's CORAL output for every candidate (higher: larger predicted improvement).
 
     ``weights``: a ``.safetensors`` file with its ``.json`` beside it, or a name of
-    :data:`SHIPPED_WEIGHTS` (default: the shipped ``default`` ones).
+    :data:`SHIPPED_WEIGHTS`; None: the shipped ones for ``depth_noise``, the sensor's noise model
+    (:func:`resolve_weights`).
     The features are computed with the compiled kernels and the network runs in NumPy
     (:class:`~nbvplan.inference.NumpyVIN`): a step's few hundred candidates are milliseconds of
     arithmetic, and planning never imports torch. Training runs the same network in torch.
@@ -51,8 +58,8 @@ class VINScorer(Scorer):
 
     name = "vin"
 
-    def __init__(self, weights: str | Path | None = None) -> None:
-        self.weights = resolve_weights(weights)
+    def __init__(self, weights: str | Path | None = None, depth_noise: str = "none") -> None:
+        self.weights = resolve_weights(weights, depth_noise)
         check_weights(self.weights)  # a missing or mismatched file is refused here, before any heavy work
         self._bundle = None
 
