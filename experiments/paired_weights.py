@@ -29,7 +29,7 @@ def plans(run: Path, policy: str) -> dict[tuple, list[float]]:
         if r["policy"] != policy:
             continue
         budget = r.get("budget")
-        key = (r["mesh"], r["seed"], None if budget is None else (budget["time_s"], budget["clearance_m"], budget["select"]))
+        key = (r["mesh"], r["seed"], None if budget is None else (budget["time_s"], budget["clearance_m"], budget["select"], budget.get("mode", "leg")))
         out[key] = [float(s["chamfer_cm"]) for s in r["steps"]]
     return out
 
@@ -58,7 +58,9 @@ def main() -> None:
         raise SystemExit(f"error: the runs hold {len(pa)} and {len(pb)} plans, {len(keys)} in common; run the same meshes and seeds")
     if keys[0][2] is not None:
         label = "budget (s)"
-        rows = [(f"{budget[0]:g}", [k for k in keys if k[2] == budget], -1) for budget in sorted({k[2] for k in keys})]
+        modes = {k[2][3] for k in keys}
+        rows = [(f"{budget[0]:g}" + (f" ({budget[3]})" if len(modes) > 1 else ""), [k for k in keys if k[2] == budget], -1)
+                for budget in sorted({k[2] for k in keys}, key=lambda b: (b[3], b[:3]))]
     else:
         label = "views"
         rows = [(str(v), keys, v - 1) for v in (int(v) for v in args.views.split(","))]
