@@ -73,3 +73,20 @@ def test_paired_comparison_refuses_runs_of_other_plans(runs, monkeypatch):
     monkeypatch.setattr(sys, "argv", ["paired_weights.py", str(runs["s0"]), str(runs["both"])])
     with pytest.raises(SystemExit, match="in common"):
         mod.main()
+
+
+def test_paired_comparison_tells_the_budget_modes_apart(runs, capsys, monkeypatch):
+    """In a sweep of leg and tour budgets each (mesh, seed, budget, mode) is its own plan, and the
+    table has a row per budget and mode, each pairing that mode's plans only."""
+    root = runs["both"].parent
+    doc = evaluate([root / "m"], EvaluateConfig(policies=("coverage",), seeds=(0,), time_budgets=(4.0,), budget_modes=("leg", "tour"), scene=SMALL), workers=1)
+    out = root / "sweep"
+    out.mkdir()
+    (out / "evaluate.json").write_text(json.dumps(doc))
+    mod = benchmark_module("paired_weights")
+    p = mod.plans(out, "coverage")
+    assert len(p) == 4 and {k[2][3] for k in p} == {"leg", "tour"}
+    monkeypatch.setattr(sys, "argv", ["paired_weights.py", str(out), str(out), "--policy", "coverage"])
+    mod.main()
+    rows = [line for line in capsys.readouterr().out.splitlines() if line.startswith("| 4 (")]
+    assert [r.split(" | ")[0:2] for r in rows] == [["| 4 (leg)", "2"], ["| 4 (tour)", "2"]]
