@@ -73,7 +73,7 @@ def next_cmd(
     if budget.mode == "tour":
         raise InputError("--budget-mode tour is for plans flown as a tour; a survey in progress flies leg by leg: leave it out")
     name = policy.value
-    scorer = make_scorer(name, weights=weights)  # an unknown policy or bad weights fail before the frames are read
+    scorer = make_scorer(name, weights=weights) if weights is not None else None  # bad weights fail before the frames are read
     c = None
     if center is not None:
         c = parse_numbers(center, "--center")
@@ -95,8 +95,7 @@ def next_cmd(
     if cloud is not None:
         check_creatable(cloud.parent, "--cloud")
     fs = read_frames(frames, replace(read_options, cache=not no_cache))
-    if name == "vin" and weights is None:  # the shipped weights for the sensor the frames record
-        scorer = make_scorer(name, depth_noise=fs.simulated_noise)
+    scorer = scorer or make_scorer(name, depth_noise=fs.simulated_noise)  # VIN: the shipped weights for the sensor the frames record
     cands = None
     if candidates_file is not None:
         centre = c if c is not None else cloud_center(fs)  # the default look-at of entries without one
