@@ -255,7 +255,7 @@ def test_roi_and_named_up_in_the_cli(frames, tmp_path):
     assert d["world_frame"]["method"] == "given" and d["world_frame"]["ground"]["offset_m"] == pytest.approx(0.0, abs=0.02)
     r = runner.invoke(app, ["next", *map(str, args)])  # --up auto by default: the same ground, the block found by itself
     d = json.loads(r.stdout.strip())
-    assert d["world_frame"]["method"] == "cameras + floor plane" and d["object"]["method"] == "look-at part"
+    assert d["world_frame"]["method"] == "image rows + ground plane" and d["object"]["method"] == "look-at part"
     assert np.allclose(d["world_frame"]["up"], [0, 0, 1], atol=0.01)
     assert np.allclose(d["object"]["center"], [0, 0, 0.75], atol=0.15) and 1.0 < d["object"]["radius_m"] < 2.0
     code, out = _cli([*args, "--roi", "1,1,1,0,0,0"])

@@ -13,7 +13,7 @@ from nbvplan.errors import InputError
 from nbvplan.survey import NextConfig, next_document, next_view
 from nbvplan.world_frame import world_frame
 
-from .conftest import box_mesh, merge
+from .conftest import box_mesh, merge, rock
 
 K = Intrinsics.from_fov(48, 36, 60.0)
 
@@ -61,22 +61,100 @@ def test_estimated_up_is_within_2_degrees_with_cameras_tilted_up_to_20(seed):
     wf = world_frame(_turned(fs, q), "auto")
     truth = q @ [0.0, 0.0, 1.0]
     assert np.degrees(np.arccos(np.clip(wf.up @ truth, -1, 1))) < 2.0
-    assert wf.method == "cameras + floor plane" and wf.ground is not None
+    assert wf.method in ("image rows + ground plane", "ground plane") and wf.ground is not None
     assert abs(wf.ground.offset - (q @ [0, 0, 0]) @ truth) < 0.05  # the ground is z = 0
 
 
-def test_cameras_alone_give_a_rough_up_and_one_frame_without_a_plane_asks_for_up():
+def test_cameras_alone_give_up_and_one_frame_without_a_plane_asks_for_up():
     fs = _capture(3, tilt_deg=5.0, ground=False, views=6)
     wf = world_frame(fs, "auto")
-    assert wf.up @ [0, 0, 1] > np.cos(np.radians(25.0))  # cameras look down at ~20 deg: only roughly level
-    one = FrameSet(fs.frames[:1], fs.source)
-    wf1 = None
-    try:
-        wf1 = world_frame(one, "auto")
-    except InputError as exc:
-        assert "--up" in str(exc)
-    if wf1 is not None:  # a flat box top may still give a plane; then it must be level
-        assert wf1.method == "cameras + floor plane" and wf1.up @ [0, 0, 1] > np.cos(np.radians(2.0))
+    assert wf.up @ [0, 0, 1] > np.cos(np.radians(5.0))  # the image rows of 6 cameras around: rolls under 3 deg
+    sensor = SimulatedSensor(rock(2))  # one frame of a rock: no plane, and one camera's rows leave its pitch open
+    one = FrameSet([sensor.render(look_at([3.0, -1.0, 2.0], [0.0, 0.0, 0.4]), K_DRONE)], Path("one"))
+    with pytest.raises(InputError, match=r"do not determine up \(one frame\).*give --up"):
+        world_frame(one, "auto")
+
+
+def _camera(heading_deg: float, pitch_deg: float, roll_deg: float, target, distance: float) -> np.ndarray:
+    """A camera ``distance`` from ``target`` facing ``heading_deg`` (from +x), pitched down and rolled (Z up)."""
+    h, p = np.radians(heading_deg), np.radians(pitch_deg)
+    forward = np.array([np.cos(h) * np.cos(p), np.sin(h) * np.cos(p), -np.sin(p)])
+    pose = look_at(np.asarray(target, float) - distance * forward, np.asarray(target, float))
+    c, s = np.cos(np.radians(roll_deg)), np.sin(np.radians(roll_deg))
+    pose[:3, :3] = pose[:3, :3] @ np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])  # about the optical axis
+    return pose
+
+
+K_DRONE = Intrinsics.from_fov(96, 72, 60.0)
+
+
+def _drone_capture(seed: int, views: int, apart_deg: float, roll_deg: float, ground: bool) -> tuple[FrameSet, np.ndarray]:
+    """Cameras pitched 10 to 80 degrees down at a small building, facing directions ``apart_deg``
+    apart, each rolled by up to ``roll_deg`` either way, in a randomly rotated world; and the true up."""
+    rng = np.random.default_rng(seed)
+    parts = [box_mesh((-1.5, -1.0, 0), (1.5, 1.0, 2.0)), box_mesh((2.0, 1.0, 0), (2.6, 1.6, 0.8))]
+    if ground:
+        parts.append(box_mesh((-40, -40, -0.1), (40, 40, 0.0)))
+    sensor = SimulatedSensor(merge(*parts))
+    start = rng.uniform(0, 360)
+    frames = []
+    for i in range(views):
+        pose = _camera(start + i * apart_deg, rng.uniform(10, 80), rng.uniform(-roll_deg, roll_deg), (0.0, 0.0, 1.0), 7.0)
+        frames.append(sensor.render(pose, K_DRONE))
+    q = _rotation(rng)
+    return _turned(FrameSet(frames, source=Path(f"drone{seed}")), q), q @ [0.0, 0.0, 1.0]
+
+
+def _error_deg(up, truth) -> float:
+    return float(np.degrees(np.arccos(np.clip(np.asarray(up) @ truth, -1, 1))))
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_up_from_pitched_rolled_cameras_with_the_ground_in_view_is_within_3_degrees(seed):
+    fs, truth = _drone_capture(seed, views=3 + seed % 3, apart_deg=30.0 + 10 * seed, roll_deg=5.0, ground=True)
+    wf = world_frame(fs, "auto")
+    assert _error_deg(wf.up, truth) < 3.0
+    assert wf.method.endswith("ground plane") and wf.ground is not None and abs(wf.ground.height(np.zeros(3))) < 0.1
+    assert wf.uncertainty["roll_spread_deg"] is not None and wf.uncertainty["cue_angle_deg"] is not None
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_up_from_pitched_cameras_without_ground_facing_30_degrees_apart_is_within_3_degrees(seed):
+    fs, truth = _drone_capture(10 + seed, views=4, apart_deg=30.0 + 5 * seed, roll_deg=2.0, ground=False)
+    wf = world_frame(fs, "auto")
+    assert _error_deg(wf.up, truth) < 3.0 and wf.method == "image rows"
+    assert _error_deg(wf.up, truth) < 3.0 * wf.uncertainty["sigma_deg"]
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_two_level_drone_views_10_degrees_apart_give_up_within_2_degrees(seed):
+    fs, truth = _drone_capture(20 + seed, views=2, apart_deg=10.0, roll_deg=0.0, ground=seed == 0)
+    wf = world_frame(fs, "auto")
+    assert _error_deg(wf.up, truth) < 2.0
+    assert wf.uncertainty["roll_spread_deg"] is None and wf.uncertainty["roll_assumed_deg"] == 0.5  # two cameras: nothing to measure
+
+
+def test_two_nearly_parallel_rolled_views_without_ground_ask_for_up_and_say_how_unsure():
+    fs, _ = _drone_capture(30, views=2, apart_deg=1.0, roll_deg=2.0, ground=False)
+    with pytest.raises(InputError, match=r"\(uncertainty \d+ deg, over 10: the cameras face one way or roll\).*give --up"):
+        world_frame(fs, "auto")
+
+
+def test_the_rows_uncertainty_covers_the_error_it_states():
+    """Over many random captures with rolls as assumed (or measured), the error lies within 3 stated sigmas."""
+    from nbvplan.world_frame import ROLL_SIGMA_DEG, up_from_rows
+
+    rng = np.random.default_rng(0)
+    covered = []
+    for trial in range(400):
+        views = 2 + trial % 5
+        roll = ROLL_SIGMA_DEG if views < 3 else rng.uniform(0.5, 3.0)  # two cameras: the roll assumed
+        heads = rng.uniform(0, 360) + np.sort(rng.uniform(0, 120, size=views))
+        rot = np.stack([_camera(h, rng.uniform(10, 80), rng.normal(0, roll), (0, 0, 0), 5.0)[:3, :3] for h in heads])
+        est = up_from_rows(rot)
+        if np.isfinite(est.sigma_deg):
+            covered.append(_error_deg(est.up, [0, 0, 1.0]) <= 3 * est.sigma_deg)
+    assert np.mean(covered) > 0.95
 
 
 @pytest.mark.parametrize("policy", ["coverage", "vin"])

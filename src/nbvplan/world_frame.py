@@ -7,13 +7,20 @@ frame, Z up (its one convention), and writes every output pose back in the input
 ``--up`` names the input's up axis (``x``, ``-x``, ``y``, ``-y``, ``z``, ``-z``: a fixed turn of
 that axis onto +Z, the same as ``plan --up y`` for ``y``) or ``auto``, which estimates it:
 
-1. **Cameras.** People and drones hold cameras roughly upright, so the mean image-down axis of
-   the cameras (their +y, OpenCV) points roughly down. Its length (1 when all cameras agree) says
-   how much to trust it.
-2. **Floor.** Among surface samples whose normals lie within :data:`PLANE_MAX_ANGLE_DEG` of that
-   estimate, RANSAC (seeded: the same capture gives the same plane) finds the dominant plane; when it holds enough of the samples, its normal (turned to agree with
-   the cameras) is the up vector, and the plane below the cameras is the ground.
-3. Where neither works (one frame and no plane; cameras that disagree) it says so and asks for ``--up``.
+1. **Image rows.** Gimbals and people hold cameras with little roll, so each camera's image x axis
+   (OpenCV: right) is horizontal, and up is the direction orthogonal to all of them (least
+   squares, :func:`up_from_rows`), however far the cameras are pitched. Its uncertainty (one
+   standard deviation) follows from how far apart the cameras face and their roll: the measured
+   spread with 3 cameras or more, else :data:`ROLL_SIGMA_DEG` assumed.
+2. **Ground.** Among surface samples whose normals lie within three standard deviations of that
+   estimate (at least :data:`PLANE_MIN_WINDOW_DEG`), RANSAC (seeded: the same capture gives the
+   same plane) finds the level planes; the lowest large one with every camera above it is the
+   ground or floor, and its normal is the up vector. The angle between the two cues is reported.
+3. **Image-down axes**, only where the rows do not determine up (one camera, or all facing one
+   way: an uncertainty over :data:`UP_MAX_SIGMA_DEG`): their mean points roughly down (off by the
+   cameras' pitch), and a ground plane within :data:`PLANE_MAX_ANGLE_DEG` of it or of the rows'
+   weak estimate that leaves every camera's roll within :data:`ROLL_MAX_DEG` gives up; without
+   one, ``--up`` is asked for.
 4. The estimate is rounded to :data:`UP_STEP_DEG` in the first camera's axes (:func:`snap_up`), so
    that a survey's level frame stays the same, to the bit, while frames that add nothing new to
    it arrive, and the state of the earlier frames can be reused (:mod:`nbvplan.fusion_cache`).
@@ -40,11 +47,31 @@ UP_CHOICES = ("auto", "z", "-z", "y", "-y", "x", "-x")
 PLANE_MAX_ANGLE_DEG = 30.0
 """A floor plane is looked for among surfaces within this angle of the cameras' up estimate."""
 MIN_PLANE_SHARE = 0.05
-"""A plane must hold this share of the (near-horizontal) surface samples to refine the up vector."""
+"""A plane must hold this share of all the surface samples to be a floor or the ground (a few
+low wall tops and steps are not)."""
 MAX_PLANE_SAMPLES = 8000
 """RANSAC runs on at most this many near-horizontal surface samples (evenly picked)."""
-MIN_CAMERA_AGREEMENT = 0.5
-"""Without a plane, the cameras' mean down axis must be at least this long (1: all agree)."""
+ROLL_SIGMA_DEG = 0.5
+"""The roll the image-rows estimate assumes, degrees (one standard deviation: a gimbal, or a camera
+held level), where fewer than 3 cameras leave none to measure; with more, the measured spread where larger."""
+ROLL_MAX_DEG = 10.0
+"""Where the image rows do not determine up, a ground plane is taken only if it leaves every
+camera's roll within this (or three times the measured roll spread, where larger): a hand-held
+camera's roll (the real room of docs/real-captures.md: 5 to 9 degrees), not a sideways roof's."""
+UP_MAX_SIGMA_DEG = 10.0
+"""Past this uncertainty (one standard deviation, degrees) the image rows do not determine up: the
+image-down axes and a ground plane must, or ``--up`` is asked for."""
+UP_WARN_SIGMA_DEG = 5.0
+"""Without a ground plane, an uncertainty past this is stated as a warning."""
+PLANE_MIN_WINDOW_DEG = 5.0
+"""A ground plane is looked for within three standard deviations of the image rows' estimate, and at least this."""
+MAX_BELOW_SHARE = 0.02
+"""A ground or floor plane has at most this share of the surface samples below it."""
+CUE_MAX_CHI2 = 9.0
+"""A plane is the ground only where its normal lies within 3 standard deviations (squared
+Mahalanobis distance, both cues' uncertainties) of the image rows' estimate: a roof is not."""
+PLANE_SIGMA_DEG = 1.0
+"""The uncertainty stated for up from a ground plane, degrees (a plane fitted to thousands of samples; the ground's own slope dominates)."""
 UP_STEP_DEG = 0.25
 """An estimated up vector is rounded to this step of tilt about each of two axes of the first camera."""
 
@@ -88,6 +115,11 @@ class WorldFrame:
     ground: Plane | None = None
     """The ground or floor plane below the cameras (input frame), when one was found."""
     notes: list[str] = field(default_factory=list)
+    uncertainty: dict | None = None
+    """``--up auto``: ``sigma_deg`` (one standard deviation of the estimate's error, degrees),
+    ``rows_sigma_deg`` (of the image rows alone), ``roll_assumed_deg``, ``roll_spread_deg`` (None
+    below 3 cameras) and ``cue_angle_deg`` (between the rows' or image-down estimate and the ground
+    plane; None without a plane)."""
 
     @property
     def identity(self) -> bool:
@@ -128,7 +160,7 @@ class WorldFrame:
     def describe(self) -> dict:
         """What the JSON and the report state about the frame."""
         return {
-            "up": self.up, "method": self.method,
+            "up": self.up, "method": self.method, "uncertainty": self.uncertainty,
             "ground": None if self.ground is None else {"normal": self.ground.normal, "offset_m": self.ground.offset, "inliers": self.ground.inliers},
         }
 
@@ -198,55 +230,178 @@ def surface_samples(fs: FrameSet, stride: int = 4, normals: bool = True) -> tupl
     return np.concatenate(pts), np.concatenate(nrm) if normals else None
 
 
-def _level_planes(points: np.ndarray, normals: np.ndarray, up: np.ndarray) -> list[Plane]:
-    """Planes within :data:`PLANE_MAX_ANGLE_DEG` of ``up`` holding enough of the near-horizontal
-    samples, largest first, normals turned to agree with ``up``."""
+def _level_planes(points: np.ndarray, normals: np.ndarray, up: np.ndarray, window_deg: float = PLANE_MAX_ANGLE_DEG) -> list[Plane]:
+    """Planes within ``window_deg`` of ``up`` holding enough of the samples whose normals lie
+    within it, largest first, normals turned to agree with ``up``."""
     if len(points) < 50:
         return []
-    cos_max = np.cos(np.radians(PLANE_MAX_ANGLE_DEG))
+    cos_max = np.cos(np.radians(window_deg))
     flat = np.flatnonzero(np.abs(normals @ up) >= cos_max)
     if len(flat) < 50:
         return []
+    share = len(flat) / min(len(flat), MAX_PLANE_SAMPLES)  # samples each picked one stands for
     flat = flat[np.linspace(0, len(flat) - 1, min(len(flat), MAX_PLANE_SAMPLES)).astype(np.int64)]
     lo, hi = bounds(points)
     threshold = max(float(np.linalg.norm(hi - lo)) / 300.0, 1e-4)
     out = []
     for n, off, mask in _planes(points[flat], threshold):
-        if abs(n @ up) >= cos_max and mask.sum() >= MIN_PLANE_SHARE * len(flat):
+        if abs(n @ up) >= cos_max and mask.sum() * share >= MIN_PLANE_SHARE * len(points):
             s = 1.0 if n @ up > 0 else -1.0
-            out.append(Plane(s * n, s * off, int(mask.sum())))
+            out.append(Plane(s * n, s * off, int(round(mask.sum() * share))))
     return sorted(out, key=lambda p: -p.inliers)
 
 
-def _ground(planes: list[Plane], up: np.ndarray, cameras: np.ndarray) -> Plane | None:
-    """The lowest plane parallel to ``up`` (within 5 degrees) with every camera above it: the floor, not a table top."""
-    below = [p for p in planes if p.normal @ up >= np.cos(np.radians(5.0)) and np.all(p.height(cameras) > 0)]
-    return min(below, key=lambda p: p.offset) if below else None
+def _ground(planes: list[Plane], up: np.ndarray, cameras: np.ndarray, points: np.ndarray, window_deg: float = 5.0) -> Plane | None:
+    """The lowest plane within ``window_deg`` of ``up`` with every camera above it and at most
+    :data:`MAX_BELOW_SHARE` of the surface samples ``points`` ``(N, 3)`` below it: the ground or
+    floor, not a table top or a flat roof (among planes as large as a tenth of the largest)."""
+    lo, hi = bounds(points) if len(points) else (np.zeros(3), np.ones(3))
+    tol = max(float(np.linalg.norm(hi - lo)) / 100.0, 1e-3)
+    below = [p for p in planes if p.normal @ up >= np.cos(np.radians(window_deg)) and np.all(p.height(cameras) > 0)
+             and np.mean(p.height(points) < -tol) <= MAX_BELOW_SHARE]
+    if not below:
+        return None
+    big = max(p.inliers for p in below)
+    return min((p for p in below if p.inliers >= 0.1 * big), key=lambda p: p.offset)
+
+
+@dataclass(frozen=True)
+class RowsEstimate:
+    """Up from the horizontality of the cameras' image rows (:func:`up_from_rows`)."""
+
+    up: np.ndarray | None
+    """(3,) float64 unit up vector, input frame (None: one camera, no estimate)."""
+    sigma_deg: float
+    """One standard deviation of its error, degrees, for the roll :attr:`roll_deg` (inf: not determined)."""
+    roll_deg: float
+    """The camera roll the uncertainty assumes, degrees: the 95 % upper bound of the roll that the
+    measured spread allows (3 cameras or more), at least :data:`ROLL_SIGMA_DEG`."""
+    roll_spread_deg: float | None
+    """RMS roll of the cameras about the estimate, degrees (None: fewer than 3 cameras, no spread to measure)."""
+    basis: np.ndarray | None = None
+    """(2, 3) float64 unit directions orthogonal to ``up`` and each other: the weak one first."""
+    variance: np.ndarray | None = None
+    """(2,) float64 variance of the estimate's tilt along each ``basis`` direction, rad^2."""
+
+
+def up_from_rows(rotations: np.ndarray) -> RowsEstimate:
+    """Up as the direction orthogonal to every camera's image x axis (least squares).
+
+    A camera without roll holds its image rows level, so its x axis (OpenCV: image right) is
+    horizontal and up is orthogonal to it. With several cameras facing different ways, up is the
+    eigenvector of ``sum x x^T`` with the smallest eigenvalue. Its error, for independent rolls of
+    standard deviation ``s``, is about ``s * sqrt(1 / l1 + 1 / l2)`` (the other two eigenvalues):
+    small when the cameras face directions far apart, unbounded as they face one way.
+
+    Parameters
+    ----------
+    rotations : (N, 3, 3) float
+        Camera-to-world rotations (OpenCV axes).
+    """
+    rotations = np.asarray(rotations, dtype=np.float64).reshape(-1, 3, 3)
+    x = rotations[:, :, 0]
+    if len(x) < 2:
+        return RowsEstimate(None, float("inf"), ROLL_SIGMA_DEG, None)
+    w, v = np.linalg.eigh(x.T @ x)
+    up = v[:, 0]
+    image_up = -rotations[:, :, 1].sum(axis=0)
+    s = up @ image_up
+    if abs(s) < 1e-9:  # image rows give no sign (cameras looking straight down): they look down
+        s = -(up @ rotations[:, :, 2].sum(axis=0))
+    up = up if s >= 0 else -up
+    roll = np.degrees(np.arcsin(np.clip(x @ up, -1.0, 1.0)))
+    spread, roll_sigma = None, ROLL_SIGMA_DEG
+    if len(x) >= 3:
+        from scipy.special import gammaincinv  # deferred: only --up auto needs it
+
+        dof = len(x) - 2
+        spread = float(np.sqrt((roll**2).sum() / dof))
+        # a few residuals say little of the roll: its 95 % upper bound (chi-square, `dof` degrees of freedom)
+        roll_sigma = max(ROLL_SIGMA_DEG, spread * float(np.sqrt(dof / (2.0 * gammaincinv(0.5 * dof, 0.05)))))
+    if w[1] <= 1e-12:
+        return RowsEstimate(up, float("inf"), roll_sigma, spread)
+    variance = np.radians(roll_sigma) ** 2 / w[1:]
+    sigma = float(np.degrees(np.sqrt(variance.sum())))
+    return RowsEstimate(up, sigma, roll_sigma, spread, v[:, 1:].T.copy(), variance)
+
+
+def _fused(rows: RowsEstimate, normal: np.ndarray) -> tuple[np.ndarray, float, float]:
+    """A plane's ``normal`` (3,) and the rows' estimate combined, each by its uncertainty (the rows'
+    along their two directions, the plane's :data:`PLANE_SIGMA_DEG` in any): the fused unit up
+    ``(3,)``, its standard deviation (degrees) and the squared Mahalanobis distance between the two cues."""
+    t = rows.basis @ normal / max(float(rows.up @ normal), 1e-9)  # the plane's tilt from the rows' up, rad
+    plane_var = np.radians(PLANE_SIGMA_DEG) ** 2
+    chi2 = float(np.sum(t**2 / (rows.variance + plane_var)))
+    gain = rows.variance / (rows.variance + plane_var)  # per direction: how far to go towards the plane
+    up = rows.up + (gain * t) @ rows.basis
+    sigma = float(np.degrees(np.sqrt(np.sum(rows.variance * plane_var / (rows.variance + plane_var)))))
+    return up / np.linalg.norm(up), sigma, chi2
+
+
+def _angle_deg(a: np.ndarray, b: np.ndarray) -> float:
+    return float(np.degrees(np.arccos(np.clip(a @ b / (np.linalg.norm(a) * np.linalg.norm(b)), -1.0, 1.0))))
 
 
 def estimate_up(fs: FrameSet) -> WorldFrame:
-    """The up vector of a capture from its cameras and floor (module docstring)."""
-    down = np.mean([f.pose[:3, 1] for f in fs.frames], axis=0)
-    agreement = float(np.linalg.norm(down))
-    if agreement < 1e-6:
-        raise InputError("--up auto: the cameras' image-down axes cancel out, so up cannot be estimated; give --up x|-x|y|-y|z|-z")
-    cam_up = -down / agreement
+    """The up vector of a capture from its cameras' image rows and its ground (module docstring)."""
+    rot = np.stack([f.pose[:3, :3] for f in fs.frames])
+    rows = up_from_rows(rot)
     points, normals = surface_samples(fs)
-    planes = _level_planes(points, normals, cam_up)
-    notes = []
-    if planes:
-        up, method = planes[0].normal, "cameras + floor plane"  # the largest level plane gives gravity
-        tilt = float(np.degrees(np.arccos(np.clip(up @ cam_up, -1.0, 1.0))))
-        notes.append(f"up from the cameras, refined by a plane of {planes[0].inliers} surface samples ({tilt:.1f} deg from the cameras' estimate)")
-    else:
-        if len(fs) < 2 or agreement < MIN_CAMERA_AGREEMENT:
-            why = "one frame" if len(fs) < 2 else f"the cameras' down axes disagree (agreement {agreement:.2f})"
-            raise InputError(f"--up auto: no floor or ground plane found and {why}; give --up x|-x|y|-y|z|-z")
-        up, method = cam_up, "cameras"
-        notes.append(f"up from the cameras alone (no floor plane found; agreement {agreement:.2f}): check it, or give --up")
+    notes: list[str] = []
+    if rows.up is not None and rows.sigma_deg <= UP_MAX_SIGMA_DEG:  # the image rows determine up
+        window = float(np.clip(3.0 * np.hypot(rows.sigma_deg, PLANE_SIGMA_DEG), PLANE_MIN_WINDOW_DEG, PLANE_MAX_ANGLE_DEG))
+        planes = _level_planes(points, normals, rows.up, window)
+        agree = [p for p in planes if _fused(rows, p.normal)[2] <= CUE_MAX_CHI2]
+        ground = _ground(agree, rows.up, fs.positions, points, window)
+        cues = _cues(rows)
+        if ground is not None:
+            up, uncertainty, chi2 = _fused(rows, ground.normal)
+            method, cue_angle = "image rows + ground plane", _angle_deg(ground.normal, rows.up)
+            notes.append(f"up from the cameras' image rows ({cues}) and a ground plane of {ground.inliers} surface samples "
+                         f"{cue_angle:.1f} deg from them (within {np.sqrt(chi2):.1f} standard deviations): uncertainty {uncertainty:.1f} deg")
+        else:
+            up, method, uncertainty, cue_angle = rows.up, "image rows", rows.sigma_deg, None
+            other = "" if not planes else (f"; a level plane {_angle_deg(planes[0].normal, rows.up):.1f} deg from it, beyond "
+                                           f"{np.sqrt(CUE_MAX_CHI2):g} standard deviations, is not taken as the ground")
+            notes.append(f"up from the cameras' image rows alone ({cues}; no ground plane agrees with it{other})"
+                         + (": check it, or give --up" if rows.sigma_deg > UP_WARN_SIGMA_DEG else ""))
+    else:  # one camera, or all facing one way: the image-down axes, refined by a plane consistent with the rows
+        down = np.mean(rot[:, :, 1], axis=0)
+        agreement = float(np.linalg.norm(down))
+        if agreement < 1e-6:
+            raise InputError("--up auto: the cameras' image-down axes cancel out, so up cannot be estimated; give --up x|-x|y|-y|z|-z")
+        cam_up = -down / agreement
+        centres = [cam_up] if rows.up is None else [rows.up, cam_up]  # weak rows still point near up
+        roll_max = max(ROLL_MAX_DEG, 3.0 * (rows.roll_spread_deg or 0.0))
+        planes = [p for c in centres for p in _level_planes(points, normals, c, PLANE_MAX_ANGLE_DEG) if _rolls_ok(p.normal, rot, roll_max)]
+        ground = _ground(planes, planes[0].normal if planes else cam_up, fs.positions, points, 2.0 * PLANE_MAX_ANGLE_DEG)
+        why = "one frame" if len(fs) < 2 else f"uncertainty {rows.sigma_deg:.0f} deg, over {UP_MAX_SIGMA_DEG:g}: the cameras face one way or roll"
+        if ground is None:
+            raise InputError(f"--up auto: the image rows of the cameras do not determine up ({why}) and no ground plane within "
+                             f"{PLANE_MAX_ANGLE_DEG:g} deg of them or of their image-down axes is seen; give --up x|-x|y|-y|z|-z")
+        up, method = ground.normal, "ground plane"
+        cue_angle = _angle_deg(up, cam_up)
+        uncertainty = PLANE_SIGMA_DEG
+        notes.append(f"up from a ground plane of {ground.inliers} surface samples, {cue_angle:.1f} deg from the cameras' image-down axes, "
+                     f"{_angle_deg(up, rows.up) if rows.up is not None else float('nan'):.1f} deg from their image rows "
+                     f"(the image rows alone do not determine up: {why})")
     up = snap_up(up, fs.frames[0].pose[:3, :3])
-    rot = _heading_rotation(up, fs.frames[0].pose[:3, 2])
-    return WorldFrame(up, rot, method, _ground(planes, up, fs.positions), notes)
+    turn = _heading_rotation(up, fs.frames[0].pose[:3, 2])
+    uncertainty_doc = {"sigma_deg": uncertainty, "rows_sigma_deg": rows.sigma_deg, "roll_assumed_deg": rows.roll_deg,
+                       "roll_spread_deg": rows.roll_spread_deg, "cue_angle_deg": cue_angle}
+    return WorldFrame(up, turn, method, ground, notes, uncertainty_doc)
+
+
+def _cues(rows: RowsEstimate) -> str:
+    """How sure the image rows are, in words."""
+    spread = (f"roll spread {rows.roll_spread_deg:.1f} deg" if rows.roll_spread_deg is not None
+              else f"roll {ROLL_SIGMA_DEG:g} deg assumed: too few cameras to measure it")
+    return f"uncertainty {rows.sigma_deg:.1f} deg, {spread}"
+
+
+def _rolls_ok(normal: np.ndarray, rotations: np.ndarray, max_deg: float) -> bool:
+    """Whether ``normal`` as up leaves every camera's roll within ``max_deg``."""
+    return bool(np.all(np.abs(rotations[:, :, 0] @ normal) <= np.sin(np.radians(max_deg))))
 
 
 def snap_up(up: np.ndarray, camera: np.ndarray, step_deg: float = UP_STEP_DEG) -> np.ndarray:
@@ -276,4 +431,4 @@ def world_frame(fs: FrameSet, up: str) -> WorldFrame:
     rot = _AXES[up]
     axis = rot[2].copy()
     points, normals = surface_samples(fs)
-    return WorldFrame(axis, rot.copy(), "given", _ground(_level_planes(points, normals, axis), axis, fs.positions))
+    return WorldFrame(axis, rot.copy(), "given", _ground(_level_planes(points, normals, axis), axis, fs.positions, points))
