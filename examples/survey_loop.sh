@@ -2,7 +2,8 @@
 # The loop a survey pipeline runs, with nbvplan's simulator standing in for the drone:
 # capture the start, then ask `nbvplan next` for the next view, fly there and capture it
 # (here: `nbvplan capture`, which appends the frame to the folder's transforms.json), and
-# repeat until `next` exits 3: the budget or --max-views is spent.
+# repeat until `next` exits 3: the budget or --max-views is spent. Exit 4 (stuck: views are
+# left, but none is safely reachable) ends the loop as an error, with next's reason.
 #
 #   examples/survey_loop.sh MESH FRAMES_DIR
 #
@@ -25,6 +26,10 @@ while true; do
   nbvplan next "$frames" --json "${next_opts[@]}" > "$next_json" || rc=$?
   if [ "$rc" -eq 3 ]; then
     break  # no next view: the survey is done
+  elif [ "$rc" -eq 4 ]; then
+    reason=$(python3 -c 'import json, sys; print(json.load(open(sys.argv[1]))["stop_reason"])' "$next_json" 2>/dev/null || echo "see nbvplan next")
+    echo "error: the survey is stuck after $(grep -c '"depth_file_path"' "$frames/transforms.json") frames: $reason" >&2
+    exit 4
   elif [ "$rc" -ne 0 ]; then
     exit "$rc"
   fi

@@ -273,3 +273,68 @@ def test_next_from_a_partial_scan_cloud_and_poses(house_file, tmp_path):
     assert r.exit_code == 0, r.output
     again = json.loads(r.stdout.strip())
     assert again["next"]["candidate"] == from_cloud["next"]["candidate"] and again["points"] == from_cloud["points"]
+
+
+def _strip_block(frames: Path) -> None:
+    """Remove the nbvplan block, as a real drone's frames carry none."""
+    p = frames / "transforms.json"
+    doc = json.loads(p.read_text())
+    doc.pop("nbvplan", None)
+    p.write_text(json.dumps(doc))
+
+
+def test_next_on_two_pitched_drone_views_of_the_example_house_without_the_block_gives_a_safe_view(tmp_path):
+    """The start of a drone survey: two base views pitched down at a house, frames with no record of
+    nbvplan, the defaults (--up auto, --fly known-free) and --clearance 1: a next view, exit 0,
+    reached through the space the depth has shown free, with up found within 2 degrees."""
+    frames = tmp_path / "f"
+    assert runner.invoke(app, ["capture", str(ROOT / "examples" / "house.obj"), "--base-views", "--out", str(frames)]).exit_code == 0
+    _strip_block(frames)
+    r = runner.invoke(app, ["next", str(frames), "--clearance", "1", "--json", "--no-cache"])
+    assert r.exit_code == 0, r.output
+    d = json.loads(r.stdout.strip().splitlines()[-1])
+    assert d["outcome"] == "next" and d["fly"] == "known-free" and d["world_frame"]["method"].startswith("image rows")
+    assert np.degrees(np.arccos(np.clip(np.array(d["world_frame"]["up"]) @ [0, 0, 1.0], -1, 1))) < 2.0
+    leg = d["next"]["leg"]
+    assert leg["clearance_known_free_m"] >= 0.0  # inside known-free space all the way
+    assert d["candidates"] > 120  # the shells and the views from the known-free space
+
+
+def test_next_tells_done_from_stuck_by_exit_code_and_json(house_file, tmp_path):
+    frames = tmp_path / "f"
+    assert runner.invoke(app, ["capture", str(house_file), "--base-views", "--out", str(frames), *SMALL]).exit_code == 0
+    _strip_block(frames)
+    done = runner.invoke(app, ["next", str(frames), "--max-views", "2", "--json", "--no-cache"])
+    assert done.exit_code == 3 and json.loads(done.stdout.strip().splitlines()[-1])["outcome"] == "done"
+    stuck = runner.invoke(app, ["next", str(frames), "--clearance", "500", "--json", "--no-cache"])  # no space that wide is known free
+    assert stuck.exit_code == 4, stuck.output
+    d = json.loads(stuck.stdout.strip().splitlines()[-1])
+    assert d["outcome"] == "stuck" and d["done"] and d["stop_reason"].startswith("known-free")
+    assert "--free-above" in d["stop_reason"] and "--fly recon" in d["stop_reason"]  # says what to pass
+    for bad in (["--free-box", "0,0,nan,1,1,1"], ["--center", "inf,0,0"], ["--free-above", "-1"], ["--body-radius", "nan"]):
+        r = runner.invoke(app, ["next", str(frames), *bad])
+        assert r.exit_code == 2 and r.output.count("error:") == 1, (bad, r.output)
+    r = runner.invoke(app, ["plan", str(house_file), "--start", "nan,0,0", "--out", str(tmp_path / "p"), *SMALL])
+    assert r.exit_code == 2 and "finite" in r.output and not (tmp_path / "p").exists()
+
+
+def test_declared_free_space_lets_a_stuck_survey_go_on(house_file, tmp_path):
+    frames = tmp_path / "f"
+    assert runner.invoke(app, ["capture", str(house_file), "--base-views", "--out", str(frames), *SMALL]).exit_code == 0
+    _strip_block(frames)
+    stuck = runner.invoke(app, ["next", str(frames), "--clearance", "3", "--json", "--no-cache"])
+    assert stuck.exit_code == 4, stuck.output
+    free = runner.invoke(app, ["next", str(frames), "--clearance", "3", "--free-above", "0.5", "--json", "--no-cache"])
+    assert free.exit_code == 0, free.output
+    d = json.loads(free.stdout.strip().splitlines()[-1])
+    assert d["occupancy"]["declared_free"]["free_above"] > 0 and d["next"]["leg"]["clearance_known_free_m"] >= 0.0
+
+
+def test_survey_loop_script_reports_a_stall_as_an_error(house_file, tmp_path):
+    env = dict(os.environ)
+    env["PATH"] = f"{Path(sys.executable).parent}{os.pathsep}{env['PATH']}"
+    env["CAPTURE_OPTS"] = " ".join(SMALL)
+    env["NEXT_OPTS"] = "--policy coverage --max-views 5 --fly known-free --clearance 500"
+    r = subprocess.run(["bash", str(ROOT / "examples" / "survey_loop.sh"), str(house_file), str(tmp_path / "s")], env=env, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 4 and "error: the survey is stuck after 2 frames: known-free" in r.stderr
+    assert "survey done" not in r.stderr

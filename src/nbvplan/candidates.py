@@ -278,3 +278,72 @@ def free_space_candidates(
             targets.append(p + d)
             group.append(p_i)
     return CandidateSet(np.stack(poses), intrinsics, np.stack(targets), np.asarray(group, dtype=np.int64))
+
+
+EXPLORATION_SHELL = -2
+"""``CandidateSet.shell`` of the candidates placed in known-free space (:func:`exploration_candidates`)."""
+
+
+@dataclass(frozen=True)
+class ExplorationConfig:
+    """How candidates in the space the depth has shown free are laid out (``--fly known-free``, outside)."""
+
+    positions: int = 24
+    """Camera positions, spread by farthest-point sampling over the known-free space with the clearance."""
+    frontier_views: int = 2
+    """Views per position towards the nearest points of the frontier (free space next to unknown)."""
+    frontier_points: int = 48
+    """Frontier points the views may look at, spread by farthest-point sampling."""
+
+
+def exploration_candidates(
+    allowed: np.ndarray, frontier: np.ndarray, target: np.ndarray, intrinsics: Intrinsics,
+    config: ExplorationConfig = ExplorationConfig(), seed: int = 0,
+) -> CandidateSet:
+    """Candidates standing in known-free space, each looking at the object and towards the frontier
+    (a receding-horizon exploration step: the views that push the known-free space outwards).
+
+    Parameters
+    ----------
+    allowed : (N, 3) float
+        Points a camera may stand at (known-free, with the clearance), metres.
+    frontier : (M, 3) float
+        Centres of free voxels next to unknown space, metres (may be empty).
+    target : (3,) float
+        The object of interest's centre: every position has one view of it.
+    intrinsics : Intrinsics
+        The sensor every candidate shares.
+    config : ExplorationConfig
+        Positions and views.
+    seed : int
+        Picks the first position of the farthest-point sampling.
+
+    Returns
+    -------
+    CandidateSet
+        Up to ``positions * (1 + frontier_views)`` candidates (none where ``allowed`` is empty);
+        ``shell`` is :data:`EXPLORATION_SHELL`; the look-at target of a frontier view is its frontier point.
+    """
+    allowed = np.asarray(allowed, dtype=np.float64).reshape(-1, 3)
+    frontier = np.asarray(frontier, dtype=np.float64).reshape(-1, 3)
+    target = np.asarray(target, dtype=np.float64).reshape(3)
+    picks = allowed[farthest_points(allowed, config.positions, seed)]
+    marks = frontier[farthest_points(frontier, config.frontier_points, seed)]
+    poses, targets = [], []
+    for p in picks:
+        looks = [target] if np.linalg.norm(target - p) > 1e-6 else []
+        if len(marks) and config.frontier_views > 0:
+            d = np.linalg.norm(marks - p, axis=1)
+            far = np.flatnonzero(d > 1e-6)
+            looks += [marks[i] for i in far[np.argsort(d[far], kind="stable")[: config.frontier_views]]]
+        for t in looks:
+            poses.append(look_at(p, t))
+            targets.append(t)
+    if not poses:
+        return CandidateSet(np.zeros((0, 4, 4)), intrinsics, np.zeros((0, 3)), np.zeros(0, dtype=np.int64))
+    return CandidateSet(np.stack(poses), intrinsics, np.stack(targets), np.full(len(poses), EXPLORATION_SHELL, dtype=np.int64))
+
+
+def joined(a: CandidateSet, b: CandidateSet) -> CandidateSet:
+    """The candidates of ``a`` then those of ``b`` (the same intrinsics)."""
+    return CandidateSet(np.concatenate([a.poses, b.poses]), a.intrinsics, np.concatenate([a.targets, b.targets]), np.concatenate([a.shell, b.shell]))

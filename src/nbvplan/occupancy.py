@@ -52,6 +52,25 @@ TIGHT_COST = 4.0
 """Cost per metre of a route step through a voxel that keeps the margin with less than a voxel
 diagonal to spare (a wider corridor costs 1)."""
 
+ESCAPE_MIN_VOXELS = 0.0
+"""Within the escape, a leg keeps at least this many map voxels from space not known free: 0, its
+samples (every half voxel) lie inside free voxels."""
+ESCAPE_MARGINS = 16.0
+"""A leg from where the vehicle stands nearer the unknown than the clearance must gain it within
+this many clearances, inside known-free voxels on the way (:meth:`OccupancyMap.segment_clear`):
+a camera at the apex of the cone its depth carved free gains it in 2 where the object fills the
+frame (half-angle 30 degrees), in about 10 where it fills a sixth of it (a house seen by a drone
+from 30 m, its map voxels 0.3 m, the rest of the frame sky that frees nothing)."""
+
+NEAR_SHARE = 0.1
+"""The near-field rule frees a voxel where at least this share of its image measured a depth, all
+beyond it: near the camera a voxel's image is much of the frame, and a drone's frame is mostly sky
+(no return: out of range); a surface nearer than the voxel anywhere in it keeps it unknown."""
+
+NEAR_FIELD_VOXELS = 2.0
+"""The near-field rule (:meth:`OccupancyMap._near_field`) is tried on voxels this many voxel
+images' worth nearer the camera than where the largest pooled window still holds one."""
+
 STRICT_SHARE = 0.5
 """The strict rule frees a voxel only where at least this share of the pixels of its image measured a depth."""
 
@@ -289,6 +308,36 @@ class OccupancyMap:
             enough = valid if radius == 0 else window_count(valid, radius) >= STRICT_SHARE * (2 * radius + 1) ** 2
             d = pooled[vi[m], ui[m]]
             out[sel[m]] = enough[vi[m], ui[m]] & np.isfinite(d) & (zs[m] + half < d)
+        if self.strict:
+            near = sel[~inside]
+            near = near[z[near] - half < NEAR_FIELD_VOXELS * self.voxel * max(k.fx, k.fy) / max(POOL_RADII)]
+            if len(near):
+                out[near] = self._near_field(depth, pose, k, c[near])
+        return out
+
+    def _near_field(self, depth: np.ndarray, pose: np.ndarray, k: Intrinsics, c: np.ndarray) -> np.ndarray:
+        """The strict rule for voxels near the camera whose image is wider than the largest pooled
+        window: a voxel lying wholly inside the image's frustum is free where at least
+        :data:`NEAR_SHARE` of the pixels of its image's bounding box measured a depth and every
+        one of them lies beyond it (the space between a camera and what it sees is free, down to
+        the body ball about it)."""
+        half = 0.5 * self.voxel
+        corners = np.array([[x, y, zz] for x in (-half, half) for y in (-half, half) for zz in (-half, half)], dtype=np.float32)
+        rot = pose[:3, :3].astype(np.float32)
+        cam = ((c[:, None, :] + corners[None]) - pose[:3, 3].astype(np.float32)) @ rot  # (M, 8, 3)
+        z = cam[..., 2]
+        out = np.zeros(len(c), dtype=bool)
+        ok = np.all(z > 1e-3, axis=1)
+        u = k.fx * cam[..., 0] / np.where(ok[:, None], z, 1.0) + k.cx
+        v = k.fy * cam[..., 1] / np.where(ok[:, None], z, 1.0) + k.cy
+        u0, u1 = np.floor(u.min(axis=1)).astype(np.int64), np.ceil(u.max(axis=1)).astype(np.int64)
+        v0, v1 = np.floor(v.min(axis=1)).astype(np.int64), np.ceil(v.max(axis=1)).astype(np.int64)
+        ok &= (u0 >= 0) & (v0 >= 0) & (u1 < k.width) & (v1 < k.height)  # wholly inside the frustum
+        far = z.max(axis=1)
+        for i in np.flatnonzero(ok):
+            win = depth[v0[i]: v1[i] + 1, u0[i]: u1[i] + 1]
+            got = win[win > 0]
+            out[i] = got.size >= NEAR_SHARE * win.size and float(got.min()) > far[i]
         return out
 
     def _body(self, position: np.ndarray) -> np.ndarray:
@@ -308,7 +357,7 @@ class OccupancyMap:
         out[near[d <= reach]] = True
         return out
 
-    FRAMES_RULE = "strict, 2x2 min-pooled depth, body pad 1, lattice, frame regions"
+    FRAMES_RULE = "strict, 2x2 min-pooled depth, near field, body pad 1, lattice, frame regions"
     """How :meth:`add_frame` carves (part of the key of a cached map, :mod:`nbvplan.fusion_cache`)."""
 
     @classmethod
@@ -356,6 +405,49 @@ class OccupancyMap:
         self._free = None
         self._border = None
         self._distance = None
+
+    def copy(self) -> "OccupancyMap":
+        """A map with the same state, whose updates leave this one as it is."""
+        out = OccupancyMap.__new__(OccupancyMap)
+        out.__dict__.update(self.__dict__)
+        out.logodds, out.updated = self.logodds.copy(), self.updated.copy()
+        return out
+
+    def declare_free(self, mask: np.ndarray) -> int:
+        """Take the voxels of ``mask`` ``(X, Y, Z) bool`` as free, except where a surface was
+        measured (space the user or the vehicle's own path vouches for); returns how many were not
+        free before."""
+        mask = np.asarray(mask, dtype=bool) & ~(self.updated & (self.logodds > 0))
+        new = int((mask & ~self.free_mask()).sum())
+        self.logodds[mask] = np.minimum(self.logodds[mask], MISS)
+        self.updated |= mask
+        self._free = None
+        self._border = None
+        self._distance = None
+        return new
+
+    def capsule_mask(self, start: np.ndarray, end: np.ndarray, radius: float) -> np.ndarray:
+        """``(X, Y, Z) bool``: voxels whose centre lies within ``radius`` of the segment ``start -> end`` ``(3,)``."""
+        start, end = np.asarray(start, dtype=np.float64), np.asarray(end, dtype=np.float64)
+        out = np.zeros(self.shape, dtype=bool)
+        lo, _ = self.index((np.minimum(start, end) - radius - self.voxel)[None])
+        hi, _ = self.index((np.maximum(start, end) + radius + self.voxel)[None])
+        lo, hi = np.clip(lo[0], 0, self.shape), np.clip(hi[0] + 1, 0, self.shape)
+        if np.any(hi <= lo):
+            return out
+        near = np.ravel_multi_index(np.ix_(*(np.arange(a, b) for a, b in zip(lo, hi))), self.shape).ravel()
+        c = self.centres()[near].astype(np.float64)
+        seg = end - start
+        t = np.clip(((c - start) @ seg) / max(float(seg @ seg), 1e-18), 0.0, 1.0)
+        d = np.linalg.norm(c - (start + t[:, None] * seg), axis=1)
+        out.reshape(-1)[near[d <= radius]] = True
+        return out
+
+    def frontier(self) -> np.ndarray:
+        """``(N, 3) float64`` centres of the free voxels with an unknown voxel among their 26 neighbours, metres."""
+        unknown = ~self.updated
+        at = np.argwhere(self.free_mask() & _dilate_box(unknown))
+        return self.centres()[np.ravel_multi_index(tuple(at.T), self.shape)].astype(np.float64) if len(at) else np.zeros((0, 3))
 
     def counts(self) -> dict:
         """How many voxels are ``free``, ``occupied`` and ``unknown``."""
@@ -445,14 +537,18 @@ class OccupancyMap:
         n = max(2, int(np.ceil(float(np.linalg.norm(end - start)) / (0.5 * self.voxel))) + 1)
         return float(self.clearance(start + np.linspace(0.0, 1.0, n)[:, None] * (end - start)).min())
 
-    def segment_clear(self, start: np.ndarray, ends: np.ndarray, margin: float, from_vehicle: bool = False) -> np.ndarray:
+    def segment_clear(self, start: np.ndarray, ends: np.ndarray, margin: float, from_vehicle: bool = False,
+                      flown: float = 0.0, here: float | None = None) -> np.ndarray:
         """``(C,) bool``: the straight leg ``start -> ends[i]`` stays in known-free space with at
         least ``margin`` metres to anything not known free (:meth:`clearance`), sampled every
         half voxel (and, between samples, by the margin's slack).
 
         ``from_vehicle``: ``start`` is where the vehicle is. If it stands closer than ``margin`` to
-        the unknown, the first ``margin`` metres of the leg need only keep the clearance it has
-        there (the leg may not bring it closer); beyond, the full margin."""
+        the unknown (a camera at the apex of the narrow cone its depth carved free), the first
+        :data:`ESCAPE_MARGINS` margins of the leg need only stay inside known-free voxels, at least
+        :data:`ESCAPE_MIN_VOXELS` voxels (or the clearance it has where it stands, if less) from
+        anything not known free; beyond, the full margin. For a later piece of a route, ``flown`` is
+        the length flown before ``start`` and ``here`` the clearance where the vehicle stands."""
         start = np.asarray(start, dtype=np.float64)
         ends = np.asarray(ends, dtype=np.float64).reshape(-1, 3)
         if len(ends) == 0:
@@ -462,13 +558,17 @@ class OccupancyMap:
         owner = np.repeat(np.arange(len(ends)), n)
         t = np.concatenate([np.linspace(0.0, 1.0, k) for k in n])
         pts = start + t[:, None] * (ends[owner] - start)
-        need = np.full(len(pts), margin + 0.25 * self.voxel)  # between samples, the clearance drops by a quarter voxel at most
+        q = 0.25 * self.voxel  # between samples, the clearance drops by a quarter voxel at most
+        need = np.full(len(pts), margin + q)
+        clear = self.clearance(pts)
         if from_vehicle:
-            here = float(self.clearance(start[None])[0])
-            if 0.0 <= here < margin + 0.25 * self.voxel:
-                near = t * length[owner] <= margin
-                need[near] = here - 0.25 * self.voxel
-        good = self.clearance(pts) >= need
+            here = float(self.clearance(start[None])[0]) if here is None else here
+            if 0.0 <= here < margin + q:
+                # Leaving a spot nearer the unknown than the margin: within ESCAPE_MARGINS margins the leg must
+                # stay inside known-free voxels (the cone the vehicle's own depth carved); beyond, the margin.
+                near = flown + t * length[owner] <= ESCAPE_MARGINS * margin
+                need[near] = np.minimum(min(here, margin), ESCAPE_MIN_VOXELS * self.voxel)
+        good = clear >= need
         return np.bincount(owner, weights=~good, minlength=len(ends)) == 0
 
     def routes(self, start: np.ndarray, margin: float, max_length: float = np.inf) -> "Routes":
@@ -509,14 +609,15 @@ class Routes:
         if not self.found:
             return
         here = float(occ.clearance(start[None])[0])
+        self.here = here
         if 0.0 <= here < margin + 0.25 * self.cell:
-            # As for a straight leg (segment_clear's from_vehicle): within the first `margin` metres a route
-            # need only keep the clearance the vehicle has where it stands.
-            r = int(math.ceil(margin / self.cell)) + 1
+            # As for a straight leg (segment_clear's from_vehicle): within ESCAPE_MARGINS margins a route
+            # need only keep inside known-free voxels.
+            r = int(math.ceil(ESCAPE_MARGINS * margin / self.cell)) + 1
             box = tuple(slice(max(c - r, 0), min(c + r + 1, n)) for c, n in zip(self.s_cell, ok.shape))
             idx = np.stack(np.meshgrid(*(np.arange(b.start, b.stop) for b in box), indexing="ij"), axis=-1)
-            near = np.linalg.norm((idx + 0.5) * self.cell + occ.origin - start, axis=-1) <= margin
-            ok[box] |= near & free[box] & (clear[box] >= max(here - 0.25 * self.cell, 0.5 * self.cell))
+            near = np.linalg.norm((idx + 0.5) * self.cell + occ.origin - start, axis=-1) <= ESCAPE_MARGINS * margin
+            ok[box] |= near & free[box] & (clear[box] >= ESCAPE_MIN_VOXELS * self.cell)
         ok[self.s_cell] = safe[self.s_cell] = True  # the vehicle is where it is
         # The search runs in the box of the passable cells: everything outside it is impassable anyway.
         lo, last = bounds(np.argwhere(ok))
@@ -581,7 +682,8 @@ class Routes:
         cells = np.asarray(self.mcp.traceback(self._local(c)), dtype=np.float64) + self.lo
         way = np.concatenate([self.start[None], self.occ.origin + (cells[1:-1] + 0.5) * self.cell, goal[None]])
         way = self._pull(way)
-        if not all(self.occ.segment_clear(a, b[None], self.margin, from_vehicle=(n == 0))[0] for n, (a, b) in enumerate(zip(way[:-1], way[1:]))):
+        flown = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(way, axis=0), axis=1))])
+        if not all(self.occ.segment_clear(a, b[None], self.margin, True, flown[n], self.here)[0] for n, (a, b) in enumerate(zip(way[:-1], way[1:]))):
             return None  # a piece between cell centres does not keep the margin at the map's resolution
         if float(np.linalg.norm(np.diff(way, axis=0), axis=1).sum()) > self.max_length + 1e-9:
             return None
@@ -590,14 +692,15 @@ class Routes:
     def _pull(self, way: np.ndarray) -> np.ndarray:
         """Drop waypoints where the straight piece between their neighbours keeps the margin."""
         out = [way[0]]
-        i = 0
+        i, flown = 0, 0.0
         while i < len(way) - 1:
             j = i + 1  # the farthest waypoint the straight piece from way[i] reaches with the margin, else the next
             far = np.arange(i + 2, len(way))
             if len(far):  # every candidate piece checked at once (each one's answer is its own)
-                ok = np.flatnonzero(self.occ.segment_clear(way[i], way[far], self.margin, from_vehicle=(i == 0)))
+                ok = np.flatnonzero(self.occ.segment_clear(way[i], way[far], self.margin, True, flown, self.here))
                 if len(ok):
                     j = int(far[ok[-1]])
+            flown += float(np.linalg.norm(way[j] - way[i]))
             out.append(way[j])
             i = j
         return np.stack(out)

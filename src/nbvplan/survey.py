@@ -25,13 +25,13 @@ import numpy as np
 from .arrays import bounds
 from .budget import Budget
 from .camera import CONVENTIONS
-from .candidates import CandidateSet, FreeSpaceConfig, ShellConfig, free_space_candidates, hemisphere_shells
+from .candidates import CandidateSet, ExplorationConfig, FreeSpaceConfig, ShellConfig, exploration_candidates, free_space_candidates, hemisphere_shells, joined
 from .capture.frame import FrameSet
 from .errors import InputError, PlanningError
 from .fusion_cache import FusionCache, MapBox
 from .interest import Interest, object_of_interest, seen_from_inside
 from .io import json_safe
-from .occupancy import OccupancyMap, frame_region, map_voxel_size
+from .occupancy import ESCAPE_MARGINS, OccupancyMap, frame_region, map_voxel_size
 from .policy import eligible as eligible_candidates
 from .policy import leg_record
 from .reconstruction import Reconstruction, VoxelGrid, grid_pair
@@ -61,8 +61,12 @@ PART_ROWS = 240
 each frame (every 2nd row and column of a 640 x 480 frame; sparser samples split a real room's
 walls and ceiling into parts)."""
 CAMERA_BODY_M = 0.2
-"""Recorded frames: the space the camera stood in is free, a ball of this radius (plus one map
-voxel) about each camera centre, except where a surface was measured (the sensor was there)."""
+"""Recorded frames: the space the camera stood in is free, a ball of this radius (``--body-radius``,
+plus one map voxel) about each camera centre, except where a surface was measured (the sensor was there)."""
+SWEPT_MAX_GAP_M = 1.0
+"""Consecutive recorded frames at most this far apart are taken to be joined by a straight path the
+vehicle flew (a walk, a slow flight): the capsule of ``--body-radius`` along it is free. Farther apart,
+the path between them is not known (a routed leg may have gone around), and nothing is swept."""
 
 
 @dataclass(frozen=True)
@@ -104,6 +108,16 @@ class NextConfig:
     map_voxel: float | None = None
     """Occupancy-map voxel edge, metres (default: 1/150 of the object's box diagonal, coarser
     where the mapped box would need over 3 million voxels)."""
+    exploration: ExplorationConfig = field(default_factory=ExplorationConfig)
+    """Recorded frames flown ``known-free`` outside: the candidates placed in the known-free space beside the shells."""
+    body_radius: float = CAMERA_BODY_M
+    """``--body-radius``: the vehicle's (or hand-held camera's) radius, metres: the ball about each
+    camera, and the capsule along the path between consecutive frames less than
+    :data:`SWEPT_MAX_GAP_M` apart, are free (the vehicle was there)."""
+    free_above: float | None = None
+    """``--free-above H``: all space more than H metres above the ground is free (a site the pilot knows)."""
+    free_box: tuple[float, float, float, float, float, float] | None = None
+    """``--free-box``: a box ``xmin, ymin, zmin, xmax, ymax, zmax`` (input frame, metres) the user declares free."""
 
 
 @dataclass
@@ -148,6 +162,8 @@ class NextView:
     """The occupancy map of the frames (level frame), when one was built."""
     notes: list[str] = field(default_factory=list)
     """Warnings about the plan for the user, one line each."""
+    declared_free: dict = field(default_factory=dict)
+    """Voxels made free by the path swept between frames, ``--free-above`` and ``--free-box``."""
     choice: int | None = None
     scores: np.ndarray | None = None
     """(C,) float64 scorer value of every candidate (nan where not eligible)."""
@@ -156,6 +172,20 @@ class NextView:
     """Ranked candidate -> ``(P, 3)`` waypoints (level frame, start first) of its route around an
     obstacle, or None for a straight leg."""
     leg: dict = field(default_factory=dict)
+
+    @property
+    def outcome(self) -> str:
+        """``next`` (a view to fly to), ``done`` (``--max-views`` or a budget spent, or every candidate
+        captured) or ``stuck`` (views are left, but none is safely reachable): exit codes 0, 3 and 4."""
+        if not self.done:
+            return "next"
+        return "done" if self.stop_reason.startswith(DONE_REASONS) else "stuck"
+
+
+DONE_REASONS = ("max views reached", "time budget", "distance budget", "no candidate left")
+"""Stop reasons that end a survey as planned (the rest: it is stuck)."""
+STUCK_CODE, DONE_CODE = 4, 3
+"""``nbvplan next``'s exit codes when there is no next view."""
 
 
 def _meta_geometry(fs: FrameSet, meta: dict, shells: ShellConfig | None) -> tuple[np.ndarray, float, VoxelGrid, VoxelGrid, ShellConfig]:
@@ -295,14 +325,35 @@ def next_view(fs: FrameSet, config: NextConfig = NextConfig(), scorer=None, cach
     else:
         fused = (cache or FusionCache(None)).fuse(fs.frames, extents, grid, score_grid, box)
         recon, score_recon, occ = fused.recon, fused.score_recon, fused.occupancy
+    ground_z = _ground_height(wf, fs, recon)
+    declared = {}
+    if occ is not None and fs.cloud is None:
+        occ, declared = _declared_free(occ, fs, wf, config, ground_z)
+    notes = []
     if config.candidates is not None:
         given = config.candidates
         cands = CandidateSet(np.einsum("ij,njk->nik", wf.matrix, given.poses), given.intrinsics, wf.to_level(given.targets), given.shell)
     elif kind == "interior":
-        allowed = _free_positions(occ, wf, max(config.free_space.standoff_m, margin))
+        standoff = max(config.free_space.standoff_m, margin)
+        allowed = _free_positions(occ, ground_z, standoff)
+        if len(allowed) == 0:  # a cramped start: stand where the clearance allows, and look around from there
+            standoff = max(margin, occ.voxel)
+            allowed = _free_positions(occ, ground_z, standoff)
+            if len(allowed):
+                notes.append(f"no space the frames show free lies {max(config.free_space.standoff_m, margin):g} m from every surface "
+                             f"and from the unknown: the candidates stand {standoff:.2f} m from them")
+        if len(allowed) == 0:
+            raise PlanningError(
+                f"no space the frames show free lies {standoff:g} m from every surface and from the unknown; "
+                "give a smaller --clearance, capture more frames, or declare space free (--free-box, --free-above)"
+            )
         cands = free_space_candidates(allowed, k, config.free_space, config.seed, height=float(np.median(fs.positions[:, 2])))
     else:
         cands = hemisphere_shells(center, radius, k, shells)
+        if fly == "known-free" and recorded and occ is not None:  # and views from the space the frames show free
+            allowed = _free_positions(occ, ground_z, margin + 0.5 * occ.voxel)  # legs' samples need a quarter voxel to spare
+            explore = exploration_candidates(allowed, occ.frontier(), center, k, config.exploration, config.seed)
+            cands = joined(cands, explore)
     scene = FrameScene(cands, grid.size, grid, center, radius, cands.intrinsics, score_grid.size, score_grid)
     if len(recon) == 0:
         raise PlanningError(f"the frames of '{fs.source}' hold no valid depth; check the depth files and --depth-scale")
@@ -317,12 +368,12 @@ def next_view(fs: FrameSet, config: NextConfig = NextConfig(), scorer=None, cach
     for length in legs:
         spent["s"] += float(budget.leg_seconds(length))
         spent["m"] += float(length)
-    out = NextView(scene, recon, len(fs), True, "", spent["s"], spent["m"], wf, interest, scene_kind=kind, scene_method=method, fly=fly, occupancy=occ)
+    out = NextView(scene, recon, len(fs), True, "", spent["s"], spent["m"], wf, interest, scene_kind=kind, scene_method=method, fly=fly,
+                   occupancy=occ, notes=notes, declared_free=declared)
     if config.max_views is not None and len(fs) >= config.max_views:
         out.stop_reason = "max views reached"
         return out
     if wf.ground is not None and interest is not None:  # nobody flies under the floor (a recorded scene; a simulated one knows its own)
-        ground_z = wf.to_level(wf.ground.normal * wf.ground.offset)[2]
         under = cands.positions[:, 2] <= ground_z + (budget.clearance_m or 0.0)
         state.visited = state.visited | under
         out.below_ground = int(under.sum())
@@ -331,12 +382,13 @@ def next_view(fs: FrameSet, config: NextConfig = NextConfig(), scorer=None, cach
         if here < budget.clearance_m:
             out.notes.append(
                 f"the last camera stands {max(here, 0.0):.2f} m from space no frame has shown free, less than --clearance "
-                f"{budget.clearance_m:g}: legs keep at least {max(here, 0.0):.2f} m for their first {budget.clearance_m:g} m "
-                f"and {budget.clearance_m:g} m after that"
+                f"{budget.clearance_m:g}: for their first {ESCAPE_MARGINS * budget.clearance_m:g} m legs need only stay inside "
+                f"known-free space, and keep {budget.clearance_m:g} m after that"
             )
     reach = eligible_candidates(state, budget, spent, fly=fly)
     eligible = reach.mask
-    hint = "; pass --fly recon to fly through space no frame has seen yet" if fly == "known-free" and config.budget.fly is None else ""
+    hint = ("; declare space the pilot knows is free (--free-above H, --free-box), give a smaller --clearance, or pass --fly recon "
+            "to fly through space no frame has seen yet" if fly == "known-free" else "")
     if not eligible.any():
         out.stop_reason = reach.reason + (hint if reach.reason.startswith("known-free") else "")
         return out
@@ -348,7 +400,8 @@ def next_view(fs: FrameSet, config: NextConfig = NextConfig(), scorer=None, cach
     masked = np.where(~eligible | ~np.isfinite(value), -np.inf, value)
     picks = reach.best_flyable(masked, config.top)  # the best first, each with its route if it needs one
     if not picks:
-        out.stop_reason = reach.reason or "no candidate left with a finite score"
+        out.stop_reason = reach.reason or ("known-free: no route to a candidate keeps the clearance at the map's resolution" + hint if fly == "known-free"
+                                           else "stuck: no eligible candidate has a finite score")
         return out
     best, route = picks[0]
     out.done, out.stop_reason, out.choice = False, "", best
@@ -391,28 +444,58 @@ def _map_box(extents: np.ndarray, center: np.ndarray, radius: float, kind: str, 
         lo, hi = np.minimum(lo, shell_box[0]), np.maximum(hi, shell_box[1])
     voxel = map_voxel_size(lo, hi, config.map_voxel if config.map_voxel is not None else 2.0 * radius / 150.0)
     voxel = snap_size(map_voxel_size(lo - 2.0 * voxel, hi + 2.0 * voxel, voxel), down=True)  # finer, never coarser: known-free space is not lost
-    ranges = [frame_region(e, voxel, CAMERA_BODY_M) for e in extents]
+    ranges = [frame_region(e, voxel, config.body_radius) for e in extents]
     if shell_box is not None:
         ranges.append((np.floor(shell_box[0] / voxel).astype(np.int64) - 2, np.floor(shell_box[1] / voxel).astype(np.int64) + 3))
     lo_i = np.min([r[0] for r in ranges], axis=0) // MAP_BLOCK * MAP_BLOCK
     hi_i = -(-np.max([r[1] for r in ranges], axis=0) // MAP_BLOCK) * MAP_BLOCK
-    return MapBox(tuple(int(x) for x in lo_i), tuple(int(x) for x in hi_i), voxel, CAMERA_BODY_M)
+    return MapBox(tuple(int(x) for x in lo_i), tuple(int(x) for x in hi_i), voxel, config.body_radius)
 
 
-def _free_positions(occ: OccupancyMap, wf: WorldFrame, standoff: float) -> np.ndarray:
+def _ground_height(wf: WorldFrame, fs: FrameSet, recon: Reconstruction) -> float | None:
+    """The ground's height in the level frame: the ground plane found, else for frames nbvplan wrote
+    z = 0 (the scene's), else the lowest reconstructed point (None: no points)."""
+    if wf.ground is not None:
+        return float(wf.to_level(wf.ground.normal * wf.ground.offset)[2])
+    if fs.meta.get("scene"):
+        return 0.0
+    return float(recon.points[:, 2].min()) if len(recon) else None
+
+
+def _declared_free(occ: OccupancyMap, fs: FrameSet, wf: WorldFrame, config: NextConfig, ground_z: float | None) -> tuple[OccupancyMap, dict]:
+    """The map with the space vouched for taken as free (a copy: the cached map stays the frames'
+    own): the path swept between consecutive frames, ``--free-above``, ``--free-box``; and how many
+    voxels each made free."""
+    occ = occ.copy()
+    out = {}
+    pos = fs.positions
+    swept = np.zeros(occ.shape, dtype=bool)
+    if config.body_radius > 0:
+        for a, b in zip(pos[:-1], pos[1:]):
+            if np.linalg.norm(b - a) <= SWEPT_MAX_GAP_M:
+                swept |= occ.capsule_mask(a, b, config.body_radius)
+    out["swept_path"] = occ.declare_free(swept)
+    if config.free_above is not None or config.free_box is not None:
+        c = occ.centres().reshape(*occ.shape, 3).astype(np.float64)
+        if config.free_above is not None:
+            if ground_z is None:
+                raise PlanningError("--free-above needs the ground, and the frames show none; give --free-box instead")
+            out["free_above"] = occ.declare_free(c[..., 2] > ground_z + config.free_above)
+        if config.free_box is not None:
+            lo, hi = np.asarray(config.free_box[:3]), np.asarray(config.free_box[3:])
+            inp = wf.to_input(c.reshape(-1, 3)).reshape(c.shape)
+            out["free_box"] = occ.declare_free(np.all((inp >= lo) & (inp <= hi), axis=-1))
+    return occ, out
+
+
+def _free_positions(occ: OccupancyMap, ground_z: float | None, standoff: float) -> np.ndarray:
     """``(N, 3) float64`` centres of free voxels (every other one along each axis) at least
-    ``standoff`` from anything not known free, and as high above the ground (level frame)."""
+    ``standoff`` from anything not known free, and as high above the ground (level frame); may be empty."""
     idx = 2 * np.argwhere(occ.free_mask()[::2, ::2, ::2])  # every other voxel along each axis, in C order
     idx = idx[occ.centres_clear(idx, standoff)]
     pts = occ.origin + (idx + 0.5) * occ.voxel
-    if wf.ground is not None:
-        ground_z = float(wf.to_level(wf.ground.normal * wf.ground.offset)[2])
+    if ground_z is not None:
         pts = pts[pts[:, 2] >= ground_z + standoff]
-    if len(pts) == 0:
-        raise PlanningError(
-            f"no space the frames show free lies {standoff:g} m from every surface and from the unknown; "
-            "give a smaller --standoff or --clearance, or capture more frames"
-        )
     return pts
 
 
@@ -456,6 +539,7 @@ def next_document(nv: NextView, fs: FrameSet, config: NextConfig) -> dict:
         "policy": config.policy,
         "weights": config.weights,
         "done": nv.done,
+        "outcome": nv.outcome,
         "stop_reason": nv.stop_reason or None,
         "points": len(nv.recon),
         "voxel_size_m": nv.scene.voxel_size,
@@ -468,7 +552,7 @@ def next_document(nv: NextView, fs: FrameSet, config: NextConfig) -> dict:
         "below_ground": nv.below_ground,
         "scene": {"kind": nv.scene_kind, "method": nv.scene_method},
         "fly": nv.fly,
-        "occupancy": None if nv.occupancy is None else {"voxel_m": nv.occupancy.voxel, **nv.occupancy.counts()},
+        "occupancy": None if nv.occupancy is None else {"voxel_m": nv.occupancy.voxel, **nv.occupancy.counts(), "declared_free": nv.declared_free},
         "spent": {"seconds": nv.spent_s, "metres": nv.spent_m},
         "budget": {"time_s": config.budget.time_s, "distance_m": config.budget.distance_m, "clearance_m": config.budget.clearance_m, "select": config.budget.select},
         "next": None if nv.choice is None else {**view(nv.choice), "intrinsics": c.intrinsics.to_dict(), "leg": _leg_document(nv.leg, to_input)},

@@ -361,8 +361,8 @@ def estimate_up(fs: FrameSet) -> WorldFrame:
                          f"{cue_angle:.1f} deg from them (within {np.sqrt(chi2):.1f} standard deviations): uncertainty {uncertainty:.1f} deg")
         else:
             up, method, uncertainty, cue_angle = rows.up, "image rows", rows.sigma_deg, None
-            other = "" if not planes else (f"; a level plane {_angle_deg(planes[0].normal, rows.up):.1f} deg from it, beyond "
-                                           f"{np.sqrt(CUE_MAX_CHI2):g} standard deviations, is not taken as the ground")
+            other = "" if not planes else (f"; the level planes seen, the largest {_angle_deg(planes[0].normal, rows.up):.1f} deg from it, "
+                                           f"lean past {np.sqrt(CUE_MAX_CHI2):g} standard deviations or have surfaces or cameras below them")
             notes.append(f"up from the cameras' image rows alone ({cues}; no ground plane agrees with it{other})"
                          + (": check it, or give --up" if rows.sigma_deg > UP_WARN_SIGMA_DEG else ""))
     else:  # one camera, or all facing one way: the image-down axes, refined by a plane consistent with the rows

@@ -17,7 +17,7 @@ from ..errors import InputError, OutputExistsError
 from ..fusion_cache import FusionCache
 from ..io import check_creatable, write_atomic
 from ..scoring import make_scorer, policy_names
-from ..survey import NextConfig, cloud_center, next_document, next_view
+from ..survey import CAMERA_BODY_M, DONE_CODE, STUCK_CODE, NextConfig, cloud_center, next_document, next_view
 from .app import app, console, handle_errors
 from .options import (
     GRID_OPTIONS,
@@ -60,6 +60,9 @@ def next_cmd(
     scene: Annotated[Optional[NextSceneChoice], typer.Option("--scene", help="object: candidate shells around the object of interest; interior: candidates in the space the frames show free, looking around; auto: interior when most cameras stand inside the scanned scene's box [default: object for frames nbvplan wrote, else auto].")] = None,
     standoff: Annotated[float, typer.Option("--standoff", help="Least distance of an interior's candidates from anything not known free, metres.")] = FreeSpaceConfig().standoff_m,
     weights: WeightsOpt = None,
+    body_radius: Annotated[float, typer.Option("--body-radius", help="The vehicle's (or hand-held camera's) radius, metres: a ball about each camera and the path between frames up to 1 m apart are taken as free.")] = CAMERA_BODY_M,
+    free_above: Annotated[Optional[float], typer.Option("--free-above", help="Take all space more than H metres above the ground as free (a site the pilot knows to be clear above H).")] = None,
+    free_box: Annotated[Optional[str], typer.Option("--free-box", help="A box the pilot knows to be free, xmin,ymin,zmin,xmax,ymax,zmax in metres, in the frames' world.")] = None,
     no_cache: Annotated[bool, typer.Option("--no-cache", help="Neither read nor write the cache kept in .nbvplan-cache/ beside the frames (estimated normals, the fused state of the frames of the last call).")] = False,
     *,
     read_options: ReadOptions,
@@ -68,7 +71,9 @@ def next_cmd(
 ) -> None:
     """Print the next view to capture after FRAMES: pose, position, look-at, score and the ranking.
 
-    Exits 0 with a next view, 3 when there is none (the budget or --max-views is spent), 2 on bad input.
+    Exits 0 with a next view; 3 when the survey is done (--max-views or a budget is spent); 4 when it
+    is stuck (views are left, but none is reachable safely: the JSON's stop_reason says why and what to
+    pass); 2 on bad input.
     """
     if budget.mode == "tour":
         raise InputError("--budget-mode tour is for plans flown as a tour; a survey in progress flies leg by leg: leave it out")
@@ -85,6 +90,15 @@ def next_cmd(
     check_grid(voxel, score_voxel)
     if not (standoff >= 0 and standoff < float("inf")):
         raise InputError(f"--standoff {standoff} is not a distance; give metres, e.g. 0.6")
+    if not (body_radius >= 0 and body_radius < float("inf")):
+        raise InputError(f"--body-radius {body_radius} is not a distance; give metres, e.g. 0.2 (0: nothing but the frames' depth is free)")
+    if free_above is not None and not (free_above >= 0 and free_above < float("inf")):
+        raise InputError(f"--free-above {free_above} is not a height; give metres above the ground, e.g. 30")
+    declared_box = None
+    if free_box is not None:
+        declared_box = parse_numbers(free_box, "--free-box")
+        if len(declared_box) != 6 or not all(lo < hi for lo, hi in zip(declared_box[:3], declared_box[3:])):
+            raise InputError(f"--free-box '{free_box}' needs six numbers xmin,ymin,zmin,xmax,ymax,zmax with each min below its max")
     box = None
     if roi is not None:
         box = parse_numbers(roi, "--roi")
@@ -104,7 +118,7 @@ def next_cmd(
         policy=name, weights=str(scorer.weights) if name == "vin" else None, top=top, seed=seed, max_views=max_views,
         budget=budget, center=c, radius=radius, shells=shell_config, voxel=voxel, score_voxel=score_voxel, candidates=cands,
         up=None if up is None else up.value, roi=box, scene=None if scene is None else scene.value,
-        free_space=FreeSpaceConfig(standoff_m=standoff),
+        free_space=FreeSpaceConfig(standoff_m=standoff), body_radius=body_radius, free_above=free_above, free_box=declared_box,
     )
     fusion = FusionCache(None if fs.normal_cache is None else fs.normal_cache.folder)
     nv = next_view(fs, cfg, scorer, fusion)
@@ -128,7 +142,7 @@ def next_cmd(
     if obj is not None:
         con.print(f"object of interest ({obj['method']}): centre ({', '.join(f'{x:.2f}' for x in obj['center'])}), radius {obj['radius_m']:.2f} m")
     if nv.done:
-        con.print(f"{nv.frames} frames, {len(nv.recon)} points: no next view ({nv.stop_reason})")
+        con.print(f"{nv.frames} frames, {len(nv.recon)} points: no next view, {nv.outcome} ({nv.stop_reason})")
     else:
         nxt = doc["next"]
 
@@ -149,4 +163,4 @@ def next_cmd(
     if json_out:
         sys.stdout.write(json.dumps(doc) + "\n")
     if nv.done:
-        raise typer.Exit(3)
+        raise typer.Exit(DONE_CODE if nv.outcome == "done" else STUCK_CODE)

@@ -63,6 +63,8 @@ def parse_numbers(text: str, what: str, kind: type = float) -> tuple:
         raise InputError(f"{what} '{text}' is not a comma-separated list of {noun}; give e.g. {example}") from None
     if not vals:
         raise InputError(f"{what} is empty; give e.g. {example}")
+    if not all(math.isfinite(v) for v in vals):
+        raise InputError(f"{what} '{text}' holds a value that is not a finite number; give e.g. {example}")
     return vals
 
 
