@@ -283,12 +283,20 @@ def _strip_block(frames: Path) -> None:
     p.write_text(json.dumps(doc))
 
 
-def test_next_on_two_pitched_drone_views_of_the_example_house_without_the_block_gives_a_safe_view(tmp_path):
-    """The start of a drone survey: two base views pitched down at a house, frames with no record of
-    nbvplan, the defaults (--up auto, --fly known-free) and --clearance 1: a next view, exit 0,
-    reached through the space the depth has shown free, with up found within 2 degrees."""
+@pytest.mark.parametrize("house", ["example", 900, 902])
+def test_next_on_two_pitched_drone_views_of_a_house_without_the_block_gives_a_safe_view(tmp_path, house):
+    """The start of a drone survey: two base views pitched down at a house (the example's, or a
+    generated one), frames with no record of nbvplan, the defaults (--up auto, --fly known-free)
+    and --clearance 1: a next view, exit 0, reached through the space the depth has shown free,
+    with up found within 2 degrees."""
+    from nbvplan.houses import generate_house, write_mesh
+
+    mesh = ROOT / "examples" / "house.obj"
+    if house != "example":
+        mesh = tmp_path / "house.obj"
+        write_mesh(generate_house(house), mesh)
     frames = tmp_path / "f"
-    assert runner.invoke(app, ["capture", str(ROOT / "examples" / "house.obj"), "--base-views", "--out", str(frames)]).exit_code == 0
+    assert runner.invoke(app, ["capture", str(mesh), "--base-views", "--out", str(frames)]).exit_code == 0
     _strip_block(frames)
     r = runner.invoke(app, ["next", str(frames), "--clearance", "1", "--json", "--no-cache"])
     assert r.exit_code == 0, r.output

@@ -133,6 +133,16 @@ REGION_PAD = 3
 reach a fraction of a voxel past its rays; the body ball one voxel past its radius)."""
 
 
+def _samples(k: int) -> np.ndarray:
+    """``(k,) or (k + 1,) float64`` parameters along a piece: its ends and the midpoints of an even
+    number (``k - 2`` or one more) of equal parts between (no sample at the middle of a piece between two voxel centres, which is a corner
+    the piece only touches, assigned to a third voxel)."""
+    if k <= 2:
+        return np.array([0.0, 1.0])
+    parts = k - 2 + (k % 2)  # an even number of parts: none has its midpoint at the middle
+    return np.concatenate([[0.0], (np.arange(parts) + 0.5) / parts, [1.0]])
+
+
 class OccupancyMap:
     """A dense occupancy grid.
 
@@ -532,10 +542,11 @@ class OccupancyMap:
         return out
 
     def piece_clearance(self, start: np.ndarray, end: np.ndarray) -> float:
-        """Least :meth:`clearance` along the straight piece ``start -> end``, sampled every half voxel, metres."""
+        """Least :meth:`clearance` along the straight piece ``start -> end``, sampled every half voxel
+        as :meth:`segment_clear` samples it, metres."""
         start, end = np.asarray(start, dtype=np.float64), np.asarray(end, dtype=np.float64)
         n = max(2, int(np.ceil(float(np.linalg.norm(end - start)) / (0.5 * self.voxel))) + 1)
-        return float(self.clearance(start + np.linspace(0.0, 1.0, n)[:, None] * (end - start)).min())
+        return float(self.clearance(start + _samples(n)[:, None] * (end - start)).min())
 
     def segment_clear(self, start: np.ndarray, ends: np.ndarray, margin: float, from_vehicle: bool = False,
                       flown: float = 0.0, here: float | None = None) -> np.ndarray:
@@ -555,8 +566,9 @@ class OccupancyMap:
             return np.zeros(0, dtype=bool)
         length = np.linalg.norm(ends - start, axis=1)
         n = np.maximum(2, np.ceil(length / (0.5 * self.voxel)).astype(int) + 1)
-        owner = np.repeat(np.arange(len(ends)), n)
-        t = np.concatenate([np.linspace(0.0, 1.0, k) for k in n])
+        parts = [_samples(k) for k in n]
+        owner = np.repeat(np.arange(len(ends)), [len(p) for p in parts])
+        t = np.concatenate(parts)
         pts = start + t[:, None] * (ends[owner] - start)
         q = 0.25 * self.voxel  # between samples, the clearance drops by a quarter voxel at most
         need = np.full(len(pts), margin + q)
