@@ -3,13 +3,16 @@
 A real capture holds the ground and whatever stood around the object. The object is taken to be
 the connected part of the scan above the ground that lies nearest the point the cameras looked at:
 
-1. **Look-at point.** The point nearest to all the cameras' optical axes (least squares); where the
+1. **Look-at point.** The point nearest to all the cameras' optical axes (least squares, reweighted
+   towards the axes that pass near it, so that views that looked elsewhere do not pull it); where the
    axes are close to parallel (a camera moving forwards), the mean over the cameras of the point on
    each axis at the median depth of the scan seen in the middle of its image instead.
 2. **Above the ground.** Surface samples higher than :data:`GROUND_MARGIN` voxels above the ground
    plane (when one was found), so the floor does not join everything into one part; the object's
    box then reaches down to the ground it stands on.
-3. **Parts.** The samples are binned into voxels of 1/100 of the scan's box diagonal and split into
+3. **Parts.** The samples are binned into voxels of 1/100 of the diagonal of the box of the samples
+   near the look-at point (within :data:`NEAR_REACH` times the cameras' median distance from it)
+   and split into
    26-connected components (SciPy); the component holding at least :data:`MIN_PART_SHARE` of the
    samples with the sample nearest the look-at point is the object. Its bounding box gives the
    shells' centre and radius.
@@ -33,6 +36,11 @@ from .capture.frame import FrameSet
 
 GROUND_MARGIN = 3.0
 """Samples within this many component voxels above the ground plane count as ground."""
+LOOK_AT_ROUNDS = 10
+"""Reweighting rounds of the look-at point's fit."""
+NEAR_REACH = 2.0
+"""The component voxel is set by the box of the samples within this many times the cameras'
+median distance from the look-at point: a drone's frames hold ground out to the horizon."""
 MIN_PART_SHARE = 0.01
 """A component must hold this share of the above-ground samples to be the object."""
 PART_VOXELS = 100
@@ -70,7 +78,17 @@ def look_at_point(fs: FrameSet, points: np.ndarray) -> np.ndarray:
     proj = np.eye(3)[None] - axes[:, :, None] * axes[:, None, :]
     a = proj.sum(axis=0)
     if len(fs) >= 2 and np.linalg.eigvalsh(a / len(fs))[0] > 0.05:  # axes spread by more than ~13 degrees
-        return np.linalg.solve(a, np.einsum("nij,nj->i", proj, centres))
+        point = np.linalg.solve(a, np.einsum("nij,nj->i", proj, centres))
+        scale = float(np.median(np.linalg.norm(centres - point, axis=1)))
+        for _ in range(LOOK_AT_ROUNDS):  # reweighted towards the axes that pass near it (an L1 fit): views
+            # that looked elsewhere (an exploration step towards the unknown) do not pull it away
+            off = np.einsum("nij,nj->ni", proj, point - centres)
+            w = 1.0 / (np.linalg.norm(off, axis=1) + 0.05 * scale + 1e-12)
+            aw = np.einsum("n,nij->ij", w, proj)
+            if np.linalg.eigvalsh(aw / w.sum())[0] <= 0.05:
+                break
+            point = np.linalg.solve(aw, np.einsum("n,nij,nj->i", w, proj, centres))
+        return point
     hits = []
     for f, c, d in zip(fs.frames, centres, axes):
         uv, z = project(points, f.pose, f.intrinsics)
@@ -100,8 +118,11 @@ def object_of_interest(fs: FrameSet, points: np.ndarray, ground_z: float | None)
     stands on the ground: its box reaches down to it.
     """
     lo, hi = bounds(points)
-    voxel = max(float(np.linalg.norm(hi - lo)) / PART_VOXELS, 1e-6)
     target = look_at_point(fs, points)
+    reach = NEAR_REACH * float(np.median(np.linalg.norm(fs.positions - target, axis=1)))
+    near = points[np.linalg.norm(points - target, axis=1) <= reach]  # not the ground a drone sees out to the horizon
+    nlo, nhi = bounds(near) if len(near) >= 10 else (lo, hi)
+    voxel = max(float(np.linalg.norm(nhi - nlo)) / PART_VOXELS, 1e-6)
     keep = points if ground_z is None else points[points[:, 2] - ground_z > GROUND_MARGIN * voxel]
     if len(keep) < 10:
         return Interest(0.5 * (lo + hi), 0.5 * float(np.linalg.norm(hi - lo)), "scan box", target, (lo, hi), (lo, hi))

@@ -106,6 +106,18 @@ def from_arrays(vertices: np.ndarray, faces: np.ndarray, name: str = "mesh") -> 
     return Mesh(vertices=vertices, faces=faces, name=name)
 
 
+def with_ground(mesh: Mesh, reach: float) -> Mesh:
+    """``mesh`` standing on a square ground plane at its lowest height, ``reach`` metres from its
+    box centre each way (two triangles, facing up): the world a drone's camera sees around a
+    building, where the mesh alone would leave the sky all round it."""
+    lo, hi = mesh.vertices.min(axis=0), mesh.vertices.max(axis=0)
+    cx, cy = 0.5 * (lo[:2] + hi[:2])
+    z = float(lo[2])
+    quad = np.array([[cx - reach, cy - reach, z], [cx + reach, cy - reach, z], [cx + reach, cy + reach, z], [cx - reach, cy + reach, z]])
+    faces = np.array([[0, 1, 2], [0, 2, 3]]) + len(mesh.vertices)
+    return from_arrays(np.concatenate([mesh.vertices, quad]), np.concatenate([mesh.faces, faces]), f"{mesh.name} on the ground")
+
+
 def check_mesh_path(path: str | Path) -> None:
     """Refuse a mesh path that does not exist or is a folder (cheap: commands call it before any heavy work)."""
     path = Path(path)

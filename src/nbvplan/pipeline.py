@@ -138,8 +138,10 @@ def save_frames(outcome: PlanOutcome, folder: str | Path, force: bool = False, d
     return Path(folder)
 
 
-def capture_frames(scene: Scene, poses: list, folder: str | Path, depth_format: str = "npy", depth_scale: float = 1000.0) -> int:
-    """Render ``poses`` over ``scene``'s mesh and append them to the frames folder; returns the frame count."""
+def capture_frames(scene: Scene, poses: list, folder: str | Path, depth_format: str = "npy", depth_scale: float = 1000.0, sensor=None) -> int:
+    """Render ``poses`` over ``scene``'s mesh (or the world of ``sensor``, a
+    :class:`~nbvplan.capture.simulated.SimulatedSensor`) and append them to the frames folder;
+    returns the frame count."""
     k = scene.candidates.intrinsics
-    frames = [scene.sensor.render(p, k) for p in poses]
+    frames = [(sensor or scene.sensor).render(p, k) for p in poses]
     return append_frames(Path(folder), frames, frames_meta(scene), depth_format, depth_scale)

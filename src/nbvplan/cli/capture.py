@@ -31,6 +31,7 @@ def capture(
     append: Annotated[bool, typer.Option("--append", help="Add the frames even if the folder already holds frames (--base-views) or the same pose (--pose).")] = False,
     depth_format: DepthFormatOpt = DepthFormat.npy,
     depth_scale: WrittenDepthScaleOpt = 1000.0,
+    ground: Annotated[bool, typer.Option("--ground", help="Render a ground plane too, under the mesh out to 10 times its bounding radius, as a drone sees the ground around a building (the frames' nbvplan block still records the mesh's scene).")] = False,
     *,
     mesh_options: MeshOptions,
     scene_config: SceneConfig,
@@ -53,5 +54,11 @@ def capture(
     scene = Scene(m, scene_config)
     if poses is None:
         poses = [scene.candidates.poses[i] for i in plan_base_views(scene, seed)]
-    n = capture_frames(scene, poses, out, depth_format.value, depth_scale)
+    sensor = None
+    if ground:
+        from ..capture.simulated import SimulatedSensor
+        from ..mesh import with_ground
+
+        sensor = SimulatedSensor(with_ground(m, 10.0 * scene.radius), scene_config.depth_noise, scene_config.noise_seed)
+    n = capture_frames(scene, poses, out, depth_format.value, depth_scale, sensor)
     console().print(f"{len(poses)} frame(s) -> {out / 'transforms.json'} ({n} in all)")
