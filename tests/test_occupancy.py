@@ -340,3 +340,44 @@ def test_a_recorded_frame_updates_nothing_outside_its_region_even_where_its_rays
         clipped.add_frame(frame, (lo, hi))
         assert whole.counts()["free"] > 100
         assert np.array_equal(whole.logodds, clipped.logodds) and np.array_equal(whole.updated, clipped.updated)
+
+
+def test_declared_free_space_is_a_copy_and_keeps_measured_surfaces():
+    occ = OccupancyMap(np.zeros(3), np.full(3, 4.0), 0.5)
+    occ.logodds[2, 2, 2], occ.updated[2, 2, 2] = 1.0, True  # a measured surface
+    before = occ.free_mask().copy()
+    cp = occ.copy()
+    made = cp.declare_free(np.ones(cp.shape, dtype=bool))
+    assert made == cp.size - 1 and not cp.free_mask()[2, 2, 2] and cp.states()[2, 2, 2] == OCCUPIED
+    assert np.array_equal(occ.free_mask(), before)  # the original (a cached map) is as it was
+    capsule = cp.capsule_mask(np.array([0.25, 0.25, 0.25]), np.array([3.75, 0.25, 0.25]), 0.3)
+    assert capsule[:, 0, 0].all() and not capsule[:, 2, 0].any()
+
+
+def test_leg_samples_never_fall_on_the_corner_a_diagonal_step_only_touches():
+    """A diagonal step between the centres of two free voxels passes a corner shared with a voxel
+    not free; it stays in free voxels, and the samples say so."""
+    occ = OccupancyMap(np.zeros(3), np.full(3, 2.0), 1.0)
+    occ.logodds[:] = -1.0
+    occ.updated[:] = True
+    occ.logodds[1, 1, 1] = 1.0  # occupied: it shares only the corner (1, 1, 1) with the step's voxels
+    a, b = np.array([0.5, 1.5, 1.5]), np.array([1.5, 0.5, 0.5])  # voxels (0, 1, 1) and (1, 0, 0)
+    assert occ.piece_clearance(a, b) >= 0.0  # every sample in a free voxel (the old samples: one in (1, 1, 1), -1)
+
+
+def test_exploration_candidates_stand_in_the_allowed_space_and_look_at_the_object_and_the_frontier():
+    from nbvplan.candidates import EXPLORATION_SHELL, ExplorationConfig, exploration_candidates
+
+    rng = np.random.default_rng(0)
+    allowed = rng.uniform(-1, 1, size=(200, 3))
+    frontier = rng.uniform(-3, 3, size=(100, 3))
+    target = np.array([5.0, 0.0, 0.0])
+    c = exploration_candidates(allowed, frontier, target, K, ExplorationConfig(positions=10, frontier_views=2), seed=3)
+    assert len(c) == 30 and np.all(c.shell == EXPLORATION_SHELL)
+    assert all(any(np.allclose(p, q) for q in allowed) for p in c.positions)
+    to_object = np.isclose(c.targets, target).all(axis=1)
+    assert to_object.sum() == 10  # one view of the object per position, the others towards frontier points
+    assert all(any(np.allclose(t, f) for f in frontier) for t in c.targets[~to_object])
+    fwd = c.poses[:, :3, 2]
+    d = c.targets - c.positions
+    assert np.allclose(np.einsum("ij,ij->i", fwd, d / np.linalg.norm(d, axis=1, keepdims=True)), 1.0)

@@ -346,3 +346,19 @@ def test_survey_loop_script_reports_a_stall_as_an_error(house_file, tmp_path):
     r = subprocess.run(["bash", str(ROOT / "examples" / "survey_loop.sh"), str(house_file), str(tmp_path / "s")], env=env, capture_output=True, text=True, timeout=600)
     assert r.returncode == 4 and "error: the survey is stuck after 2 frames: known-free" in r.stderr
     assert "survey done" not in r.stderr
+
+
+def test_capture_with_ground_renders_the_ground_around_the_mesh(house_file, tmp_path):
+    from nbvplan.capture.formats import read_frames
+    from nbvplan.capture.frame import ReadOptions
+
+    bare, ground = tmp_path / "bare", tmp_path / "ground"
+    assert runner.invoke(app, ["capture", str(house_file), "--base-views", "--out", str(bare), *SMALL]).exit_code == 0
+    assert runner.invoke(app, ["capture", str(house_file), "--base-views", "--out", str(ground), "--ground", *SMALL]).exit_code == 0
+    a, b = read_frames(bare, ReadOptions()), read_frames(ground, ReadOptions())
+    assert [np.array_equal(x.pose, y.pose) for x, y in zip(a.frames, b.frames)] == [True, True]  # the same views
+    for x, y in zip(a.frames, b.frames):
+        seen = x.depth > 0
+        assert (y.depth > 0).sum() > seen.sum()  # the ground fills what was sky
+        assert np.allclose(y.depth[seen], x.depth[seen], atol=1e-4) or np.mean(np.isclose(y.depth[seen], x.depth[seen], atol=1e-4)) > 0.95
+    assert a.meta == b.meta  # the block records the mesh's scene either way
