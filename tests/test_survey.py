@@ -362,3 +362,14 @@ def test_capture_with_ground_renders_the_ground_around_the_mesh(house_file, tmp_
         assert (y.depth > 0).sum() > seen.sum()  # the ground fills what was sky
         assert np.allclose(y.depth[seen], x.depth[seen], atol=1e-4) or np.mean(np.isclose(y.depth[seen], x.depth[seen], atol=1e-4)) > 0.95
     assert a.meta == b.meta  # the block records the mesh's scene either way
+
+
+def test_a_frame_matches_the_candidate_that_looks_its_way_among_several_at_its_position():
+    from nbvplan.camera import Intrinsics, look_at
+    from nbvplan.candidates import CandidateSet
+    from nbvplan.survey import _matches
+
+    p = np.array([1.0, 2.0, 3.0])
+    poses = np.stack([look_at(p, p + [1.0, 0, 0]), look_at(p, p + [0, 1.0, 0]), look_at(p + 5.0, p)])
+    c = CandidateSet(poses, Intrinsics.from_fov(8, 8, 60.0), poses[:, :3, 3] + poses[:, :3, 2])
+    assert _matches(np.stack([p, p]), np.stack([poses[1, :3, :3], poses[0, :3, :3]]), c, 1e-9) == [1, 0]

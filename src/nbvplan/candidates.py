@@ -286,7 +286,9 @@ EXPLORATION_SHELL = -2
 
 @dataclass(frozen=True)
 class ExplorationConfig:
-    """How candidates in the space the depth has shown free are laid out (``--fly known-free``, outside)."""
+    """How candidates in the space the depth has shown free are laid out (``--fly known-free``,
+    outside; positions and frontier points within the ball the shells span about the object: the
+    known-free space a drone's depth carves over the ground reaches far beyond the survey)."""
 
     positions: int = 24
     """Camera positions, spread by farthest-point sampling over the known-free space with the clearance."""

@@ -277,9 +277,9 @@ def _matches(frames_pos: np.ndarray, frames_rot: np.ndarray, cands: CandidateSet
     out = []
     for p, r in zip(frames_pos, frames_rot):
         d = np.linalg.norm(cands.positions - p, axis=1)
-        i = int(np.argmin(d))
-        same = d[i] <= tol and np.allclose(cands.poses[i, :3, :3], r, atol=1e-6)
-        out.append(i if same else -1)
+        near = np.flatnonzero(d <= tol)  # several candidates may stand there, looking different ways
+        same = [int(i) for i in near if np.allclose(cands.poses[i, :3, :3], r, atol=1e-6)]
+        out.append(same[0] if same else -1)
     return out
 
 
@@ -352,7 +352,11 @@ def next_view(fs: FrameSet, config: NextConfig = NextConfig(), scorer=None, cach
         cands = hemisphere_shells(center, radius, k, shells)
         if fly == "known-free" and recorded and occ is not None:  # and views from the space the frames show free
             allowed = _free_positions(occ, ground_z, margin + 0.5 * occ.voxel)  # legs' samples need a quarter voxel to spare
-            explore = exploration_candidates(allowed, occ.frontier(), center, k, config.exploration, config.seed)
+            frontier = occ.frontier()
+            reach = float(shells.radii_for_shells().max()) * radius  # the survey's region: the ball the shells span
+            allowed = allowed[np.linalg.norm(allowed - center, axis=1) <= reach]
+            frontier = frontier[np.linalg.norm(frontier - center, axis=1) <= reach]
+            explore = exploration_candidates(allowed, frontier, center, k, config.exploration, config.seed)
             cands = joined(cands, explore)
     scene = FrameScene(cands, grid.size, grid, center, radius, cands.intrinsics, score_grid.size, score_grid)
     if len(recon) == 0:
