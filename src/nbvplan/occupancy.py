@@ -273,9 +273,7 @@ class OccupancyMap:
         upd = self.updated.reshape(-1)
         upd |= free | hit
         self.images += 1
-        self._free = None
-        self._border = None
-        self._distance = None
+        self._changed()
 
     def _carve(self, depth: np.ndarray, pose: np.ndarray, k: Intrinsics, c: np.ndarray) -> np.ndarray:
         """``(M,) bool``: which of the voxels with centres ``c`` ``(M, 3) float32`` this image shows
@@ -350,6 +348,22 @@ class OccupancyMap:
             out[i] = got.size >= NEAR_SHARE * win.size and float(got.min()) > far[i]
         return out
 
+    def _changed(self) -> None:
+        """Forget what is derived from the state (free mask, border tree, distance transform): it changed."""
+        self._free = None
+        self._border = None
+        self._distance = None
+
+    def _box_voxels(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        """``(M,) int64`` flat indices (C order) of the voxels of the box from the one holding the
+        point ``lo`` to the one holding ``hi`` ``(3,)``, clipped to the map (empty: none)."""
+        a, _ = self.index(np.asarray(lo, dtype=np.float64)[None])
+        b, _ = self.index(np.asarray(hi, dtype=np.float64)[None])
+        a, b = np.clip(a[0], 0, self.shape), np.clip(b[0] + 1, 0, self.shape)
+        if np.any(b <= a):
+            return np.zeros(0, dtype=np.int64)
+        return np.ravel_multi_index(np.ix_(*(np.arange(i, j) for i, j in zip(a, b))), self.shape).ravel()
+
     def _body(self, position: np.ndarray) -> np.ndarray:
         """``(X*Y*Z,) bool``: voxels within ``body_radius`` plus ``body_pad`` voxels of a camera position (and the one holding it)."""
         out = np.zeros(self.size, dtype=bool)
@@ -357,12 +371,8 @@ class OccupancyMap:
         if inside[0]:
             out[np.ravel_multi_index(tuple(idx[0]), self.shape)] = True
         reach = self.body_radius + self.body_pad * self.voxel
-        lo, _ = self.index(np.asarray(position, dtype=np.float64)[None] - reach - self.voxel)
-        hi, _ = self.index(np.asarray(position, dtype=np.float64)[None] + reach + self.voxel)
-        lo, hi = np.clip(lo[0], 0, self.shape), np.clip(hi[0] + 1, 0, self.shape)
-        if np.any(hi <= lo):
-            return out
-        near = np.ravel_multi_index(np.ix_(*(np.arange(a, b) for a, b in zip(lo, hi))), self.shape).ravel()  # the box about it
+        position = np.asarray(position, dtype=np.float64)
+        near = self._box_voxels(position - reach - self.voxel, position + reach + self.voxel)  # the box about it
         d = np.linalg.norm(self.centres()[near] - np.asarray(position, dtype=np.float32), axis=1)
         out[near[d <= reach]] = True
         return out
@@ -412,9 +422,7 @@ class OccupancyMap:
         self.logodds[box] = other.logodds
         self.updated[box] = other.updated
         self.images = other.images
-        self._free = None
-        self._border = None
-        self._distance = None
+        self._changed()
 
     def copy(self) -> "OccupancyMap":
         """A map with the same state, whose updates leave this one as it is."""
@@ -431,21 +439,14 @@ class OccupancyMap:
         new = int((mask & ~self.free_mask()).sum())
         self.logodds[mask] = np.minimum(self.logodds[mask], MISS)
         self.updated |= mask
-        self._free = None
-        self._border = None
-        self._distance = None
+        self._changed()
         return new
 
     def capsule_mask(self, start: np.ndarray, end: np.ndarray, radius: float) -> np.ndarray:
         """``(X, Y, Z) bool``: voxels whose centre lies within ``radius`` of the segment ``start -> end`` ``(3,)``."""
         start, end = np.asarray(start, dtype=np.float64), np.asarray(end, dtype=np.float64)
         out = np.zeros(self.shape, dtype=bool)
-        lo, _ = self.index((np.minimum(start, end) - radius - self.voxel)[None])
-        hi, _ = self.index((np.maximum(start, end) + radius + self.voxel)[None])
-        lo, hi = np.clip(lo[0], 0, self.shape), np.clip(hi[0] + 1, 0, self.shape)
-        if np.any(hi <= lo):
-            return out
-        near = np.ravel_multi_index(np.ix_(*(np.arange(a, b) for a, b in zip(lo, hi))), self.shape).ravel()
+        near = self._box_voxels(np.minimum(start, end) - radius - self.voxel, np.maximum(start, end) + radius + self.voxel)
         c = self.centres()[near].astype(np.float64)
         seg = end - start
         t = np.clip(((c - start) @ seg) / max(float(seg @ seg), 1e-18), 0.0, 1.0)

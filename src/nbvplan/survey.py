@@ -479,16 +479,15 @@ def _declared_free(occ: OccupancyMap, fs: FrameSet, wf: WorldFrame, config: Next
             if np.linalg.norm(b - a) <= SWEPT_MAX_GAP_M:
                 swept |= occ.capsule_mask(a, b, config.body_radius)
     out["swept_path"] = occ.declare_free(swept)
-    if config.free_above is not None or config.free_box is not None:
-        c = occ.centres().reshape(*occ.shape, 3).astype(np.float64)
-        if config.free_above is not None:
-            if ground_z is None:
-                raise PlanningError("--free-above needs the ground, and the frames show none; give --free-box instead")
-            out["free_above"] = occ.declare_free(c[..., 2] > ground_z + config.free_above)
-        if config.free_box is not None:
-            lo, hi = np.asarray(config.free_box[:3]), np.asarray(config.free_box[3:])
-            inp = wf.to_input(c.reshape(-1, 3)).reshape(c.shape)
-            out["free_box"] = occ.declare_free(np.all((inp >= lo) & (inp <= hi), axis=-1))
+    if config.free_above is not None:
+        if ground_z is None:
+            raise PlanningError("--free-above needs the ground, and the frames show none; give --free-box instead")
+        heights = occ.centres()[:, 2].astype(np.float64).reshape(occ.shape)
+        out["free_above"] = occ.declare_free(heights > ground_z + config.free_above)
+    if config.free_box is not None:
+        lo, hi = np.asarray(config.free_box[:3]), np.asarray(config.free_box[3:])
+        inp = wf.to_input(occ.centres().astype(np.float64)).reshape(*occ.shape, 3)
+        out["free_box"] = occ.declare_free(np.all((inp >= lo) & (inp <= hi), axis=-1))
     return occ, out
 
 

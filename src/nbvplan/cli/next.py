@@ -28,6 +28,7 @@ from .options import (
     budget_options,
     check_grid,
     next_shell_options,
+    parse_box,
     parse_numbers,
     positive_length,
     read_options,
@@ -94,16 +95,8 @@ def next_cmd(
         raise InputError(f"--body-radius {body_radius} is not a distance; give metres, e.g. 0.2 (0: nothing but the frames' depth is free)")
     if free_above is not None and not (free_above >= 0 and free_above < float("inf")):
         raise InputError(f"--free-above {free_above} is not a height; give metres above the ground, e.g. 30")
-    declared_box = None
-    if free_box is not None:
-        declared_box = parse_numbers(free_box, "--free-box")
-        if len(declared_box) != 6 or not all(lo < hi for lo, hi in zip(declared_box[:3], declared_box[3:])):
-            raise InputError(f"--free-box '{free_box}' needs six numbers xmin,ymin,zmin,xmax,ymax,zmax with each min below its max")
-    box = None
-    if roi is not None:
-        box = parse_numbers(roi, "--roi")
-        if len(box) != 6 or not all(lo < hi for lo, hi in zip(box[:3], box[3:])):
-            raise InputError(f"--roi '{roi}' needs six numbers xmin,ymin,zmin,xmax,ymax,zmax with each min below its max")
+    declared_box = None if free_box is None else parse_box(free_box, "--free-box")
+    box = None if roi is None else parse_box(roi, "--roi")
     if cloud is not None and cloud.exists() and not force:
         raise OutputExistsError(f"'{cloud}' exists; pass --force to overwrite it or give another --cloud")
     if cloud is not None:

@@ -68,6 +68,15 @@ def parse_numbers(text: str, what: str, kind: type = float) -> tuple:
     return vals
 
 
+def parse_box(text: str, what: str) -> tuple:
+    """``"xmin,ymin,zmin,xmax,ymax,zmax"`` -> six finite numbers, each min below its max; an
+    :class:`InputError` naming ``what`` otherwise."""
+    box = parse_numbers(text, what)
+    if len(box) != 6 or not all(lo < hi for lo, hi in zip(box[:3], box[3:])):
+        raise InputError(f"{what} '{text}' needs six numbers xmin,ymin,zmin,xmax,ymax,zmax with each min below its max")
+    return box
+
+
 def positive_length(value: float | None, flag: str, example: str = "0.05") -> None:
     """Refuse a length option that is set but not a positive finite number of metres."""
     if value is not None and not (value > 0 and math.isfinite(value)):
