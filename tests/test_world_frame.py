@@ -196,3 +196,37 @@ def test_a_level_frames_normals_are_turned_only_where_read_and_hash_alike_either
     assert np.array_equal(a.normals, (f.normals.astype(np.float64) @ rot.T).astype(np.float32))
     assert frame_digest(a) == before == frame_digest(b)  # the same frame, turned or not
     assert np.array_equal(a.world_points[0], b.world_points[0])
+
+
+def _room_capture(kind: str, seed: int) -> tuple[FrameSet, np.ndarray]:
+    """Frames inside a generated room, in a randomly rotated world: a slow hand-held walk (5 cm
+    steps, rolled up to 3 degrees, looking a little down) or a turn in place (8 headings)."""
+    from nbvplan.rooms import generate_room
+
+    rng = np.random.default_rng(seed)
+    sensor = SimulatedSensor(generate_room(seed, kind="room"))
+    k = Intrinsics.from_fov(128, 96, 70.0)
+    frames = []
+    for i in range(8):
+        if kind == "walk":
+            heading, at = 20.0 + 2.0 * i, (0.05 * i, 0.0, 1.4)
+        else:
+            heading, at = 45.0 * i, (0.0, 0.0, 1.4)
+        h, p = np.radians(heading), np.radians(rng.uniform(10, 25))
+        forward = np.array([np.cos(h) * np.cos(p), np.sin(h) * np.cos(p), -np.sin(p)])
+        pose = _camera(heading, np.degrees(p), rng.uniform(-3, 3), np.asarray(at) + forward, 1.0)
+        frames.append(sensor.render(pose, k))
+    q = _rotation(rng)
+    return _turned(FrameSet(frames, source=Path(f"{kind}{seed}")), q), q @ [0.0, 0.0, 1.0]
+
+
+@pytest.mark.parametrize("kind", ["walk", "turn"])
+def test_inside_a_room_a_walk_and_a_turn_in_place_find_up_and_a_safe_next_view(kind):
+    fs, truth = _room_capture(kind, 3)
+    wf = world_frame(fs, "auto")
+    assert _error_deg(wf.up, truth) < 3.0  # from the rows (a turn), or a level plane (a walk facing one way)
+    nv = next_view(fs, NextConfig(policy="coverage", budget=Budget(clearance_m=0.3)))
+    assert nv.fly == "known-free" and nv.outcome == "next", nv.stop_reason
+    if kind == "turn":  # cameras all round inside the room; a walk facing one wall sees too little of it to tell
+        assert nv.scene_kind == "interior"
+    assert nv.leg["clearance_known_free_m"] >= 0.0

@@ -111,7 +111,7 @@ class WorldFrame:
     rotation: np.ndarray
     """(3, 3) float64 rotation from the input frame to the level frame (``up`` goes to +Z)."""
     method: str
-    """How ``up`` was found: ``given``, ``cameras`` or ``cameras + floor plane``."""
+    """How ``up`` was found: ``given``, ``image rows``, ``image rows + ground plane``, ``ground plane`` or ``level plane``."""
     ground: Plane | None = None
     """The ground or floor plane below the cameras (input frame), when one was found."""
     notes: list[str] = field(default_factory=list)
@@ -375,14 +375,18 @@ def estimate_up(fs: FrameSet) -> WorldFrame:
         roll_max = max(ROLL_MAX_DEG, 3.0 * (rows.roll_spread_deg or 0.0))
         planes = [p for c in centres for p in _level_planes(points, normals, c, PLANE_MAX_ANGLE_DEG) if _rolls_ok(p.normal, rot, roll_max)]
         ground = _ground(planes, planes[0].normal if planes else cam_up, fs.positions, points, 2.0 * PLANE_MAX_ANGLE_DEG)
+        # Gravity from the largest such plane with every camera above it: the ground, or a table top or
+        # bed where little floor is in view (level too); only the ground (few samples below it) is the ground.
+        level = [p for p in planes if np.all(p.height(fs.positions) > 0)]
         why = "one frame" if len(fs) < 2 else f"uncertainty {rows.sigma_deg:.0f} deg, over {UP_MAX_SIGMA_DEG:g}: the cameras face one way or roll"
-        if ground is None:
-            raise InputError(f"--up auto: the image rows of the cameras do not determine up ({why}) and no ground plane within "
-                             f"{PLANE_MAX_ANGLE_DEG:g} deg of them or of their image-down axes is seen; give --up x|-x|y|-y|z|-z")
-        up, method = ground.normal, "ground plane"
+        if not level:
+            raise InputError(f"--up auto: the image rows of the cameras do not determine up ({why}) and no level plane within "
+                             f"{PLANE_MAX_ANGLE_DEG:g} deg of them or of their image-down axes is seen below the cameras; give --up x|-x|y|-y|z|-z")
+        plane = ground if ground is not None else max(level, key=lambda p: p.inliers)
+        up, method = plane.normal, "ground plane" if plane is ground else "level plane"
         cue_angle = _angle_deg(up, cam_up)
         uncertainty = PLANE_SIGMA_DEG
-        notes.append(f"up from a ground plane of {ground.inliers} surface samples, {cue_angle:.1f} deg from the cameras' image-down axes, "
+        notes.append(f"up from a {method} of {plane.inliers} surface samples, {cue_angle:.1f} deg from the cameras' image-down axes, "
                      f"{_angle_deg(up, rows.up) if rows.up is not None else float('nan'):.1f} deg from their image rows "
                      f"(the image rows alone do not determine up: {why})")
     up = snap_up(up, fs.frames[0].pose[:3, :3])
